@@ -1,0 +1,23 @@
+"""fastfeat: sharp features on 3-D point clouds by growing-neighbourhood PCA.
+
+Implements "distance based feature detection on 3D point sets": for every
+point, the radius of the smallest k-neighbourhood that reaches a feature is a
+distance-to-feature function; it is bilaterally filtered and thresholded.
+
+The public API is a handful of plain functions over numpy arrays::
+
+    import fastfeat
+    res = fastfeat.detect(points)          # FeatureResult
+    res.is_feature, res.distance, res.filtered, res.k_stop, res.normal
+"""
+from fastfeat.detect import bilateral_filter, detect, distance_field, extract_features, resolve_threshold
+from fastfeat.neighbors import neighbors
+from fastfeat.params import Parameters
+from fastfeat.result import DistanceField, FeatureResult
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "detect", "distance_field", "bilateral_filter", "extract_features", "resolve_threshold",
+    "neighbors", "Parameters", "FeatureResult", "DistanceField", "__version__",
+]

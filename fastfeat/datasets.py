@@ -1,0 +1,353 @@
+"""Point clouds with ground truth: samples of triangle meshes and their sharp edges.
+
+Every sample carries its exact (Euclidean) distance to the nearest sharp edge
+of the mesh, so feature masks and distance functions can be scored.  A sharp
+edge is one whose two faces' normals differ by more than ``angle`` degrees, an
+open boundary edge, or a non-manifold edge.
+"""
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+
+import numpy as np
+from pykdtree.kdtree import KDTree
+
+from fastfeat.kernels.sampling import poisson_thin
+
+NOISE_MODELS = ("normal", "isotropic")
+SAMPLINGS = ("poisson", "uniform")
+
+
+@dataclass(frozen=True)
+class Sample:
+    """A sampled cloud with ground truth.
+
+    Attributes
+    ----------
+    points : (N, 3) float64
+        Sample positions, noise included.
+    normals : (N, 3) float64
+        Unit normals of the faces the samples were drawn from.
+    edge_distance : (N,) float64
+        Distance of each clean (noise-free) sample to the nearest sharp edge.
+    spacing : float
+        Mean nearest-neighbour distance of the clean samples.
+    """
+
+    points: np.ndarray
+    normals: np.ndarray
+    edge_distance: np.ndarray
+    spacing: float
+
+
+def load_mesh(path) -> tuple[np.ndarray, np.ndarray]:
+    """Read a triangle mesh from OFF, OBJ or PLY (polygons are fan-triangulated).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Mesh file; the format is chosen by the extension.
+
+    Returns
+    -------
+    vertices : (V, 3) float64
+    faces : (F, 3) int64
+    """
+    path = os.fspath(path)
+    ext = os.path.splitext(path)[1].lower()
+    if ext == ".off":
+        v, polys = _read_off(path)
+    elif ext == ".obj":
+        v, polys = _read_obj(path)
+    elif ext == ".ply":
+        v, polys = _read_ply(path)
+    else:
+        raise ValueError(f"{path}: unknown mesh format {ext!r} (use .off, .obj or .ply)")
+    tris = [(p[0], p[i], p[i + 1]) for p in polys for i in range(1, len(p) - 1)]
+    faces = np.asarray(tris, dtype=np.int64).reshape(-1, 3)
+    if faces.size and (faces.min() < 0 or faces.max() >= len(v)):
+        raise ValueError(f"{path}: face index out of range [0, {len(v)})")
+    return np.asarray(v, dtype=np.float64).reshape(-1, 3), faces
+
+
+def _tokens(path):
+    with open(path) as fh:
+        for line in fh:
+            line = line.split("#", 1)[0].strip()
+            if line:
+                yield line
+
+
+def _read_off(path):
+    lines = _tokens(path)
+    head = next(lines)
+    if not head.upper().endswith("OFF"):
+        raise ValueError(f"{path}: not an OFF file (first line {head!r})")
+    rest = head[head.upper().index("OFF") + 3:].split()
+    counts = rest if rest else next(lines).split()
+    nv, nf = int(counts[0]), int(counts[1])
+    v = [list(map(float, next(lines).split()[:3])) for _ in range(nv)]
+    polys = []
+    for _ in range(nf):
+        t = next(lines).split()
+        polys.append([int(x) for x in t[1:1 + int(t[0])]])
+    return v, polys
+
+
+def _read_obj(path):
+    v, polys = [], []
+    for line in _tokens(path):
+        t = line.split()
+        if t[0] == "v":
+            v.append([float(x) for x in t[1:4]])
+        elif t[0] == "f":
+            ids = [int(x.split("/")[0]) for x in t[1:]]
+            polys.append([i - 1 if i > 0 else len(v) + i for i in ids])
+    return v, polys
+
+
+def _read_ply(path):
+    from plyfile import PlyData
+
+    ply = PlyData.read(path)
+    vert = ply["vertex"]
+    v = np.column_stack([vert["x"], vert["y"], vert["z"]])
+    face = ply["face"].data
+    key = "vertex_indices" if "vertex_indices" in face.dtype.names else face.dtype.names[0]
+    return v, [list(f) for f in face[key]]
+
+
+def face_normals(vertices, faces):
+    """Unit normals and areas of triangles (zero normal for degenerate faces)."""
+    a, b, c = (vertices[faces[:, i]] for i in range(3))
+    cr = np.cross(b - a, c - a)
+    norm = np.linalg.norm(cr, axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        n = np.where(norm[:, None] > 0, cr / norm[:, None], 0.0)
+    return n, 0.5 * norm
+
+
+def sharp_edges(vertices, faces, angle: float = 30.0) -> np.ndarray:
+    """Sharp edges of a triangle mesh as (E, 2) vertex index pairs.
+
+    Parameters
+    ----------
+    vertices : (V, 3) float array
+    faces : (F, 3) int array
+    angle : float, default 30
+        An interior edge is sharp when its faces' normals differ by more than
+        this many degrees (orientation-corrected).  Open boundary and
+        non-manifold edges are always sharp.
+    """
+    normals, area = face_normals(vertices, faces)
+    f = np.repeat(np.arange(len(faces)), 3)
+    u = faces.reshape(-1)
+    w = faces[:, [1, 2, 0]].reshape(-1)
+    lo, hi = np.minimum(u, w), np.maximum(u, w)
+    forward = u < w
+    key = lo * (len(vertices) + 1) + hi
+    order = np.argsort(key, kind="stable")
+    key, f, forward, lo, hi = key[order], f[order], forward[order], lo[order], hi[order]
+    starts = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
+    counts = np.diff(np.r_[starts, key.size])
+    sharp = counts != 2
+    two = starts[counts == 2]
+    f1, f2 = f[two], f[two + 1]
+    cos = np.einsum("ij,ij->i", normals[f1], normals[f2])
+    # consistently oriented faces traverse a shared edge in opposite directions
+    same_dir = forward[two] == forward[two + 1]
+    cos = np.where(same_dir, -cos, cos)
+    degenerate = (area[f1] == 0) | (area[f2] == 0)
+    sharp_two = (cos < math.cos(math.radians(angle))) & ~degenerate
+    sharp[counts == 2] = sharp_two
+    return np.column_stack([lo[starts[sharp]], hi[starts[sharp]]])
+
+
+def distance_to_segments(points, a, b) -> np.ndarray:
+    """Exact Euclidean distance of each point to the nearest segment ``a[i] -> b[i]``.
+
+    Candidates come from a kd-tree over points spaced along the segments; the
+    answer is certified (candidates widen until no unseen segment can be
+    nearer), so it is exact, not approximate.
+    """
+    points = np.asarray(points, dtype=np.float64)
+    if len(a) == 0:
+        return np.full(len(points), np.inf)
+    seg = b - a
+    length = np.linalg.norm(seg, axis=1)
+    step = max(float(np.median(length[length > 0])) / 8 if np.any(length > 0) else 1.0, 1e-12)
+    per = np.maximum(1, np.ceil(length / step).astype(np.int64))
+    sid = np.repeat(np.arange(len(a)), per + 1)
+    t = np.concatenate([np.linspace(0, 1, m + 1) for m in per])
+    samples = a[sid] + t[:, None] * seg[sid]
+    half = 0.5 * float((length / per).max())
+    tree = KDTree(samples)
+    out = np.empty(len(points))
+    todo = np.arange(len(points))
+    k = min(16, len(samples))
+    while todo.size:
+        dist, idx = tree.query(points[todo], k=k)
+        dist, idx = dist.reshape(todo.size, k), idx.reshape(todo.size, k)
+        cand = sid[idx]
+        x = points[todo][:, None, :]
+        s0, sv = a[cand], seg[cand]
+        den = np.einsum("ijk,ijk->ij", sv, sv)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            tt = np.clip(np.where(den > 0, np.einsum("ijk,ijk->ij", x - s0, sv) / den, 0.0), 0, 1)
+        d = np.linalg.norm(x - (s0 + tt[..., None] * sv), axis=2).min(axis=1)
+        ok = (dist[:, -1] > d + half) | (k >= len(samples))
+        out[todo[ok]] = d[ok]
+        todo = todo[~ok]
+        k = min(2 * k, len(samples))
+    return out
+
+
+def mean_spacing(points) -> float:
+    """Mean nearest-neighbour distance of a cloud (input units)."""
+    pts = np.ascontiguousarray(points, dtype=np.float64)
+    d, _ = KDTree(pts).query(pts, k=2)
+    return float(d[:, 1].mean())
+
+
+def _uniform_on_mesh(vertices, faces, n, rng):
+    normals, area = face_normals(vertices, faces)
+    fid = rng.choice(len(faces), size=n, p=area / area.sum())
+    r1, r2 = rng.random(n), rng.random(n)
+    s = np.sqrt(r1)
+    wa, wb, wc = 1 - s, s * (1 - r2), s * r2
+    tri = vertices[faces[fid]]
+    pts = wa[:, None] * tri[:, 0] + wb[:, None] * tri[:, 1] + wc[:, None] * tri[:, 2]
+    return pts, normals[fid], float(area.sum())
+
+
+def _poisson_on_mesh(vertices, faces, n, rng):
+    # dart throwing on a 6x uniform oversample; radius set for ~1.1 n survivors
+    # (a 6x oversample thinned this way covers ~0.4 of the area with disks of diameter r)
+    pts, nrm, area = _uniform_on_mesh(vertices, faces, 6 * n, rng)
+    r = math.sqrt(0.38 * 4 * area / (math.pi * 1.1 * n))
+    tree = KDTree(pts)
+    d2, nb = tree.query(pts, k=24, sqr_dists=True, distance_upper_bound=r)
+    nb = nb.astype(np.int64)
+    nb[~np.isfinite(d2)] = -1
+    keep = np.flatnonzero(poisson_thin(rng.permutation(len(pts)), nb, d2, r * r))
+    if keep.size > n:
+        keep = np.sort(rng.choice(keep, n, replace=False))
+    return pts[keep], nrm[keep]
+
+
+def sample_mesh(vertices, faces, n: int, *, angle: float = 30.0, noise: float = 0.0,
+                noise_model: str = "normal", outliers: float = 0.0, sampling: str = "poisson",
+                seed: int = 0) -> Sample:
+    """Sample about ``n`` points from a triangle mesh, with ground truth.
+
+    Parameters
+    ----------
+    vertices, faces : arrays
+        The mesh (see :func:`load_mesh`).
+    n : int
+        Number of samples.
+    angle : float, default 30
+        Dihedral angle (degrees) above which an edge is sharp.
+    noise : float, default 0
+        Gaussian noise standard deviation in mean spacings of the clean sample.
+    noise_model : {'normal', 'isotropic'}, default 'normal'
+        Noise along the face normal, or in all three directions.
+    outliers : float, default 0
+        Fraction of samples displaced uniformly within the bounding box.
+    sampling : {'poisson', 'uniform'}, default 'poisson'
+        'poisson': blue-noise (Poisson-disk) samples with the even spacing of
+        scanners and remeshed models (exactly ``n`` points, or slightly fewer
+        if the packing saturates); 'uniform': ``n`` i.i.d. samples uniform by
+        area, whose clumps make the mean nearest-neighbour distance about half
+        the typical spacing.
+    seed : int, default 0
+        Random seed (the sample is a pure function of its arguments).
+    """
+    if noise_model not in NOISE_MODELS:
+        raise ValueError(f"noise_model must be one of {NOISE_MODELS}, got {noise_model!r}")
+    if not 0 <= outliers <= 1:
+        raise ValueError(f"outliers must be a fraction in [0, 1], got {outliers}")
+    if sampling not in SAMPLINGS:
+        raise ValueError(f"sampling must be one of {SAMPLINGS}, got {sampling!r}")
+    vertices = np.asarray(vertices, dtype=np.float64)
+    faces = np.asarray(faces, dtype=np.int64)
+    rng = np.random.default_rng(seed)
+    if sampling == "uniform":
+        clean, nrm, _ = _uniform_on_mesh(vertices, faces, n, rng)
+    else:
+        clean, nrm = _poisson_on_mesh(vertices, faces, n, rng)
+    n = len(clean)
+    edges = sharp_edges(vertices, faces, angle)
+    dist = distance_to_segments(clean, vertices[edges[:, 0]], vertices[edges[:, 1]])
+    spacing = mean_spacing(clean)
+    pts = clean.copy()
+    if noise > 0:
+        sigma = noise * spacing
+        if noise_model == "normal":
+            pts += nrm * rng.normal(0.0, sigma, n)[:, None]
+        else:
+            pts += rng.normal(0.0, sigma, (n, 3))
+    if outliers > 0:
+        m = int(round(outliers * n))
+        pick = rng.choice(n, m, replace=False)
+        lo, hi = vertices.min(axis=0), vertices.max(axis=0)
+        pts[pick] = lo + rng.random((m, 3)) * (hi - lo)
+    return Sample(points=pts, normals=nrm, edge_distance=dist, spacing=spacing)
+
+
+def cube_mesh(size: float = 1.0):
+    """Axis-aligned cube [0, size]^3 as 8 vertices and 12 outward triangles."""
+    v = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], dtype=np.float64) * size
+    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    f = [(q[0], q[1], q[2]) for q in quads] + [(q[0], q[2], q[3]) for q in quads]
+    return v, np.array(f, dtype=np.int64)
+
+
+def box_cylinder_mesh(segments: int = 64, radius: float = 0.5, height: float = 0.6):
+    """A 2 x 2 x 1 box with a cylinder standing on its top face (closed CAD-like surface).
+
+    Sharp edges: the box's 12 edges, the cylinder's top rim and the concave
+    ring where it meets the box.  ``segments`` must be a multiple of 4.
+    """
+    if segments % 4:
+        raise ValueError(f"segments must be a multiple of 4, got {segments}")
+    th = 2 * np.pi * np.arange(segments) / segments + np.pi / 4
+    c, s = np.cos(th), np.sin(th)
+    sq = np.column_stack([c, s]) / np.maximum(np.abs(c), np.abs(s))[:, None]
+    verts = [[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]]
+    faces = [(0, 2, 1), (0, 3, 2)]
+    base = len(verts)
+    verts += [[x, y, 1.0] for x, y in sq]                      # square ring on top
+    ring = len(verts)
+    verts += [[radius * x, radius * y, 1.0] for x, y in zip(c, s)]  # circle on top
+    rim = len(verts)
+    verts += [[radius * x, radius * y, 1.0 + height] for x, y in zip(c, s)]
+    centre = len(verts)
+    verts.append([0.0, 0.0, 1.0 + height])
+    corner = {0: 2, segments // 4: 3, segments // 2: 0, 3 * segments // 4: 1}  # bottom corner below
+    for i in range(segments):
+        j = (i + 1) % segments
+        faces += [(base + i, ring + j, ring + i), (base + i, base + j, ring + j)]   # annulus
+        faces += [(ring + i, rim + j, rim + i), (ring + i, ring + j, rim + j)]      # cylinder side
+        faces += [(rim + i, rim + j, centre)]                                      # cap
+    # box sides: bottom corner k and top ring points between the corners
+    corners_top = sorted(corner)
+    for a_i, ci in enumerate(corners_top):
+        cj = corners_top[(a_i + 1) % 4]
+        bi, bj = corner[ci], corner[cj]
+        span = list(range(ci, cj + 1)) if cj > ci else list(range(ci, segments)) + [0]
+        for t in range(len(span) - 1):
+            faces.append((bi, base + span[t + 1] % segments, base + span[t]))
+        faces.append((bi, bj, base + span[-1] % segments))
+    return np.array(verts, dtype=np.float64), np.array(faces, dtype=np.int64)
+
+
+def generated_mesh(name: str):
+    """A generated CAD shape by name: 'cube' or 'box_cylinder'."""
+    if name == "cube":
+        return cube_mesh()
+    if name == "box_cylinder":
+        return box_cylinder_mesh()
+    raise ValueError(f"unknown generated shape {name!r}; use 'cube' or 'box_cylinder'")

@@ -1,0 +1,310 @@
+"""The paper's pipeline: growing PCA -> distance field -> bilateral filter -> threshold.
+
+Internally the cloud is processed in Morton order (for cache locality) and in
+chunks of query points (so the N x k_max neighbour table never exists); every
+output is returned in the caller's point order.
+"""
+from __future__ import annotations
+
+import time
+from contextlib import contextmanager
+
+import numpy as np
+
+from fastfeat.kernels.bilateral import bilateral
+from fastfeat.kernels.grow import grow
+from fastfeat.neighbors import NeighborSearch, table_rows
+from fastfeat.params import Parameters
+from fastfeat.result import DistanceField, FeatureResult
+from fastfeat.spatial import morton_order
+from fastfeat.threads import using_threads
+from fastfeat.validate import as_neighbor_table, as_points, as_values
+
+CHUNK = 32768  # query points per neighbour chunk: ~20 MB of rows at k_max = 64
+_RATIO_KIND = {"a/c": 0, "a/(a+b+c)": 1}
+
+
+class _Timer(dict):
+    @contextmanager
+    def stage(self, name):
+        w, c = time.perf_counter(), time.process_time()
+        try:
+            yield
+        finally:
+            ow, oc = self.get(name, (0.0, 0.0))
+            self[name] = (ow + time.perf_counter() - w, oc + time.process_time() - c)
+
+
+class _Grown:
+    """Growth outputs in processing order plus what the filter needs."""
+
+    def __init__(self, n, n_filter):
+        self.radius = np.empty(n, np.float64)
+        self.k_stop = np.empty(n, np.int32)
+        self.fired = np.empty(n, np.bool_)
+        self.normal = np.empty((n, 3), np.float64)
+        self.eig = np.empty((n, 3), np.float64)
+        self.nn_dist = np.empty(n, np.float64)
+        self.f_idx = np.empty((n, n_filter), np.int32)
+        self.f_cnt = np.empty(n, np.int64)
+
+
+def _prepare(points, params, neighbors, nn_ptr):
+    """Validated float64 points in processing order, the permutation, and a row source."""
+    pts = as_points(points, min_points=params.k_max + 1 if neighbors is None else params.k_min + 1)
+    n = pts.shape[0]
+    if neighbors is None:
+        perm = morton_order(pts)
+        spts = np.ascontiguousarray(pts[perm], dtype=np.float64)
+        search = NeighborSearch(spts)
+        return spts, perm, (lambda q, w: search.rows(q, w))
+    cand = as_neighbor_table(neighbors, n, nn_ptr)
+    spts = np.ascontiguousarray(pts, dtype=np.float64)
+    cache = {}
+
+    def rows(q, w):
+        if w not in cache:
+            cache[w] = table_rows(spts, cand, w)
+        idx, d2, cnt = cache[w]
+        return idx[q], d2[q], cnt[q]
+
+    idx, d2, cnt = rows(np.arange(n), max(params.k_max, params.filter_neighbors))
+    short = np.flatnonzero(cnt < params.k_min)
+    if short.size:
+        raise ValueError(f"neighbors: {short.size} row(s) have fewer than k_min={params.k_min} neighbours "
+                         f"besides the point itself (first: row {short[0]} has {cnt[short[0]]})")
+    return spts, None, rows
+
+
+def _grow_all(spts, rows, params, timer):
+    n = spts.shape[0]
+    nf = params.filter_neighbors
+    width = max(params.k_max, nf, 1)
+    g = _Grown(n, nf)
+    for start in range(0, n, CHUNK):
+        q = np.arange(start, min(n, start + CHUNK))
+        with timer.stage("neighbors"):
+            idx, d2, cnt = rows(q, width)
+        with timer.stage("grow"):
+            sl = slice(start, start + q.size)
+            grow(spts, q, idx, d2, cnt, params.k_min, params.k_max, params.k_step,
+                 float(params.ratio_threshold), _RATIO_KIND[params.ratio], params.center == "mean",
+                 float(params.derivative_weight), g.radius[sl], g.k_stop[sl], g.fired[sl],
+                 g.normal[sl], g.eig[sl])
+            g.nn_dist[sl] = np.sqrt(d2[:, 0])
+            g.f_idx[sl] = idx[:, :nf]
+            g.f_cnt[sl] = np.minimum(cnt, nf)
+    return g
+
+
+def _mean_spacing(nn_dist):
+    # summed in sorted order so the value does not depend on the point order
+    return float(np.sort(nn_dist).sum() / nn_dist.size)
+
+
+def _raw_distance(g, params):
+    h = g.radius.copy()
+    h[g.fired & (g.k_stop == params.k_min)] = 0.0
+    return h
+
+
+def _unpermute(perm, *arrays):
+    if perm is None:
+        return arrays
+    out = []
+    for a in arrays:
+        b = np.empty_like(a)
+        b[perm] = a
+        out.append(b)
+    return tuple(out)
+
+
+def _run_filter(spts, values, f_idx, f_cnt, sigma_spatial, sigma_range, alpha, iterations):
+    cur = np.array(values, dtype=np.float64)
+    nxt = np.empty_like(cur)
+    for _ in range(iterations):
+        bilateral(spts, cur, f_idx, f_cnt, sigma_spatial, sigma_range, alpha, nxt)
+        cur, nxt = nxt, cur
+    return cur
+
+
+def resolve_threshold(params: Parameters, spacing: float, max_distance: float) -> float:
+    """Absolute threshold Th (input units) for ``params.feature_threshold``.
+
+    ``threshold_unit`` 'spacing' multiplies by the mean spacing, 'relative' by
+    max(h), 'absolute' takes the value as is.
+    """
+    scale = {"spacing": spacing, "relative": max_distance, "absolute": 1.0}[params.threshold_unit]
+    return float(params.feature_threshold) * scale
+
+
+def distance_field(points, *, neighbors=None, nn_ptr=None, params: Parameters | None = None,
+                   threads: int | None = None, **kwargs) -> DistanceField:
+    """Per-point distance to the nearest feature, by growing PCA (paper Sec. 3).
+
+    Parameters
+    ----------
+    points : array_like, shape (N, 3)
+        Coordinates, float32 or float64, any layout; N >= k_max + 1.
+    neighbors : array_like, optional
+        Precomputed neighbours: an (N, k) index array, or with ``nn_ptr`` the
+        flat index array of a pgeof-style CSR table.  Rows are re-sorted by
+        distance; the point itself may be present (it is dropped).  Default:
+        exact kNN from pykdtree.
+    nn_ptr : array_like, optional
+        CSR row pointers (N + 1,) for ``neighbors``.
+    params : Parameters, optional
+        Base parameters; keyword arguments override single fields.
+    threads : int, optional
+        Threads (default: Numba's setting, i.e. ``NUMBA_NUM_THREADS``).
+    **kwargs
+        Any field of :class:`Parameters` (only the growth ones matter here).
+
+    Returns
+    -------
+    DistanceField
+    """
+    params = Parameters.from_kwargs(params, **kwargs)
+    with using_threads(threads):
+        spts, perm, rows = _prepare(points, params, neighbors, nn_ptr)
+        g = _grow_all(spts, rows, params, _Timer())
+    h = _raw_distance(g, params)
+    spacing = _mean_spacing(g.nn_dist)
+    h, radius, k_stop, fired, normal, eig = _unpermute(perm, h, g.radius, g.k_stop, g.fired, g.normal, g.eig)
+    return DistanceField(h, radius, k_stop, fired, normal, eig, spacing)
+
+
+def bilateral_filter(points, values, *, alpha: float = 0.5, sigma_spatial: float | None = None,
+                     sigma_range: float | None = None, n_neighbors: int = 16, iterations: int = 1,
+                     threads: int | None = None) -> np.ndarray:
+    """The paper's bilateral filter of a per-point scalar.
+
+    ``h'_j = (1 - alpha) h_j + alpha * sum_i g_s(|p_j - p_i|) g_r(|h_j - h_i|) h_i / sum_i g_s g_r``
+    over point j and its ``n_neighbors`` nearest neighbours.
+
+    Parameters
+    ----------
+    points : array_like, shape (N, 3)
+        Coordinates.
+    values : array_like, shape (N,)
+        Finite values to filter (e.g. ``distance_field(...).distance``).
+    alpha : float, default 0.5
+        Blend in [0, 1] between the input (0) and the weighted mean (1).
+    sigma_spatial : float, optional
+        Spatial standard deviation, input units.  Default: the mean
+        nearest-neighbour distance (as in the paper).
+    sigma_range : float, optional
+        Range standard deviation, in the units of ``values``.  Default: the
+        mean nearest-neighbour distance.
+    n_neighbors : int, default 16
+        Neighbours besides the point itself.
+    iterations : int, default 1
+        Passes of the filter.
+    threads : int, optional
+        Threads (default: Numba's setting).
+
+    Returns
+    -------
+    (N,) float64 ndarray
+        Filtered values, in the caller's point order.
+    """
+    pts = as_points(points, min_points=2)
+    vals = as_values(values, pts.shape[0])
+    p = Parameters(filter_alpha=alpha, filter_neighbors=n_neighbors, filter_iterations=iterations,
+                   k_min=3, k_max=max(3, min(n_neighbors, pts.shape[0] - 1)))
+    if n_neighbors >= pts.shape[0]:
+        raise ValueError(f"n_neighbors must be < N = {pts.shape[0]}, got {n_neighbors}")
+    for name, s in (("sigma_spatial", sigma_spatial), ("sigma_range", sigma_range)):
+        if s is not None and not (np.isfinite(s) and s > 0):
+            raise ValueError(f"{name} must be a positive finite number, got {s}")
+    with using_threads(threads):
+        perm = morton_order(pts)
+        spts = np.ascontiguousarray(pts[perm], dtype=np.float64)
+        idx, d2, cnt = NeighborSearch(spts).rows(np.arange(pts.shape[0]), max(n_neighbors, 1))
+        spacing = _mean_spacing(np.sqrt(d2[:, 0]))
+        ss = spacing if sigma_spatial is None else float(sigma_spatial)
+        sr = spacing if sigma_range is None else float(sigma_range)
+        if not (ss > 0 and sr > 0):
+            raise ValueError("the mean nearest-neighbour distance is 0 (all points coincide): "
+                             "give sigma_spatial and sigma_range explicitly")
+        out = _run_filter(spts, vals[perm], idx[:, :n_neighbors], np.minimum(cnt, n_neighbors), ss, sr,
+                          float(p.filter_alpha), p.filter_iterations)
+    return _unpermute(perm, out)[0]
+
+
+def extract_features(values, threshold: float = 0.0) -> np.ndarray:
+    """Feature mask ``values <= threshold`` (paper Sec. 3, last step).
+
+    Parameters
+    ----------
+    values : array_like, shape (N,)
+        Filtered distance function (input units).
+    threshold : float, default 0.0
+        Absolute threshold Th in the units of ``values`` (0 is the paper's
+        Fig. 4).  :func:`resolve_threshold` converts spacing/relative units.
+
+    Returns
+    -------
+    (N,) bool ndarray
+    """
+    vals = np.asarray(values)
+    if vals.ndim != 1 or vals.dtype.kind not in "fiu":
+        raise ValueError(f"values must be a 1-D real array, got shape {vals.shape} dtype {vals.dtype}")
+    if not np.isfinite(threshold):
+        raise ValueError(f"threshold must be finite, got {threshold}")
+    return vals <= threshold
+
+
+def detect(points, *, neighbors=None, nn_ptr=None, params: Parameters | None = None,
+           threads: int | None = None, **kwargs) -> FeatureResult:
+    """Detect sharp features: distance field, bilateral filter, threshold.
+
+    Parameters
+    ----------
+    points : array_like, shape (N, 3)
+        Coordinates, float32 or float64, C or Fortran order or a view; N >= k_max + 1.
+        Computation is in float64 relative to each query point.
+    neighbors, nn_ptr : array_like, optional
+        A precomputed neighbour table (see :func:`distance_field`).
+    params : Parameters, optional
+        Base parameters; keyword arguments override single fields.
+    threads : int, optional
+        Threads for every stage (default: Numba's setting, i.e. NUMBA_NUM_THREADS).
+        Results are bit-identical for any thread count.
+    **kwargs
+        Fields of :class:`Parameters`, e.g. ``k_max=48, feature_threshold=0.2,
+        threshold_unit="relative"``.
+
+    Returns
+    -------
+    FeatureResult
+        Arrays in the input's point order.
+    """
+    params = Parameters.from_kwargs(params, **kwargs)
+    timer = _Timer()
+    with using_threads(threads):
+        with timer.stage("order"):
+            spts, perm, rows = _prepare(points, params, neighbors, nn_ptr)
+        g = _grow_all(spts, rows, params, timer)
+        with timer.stage("filter"):
+            h = _raw_distance(g, params)
+            spacing = _mean_spacing(g.nn_dist)
+            max_h = float(g.radius.max()) if g.radius.size else 0.0
+            vals = h.copy()
+            if params.replace_zeros:
+                vals[h == 0.0] = -max_h
+            if params.filter_iterations and params.filter_neighbors and spacing > 0:
+                filtered = _run_filter(spts, vals, g.f_idx, g.f_cnt,
+                                       params.filter_sigma_spatial * spacing,
+                                       params.filter_sigma_range * spacing,
+                                       float(params.filter_alpha), params.filter_iterations)
+            else:
+                filtered = vals
+        with timer.stage("extract"):
+            th = resolve_threshold(params, spacing, max_h)
+            is_feature = extract_features(filtered, th)
+            h, filtered, is_feature, k_stop, normal, eig = _unpermute(
+                perm, h, filtered, is_feature, g.k_stop, g.normal, g.eig)
+    return FeatureResult(distance=h, filtered=filtered, is_feature=is_feature, k_stop=k_stop, normal=normal,
+                         eigenvalues=eig, params=params, spacing=spacing, max_distance=max_h, threshold=th,
+                         timings=dict(timer))

@@ -1,0 +1,104 @@
+"""k-nearest-neighbour rows: pykdtree candidates made exact and order-independent."""
+from __future__ import annotations
+
+import numpy as np
+from pykdtree.kdtree import KDTree
+
+from fastfeat.kernels.rows import prepare_rows
+from fastfeat.spatial import morton_order
+from fastfeat.threads import using_threads
+from fastfeat.validate import as_points
+
+# extra candidates asked of the tree so that distance ties at the last kept
+# neighbour can be ordered by coordinates without a second query
+_TIE_MARGIN = 4
+
+
+class NeighborSearch:
+    """Sorted kNN rows of a cloud, exact in float64 and independent of point order.
+
+    The tree is built once; :meth:`rows` answers any subset of query points.
+    Rows exclude the query point itself and are sorted by ``(d2, x, y, z)``.
+    """
+
+    def __init__(self, points: np.ndarray, leafsize: int = 16):
+        self.points = points
+        self.n = points.shape[0]
+        self.tree = KDTree(points, leafsize=leafsize)
+
+    def rows(self, query: np.ndarray, width: int):
+        """Neighbour rows of ``query`` (indices into the cloud), ``width`` wide.
+
+        Returns ``(idx int32 (m, width), d2 float64 (m, width), count int64 (m,))``.
+        """
+        m = query.shape[0]
+        idx = np.empty((m, width), dtype=np.int32)
+        d2 = np.empty((m, width), dtype=np.float64)
+        count = np.empty(m, dtype=np.int64)
+        todo = np.arange(m)
+        kq = min(self.n, width + 1 + _TIE_MARGIN)
+        while todo.size:
+            qpts = self.points[query[todo]]
+            _, cand = self.tree.query(qpts, k=kq, sqr_dists=True)
+            cand = cand.reshape(todo.size, kq).astype(np.int64)
+            cand[cand >= self.n] = -1
+            o_idx = np.empty((todo.size, width), dtype=np.int32)
+            o_d2 = np.empty((todo.size, width), dtype=np.float64)
+            o_cnt = np.empty(todo.size, dtype=np.int64)
+            o_open = np.empty(todo.size, dtype=np.bool_)
+            prepare_rows(self.points, query[todo], cand, width, kq >= self.n, o_idx, o_d2, o_cnt, o_open)
+            done = ~o_open
+            idx[todo[done]] = o_idx[done]
+            d2[todo[done]] = o_d2[done]
+            count[todo[done]] = o_cnt[done]
+            todo = todo[o_open]
+            kq = min(self.n, 2 * kq)
+        return idx, d2, count
+
+
+def table_rows(points: np.ndarray, cand: np.ndarray, width: int):
+    """Sort user-supplied candidate rows like :meth:`NeighborSearch.rows` (no re-query)."""
+    n = points.shape[0]
+    idx = np.empty((n, width), dtype=np.int32)
+    d2 = np.empty((n, width), dtype=np.float64)
+    count = np.empty(n, dtype=np.int64)
+    open_ = np.empty(n, dtype=np.bool_)
+    prepare_rows(points, np.arange(n), cand, width, True, idx, d2, count, open_)
+    return idx, d2, count
+
+
+def neighbors(points, k: int, *, threads: int | None = None):
+    """Sorted k nearest neighbours of every point, the point itself excluded.
+
+    Parameters
+    ----------
+    points : array_like, shape (N, 3)
+        Coordinates (float32 or float64, any layout).
+    k : int
+        Neighbours per point, ``1 <= k < N``.
+    threads : int, optional
+        Threads for the query (default: Numba's current setting).
+
+    Returns
+    -------
+    indices : (N, k) int64 ndarray
+        Neighbour indices, nearest first.  Equal distances are ordered by the
+        neighbours' coordinates (x, then y, then z), so the table does not
+        depend on the input's point order.
+    distances : (N, k) float64 ndarray
+        Euclidean distances in the input's units, computed in float64.
+    """
+    pts = as_points(points)
+    if isinstance(k, bool) or not isinstance(k, (int, np.integer)):
+        raise TypeError(f"k must be an integer, got {type(k).__name__}")
+    if not 1 <= k < pts.shape[0]:
+        raise ValueError(f"k must be in [1, N-1] = [1, {pts.shape[0] - 1}], got {k}")
+    with using_threads(threads):
+        perm = morton_order(pts)
+        spts = np.ascontiguousarray(pts[perm], dtype=np.float64)
+        idx, d2, _ = NeighborSearch(spts).rows(np.arange(pts.shape[0]), int(k))
+    out_idx = np.empty((pts.shape[0], k), dtype=np.int64)
+    out_d = np.empty((pts.shape[0], k), dtype=np.float64)
+    out_idx[perm] = perm[idx]
+    out_d[perm] = np.sqrt(d2)
+    return out_idx, out_d

@@ -1,0 +1,132 @@
+"""The one parameter object that travels through every stage.
+
+All lengths are in units of the cloud's mean nearest-neighbour spacing unless
+the name says otherwise, so every default is invariant to the cloud's scale
+and position.  The command line derives its flags from the field metadata
+here, and README's parameter table is generated from it too.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import numbers
+from dataclasses import dataclass, field
+
+METHODS = ("paper",)
+RATIOS = ("a/c", "a/(a+b+c)")
+CENTERS = ("point", "mean")
+THRESHOLD_UNITS = ("spacing", "relative", "absolute")
+
+
+def _p(default, help, paper="", choices=None):
+    return field(default=default, metadata={"help": help, "paper": paper, "choices": choices})
+
+
+@dataclass(frozen=True)
+class Parameters:
+    """Parameters of the feature detector (validated on construction).
+
+    Every field is documented in its metadata (``help``) and in README's
+    parameter table; ``Parameters.describe()`` lists them.  Lengths are in
+    mean nearest-neighbour spacings (the paper's spatial sigma) unless stated.
+    """
+
+    method: str = _p("paper", "detector: 'paper' is Sec. 3 of the paper exactly", choices=METHODS)
+    # k_min 4..10 score the same on clean Poisson-disk samples (F1 0.94 fandisk, 0.97 cube);
+    # 8 keeps the first neighbourhood large enough that sampling noise rarely fires it
+    k_min: int = _p(8, "smallest neighbourhood size tested (neighbours, excluding the point); "
+                       "a point whose ratio already exceeds T here is on a feature (h = 0)",
+                    "Sec. 3, first k")
+    k_max: int = _p(64, "largest neighbourhood size; growth stops here anyway", "Sec. 3, 'terminates anyway'")
+    k_step: int = _p(1, "test every k_step-th size (the covariance still grows one neighbour at a time)")
+    ratio_threshold: float = _p(0.1, "T: growth stops at the first k where the ratio exceeds T",
+                                "Sec. 3, T_a/c = 0.1")
+    ratio: str = _p("a/c", "flatness ratio of eigenvalues a<=b<=c: 'a/c' (paper) or 'a/(a+b+c)' (Pauly et al.)",
+                    "Sec. 3", choices=RATIOS)
+    center: str = _p("point", "covariance about the point itself ('point', Eq. 1) or the neighbourhood mean ('mean')",
+                     "Eq. 1", choices=CENTERS)
+    derivative_weight: float = _p(0.0, "alpha of the criterion f + alpha*f' (f' per neighbour, backward difference); "
+                                       "0 = off", "Sec. 3, Fig. 1")
+    replace_zeros: bool = _p(True, "replace h = 0 by -max(h) before filtering", "Sec. 3")
+    # alpha 0.5 beat 1.0 by 0.003-0.01 F1 on every model (benchmarks/tune_defaults.py)
+    filter_alpha: float = _p(0.5, "bilateral blend alpha between h (0) and its weighted mean (1)", "Sec. 3, h'_j")
+    filter_sigma_spatial: float = _p(1.0, "spatial sigma of the bilateral filter, in mean spacings "
+                                          "(1.0 = the paper's mean nearest-neighbour distance)", "Sec. 3, g_a")
+    # the paper's 0.01 is absolute (unit-size models); 1 spacing is its scale-free analogue and
+    # scored within 0.002 F1 of 3 spacings
+    filter_sigma_range: float = _p(1.0, "range sigma of the bilateral filter, in mean spacings", "Sec. 3, g_b")
+    filter_neighbors: int = _p(16, "neighbours (besides the point) in the bilateral filter", "Sec. 3, n")
+    filter_iterations: int = _p(1, "bilateral filter passes; 0 = no filtering")
+    # best-F1 threshold against "within 2 spacings of a sharp edge" was 3.25 spacings on all six
+    # test models (h overshoots the true distance: the ball must reach well past the edge)
+    feature_threshold: float = _p(3.25, "Th: a point is a feature when its filtered h <= Th", "Sec. 3, Th")
+    threshold_unit: str = _p("spacing", "unit of Th: 'spacing' (mean spacings), 'relative' (fraction of max h, "
+                                        "as in the paper's figures) or 'absolute' (input units)",
+                             "Fig. 3", choices=THRESHOLD_UNITS)
+
+    def __post_init__(self):
+        _check_int("k_min", self.k_min, 3)
+        _check_int("k_max", self.k_max, 3)
+        if self.k_max < self.k_min:
+            raise ValueError(f"k_max must be >= k_min, got k_max={self.k_max} < k_min={self.k_min}")
+        _check_int("k_step", self.k_step, 1)
+        _check_int("filter_neighbors", self.filter_neighbors, 0)
+        _check_int("filter_iterations", self.filter_iterations, 0)
+        _check_real("ratio_threshold", self.ratio_threshold, 0.0, 1.0, low_open=True)
+        _check_real("derivative_weight", self.derivative_weight, 0.0, math.inf)
+        _check_real("filter_alpha", self.filter_alpha, 0.0, 1.0)
+        _check_real("filter_sigma_spatial", self.filter_sigma_spatial, 0.0, math.inf, low_open=True)
+        _check_real("filter_sigma_range", self.filter_sigma_range, 0.0, math.inf, low_open=True)
+        _check_real("feature_threshold", self.feature_threshold, -math.inf, math.inf)
+        if not isinstance(self.replace_zeros, (bool,)) and not _is_np_bool(self.replace_zeros):
+            raise TypeError(f"replace_zeros must be a bool, got {type(self.replace_zeros).__name__}")
+        for name in ("method", "ratio", "center", "threshold_unit"):
+            allowed = self.__dataclass_fields__[name].metadata["choices"]
+            value = getattr(self, name)
+            if value not in allowed:
+                raise ValueError(f"{name} must be one of {', '.join(map(repr, allowed))}; got {value!r}")
+
+    # -- helpers -------------------------------------------------------------
+    @classmethod
+    def from_kwargs(cls, params: "Parameters | None" = None, **kwargs) -> "Parameters":
+        """Build from an optional base object and keyword overrides, naming unknown keys."""
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(kwargs) - names)
+        if unknown:
+            raise TypeError(f"unknown parameter(s) {', '.join(unknown)}; valid: {', '.join(sorted(names))}")
+        if params is None:
+            return cls(**kwargs)
+        if not isinstance(params, cls):
+            raise TypeError(f"params must be a fastfeat.Parameters, got {type(params).__name__}")
+        return dataclasses.replace(params, **kwargs) if kwargs else params
+
+    def to_dict(self) -> dict:
+        """Plain dict of every field (JSON-serialisable)."""
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def describe(cls) -> list[tuple[str, object, str, str]]:
+        """``(name, default, help, paper reference)`` for every field, in order."""
+        return [(f.name, f.default, f.metadata["help"], f.metadata["paper"]) for f in dataclasses.fields(cls)]
+
+
+def _is_np_bool(v):
+    return type(v).__name__ == "bool_"
+
+
+def _check_int(name, value, low):
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise TypeError(f"{name} must be an integer, got {type(value).__name__} {value!r}")
+    if value < low:
+        raise ValueError(f"{name} must be >= {low}, got {value}")
+
+
+def _check_real(name, value, low, high, low_open=False):
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name} must be a real number, got {type(value).__name__} {value!r}")
+    if not math.isfinite(value):
+        raise ValueError(f"{name} must be finite, got {value}")
+    ok = (value > low if low_open else value >= low) and value <= high
+    if not ok:
+        lo = "(" if low_open else "["
+        raise ValueError(f"{name} must be in {lo}{low}, {high}], got {value}")

@@ -1,0 +1,101 @@
+"""The result of :func:`fastfeat.detect`: named arrays in the caller's point order."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from fastfeat.params import Parameters
+
+
+@dataclass(frozen=True)
+class DistanceField:
+    """Output of :func:`fastfeat.distance_field` (arrays in the caller's point order).
+
+    Attributes
+    ----------
+    distance : (N,) float64
+        Raw h: radius of the stopping neighbourhood (input units); 0 where the
+        ratio test fired at ``k_min`` (the point is on a feature).
+    radius : (N,) float64
+        Radius of the stopping neighbourhood, also where ``distance`` is 0.
+    k_stop : (N,) int32
+        Neighbourhood size at which the test fired, or the largest size tried.
+    fired : (N,) bool
+        Whether the ratio test fired at all (False: growth ran to ``k_max``).
+    normal : (N, 3) float64
+        Unit eigenvector of the smallest eigenvalue at the stopping size.
+    eigenvalues : (N, 3) float64
+        ``a <= b <= c`` of the stopping neighbourhood's moment matrix (input units squared).
+    spacing : float
+        Mean nearest-neighbour distance of the cloud (input units).
+    """
+
+    distance: np.ndarray
+    radius: np.ndarray
+    k_stop: np.ndarray
+    fired: np.ndarray
+    normal: np.ndarray
+    eigenvalues: np.ndarray
+    spacing: float
+
+
+@dataclass(frozen=True)
+class FeatureResult:
+    """Output of :func:`fastfeat.detect` (arrays in the caller's point order).
+
+    Attributes
+    ----------
+    distance : (N,) float64
+        Raw h, the distance to the nearest feature (input units); see
+        :class:`DistanceField`.
+    filtered : (N,) float64
+        h after the −max(h) replacement and the bilateral filter (input units).
+    is_feature : (N,) bool
+        ``filtered <= threshold``.
+    k_stop : (N,) int32
+        Stopping neighbourhood size.
+    normal : (N, 3) float64
+        Unit normal (smallest-eigenvalue eigenvector) at the stopping size.
+    eigenvalues : (N, 3) float64
+        Eigenvalues at the stopping size.
+    params : Parameters
+        Parameters used.
+    spacing : float
+        Mean nearest-neighbour distance (input units).
+    max_distance : float
+        max(h), the value used for the −max replacement and relative thresholds.
+    threshold : float
+        The absolute threshold Th applied to ``filtered`` (input units).
+    timings : dict
+        ``{stage: (wall seconds, cpu seconds)}``.
+    """
+
+    distance: np.ndarray
+    filtered: np.ndarray
+    is_feature: np.ndarray
+    k_stop: np.ndarray
+    normal: np.ndarray
+    eigenvalues: np.ndarray
+    params: Parameters
+    spacing: float
+    max_distance: float
+    threshold: float
+    timings: dict = field(default_factory=dict, compare=False)
+
+    @property
+    def n_features(self) -> int:
+        """Number of points flagged as features."""
+        return int(np.count_nonzero(self.is_feature))
+
+    def fields(self) -> dict:
+        """The per-point outputs under the names used in every file format."""
+        return {
+            "feature_distance": self.distance,
+            "feature_distance_filtered": self.filtered,
+            "is_feature": self.is_feature,
+            "k_stop": self.k_stop,
+            "nx": self.normal[:, 0],
+            "ny": self.normal[:, 1],
+            "nz": self.normal[:, 2],
+        }

@@ -1,0 +1,237 @@
+"""Closed-form eigen-analysis of symmetric 3x3 matrices.
+
+A matrix is passed as its six unique entries ``m00, m01, m02, m11, m12, m22``.
+Everything is scaled by the largest absolute entry first, so matrices from
+1e-30 to 1e30 in size neither underflow nor overflow.
+"""
+import math
+
+from numba import njit
+
+_TWO_PI_3 = 2.0 * math.pi / 3.0
+
+
+@njit(cache=True)
+def _trig_eigvals(a00, a01, a02, a11, a12, a22):
+    """Trigonometric (Smith 1961) eigenvalues of a matrix with entries of order 1.
+
+    Accurate to ~1e-16 for well-separated eigenvalues, but only ~1e-8 next to
+    a double eigenvalue (acos is ill-conditioned at +-1): see eigvalsh3.
+    """
+    q = (a00 + a11 + a22) / 3.0
+    d0 = a00 - q
+    d1 = a11 - q
+    d2 = a22 - q
+    p1 = a01 * a01 + a02 * a02 + a12 * a12
+    p2 = d0 * d0 + d1 * d1 + d2 * d2 + 2.0 * p1
+    if p2 <= 0.0:
+        return q, q, q
+    p = math.sqrt(p2 / 6.0)
+    ip = 1.0 / p
+    b00 = d0 * ip
+    b11 = d1 * ip
+    b22 = d2 * ip
+    b01 = a01 * ip
+    b02 = a02 * ip
+    b12 = a12 * ip
+    r = 0.5 * (b00 * (b11 * b22 - b12 * b12)
+               - b01 * (b01 * b22 - b12 * b02)
+               + b02 * (b01 * b12 - b11 * b02))
+    if r <= -1.0:
+        phi = math.pi / 3.0
+    elif r >= 1.0:
+        phi = 0.0
+    else:
+        phi = math.acos(r) / 3.0
+    c = q + 2.0 * p * math.cos(phi)
+    a = q + 2.0 * p * math.cos(phi + _TWO_PI_3)
+    b = 3.0 * q - a - c
+    return a, b, c
+
+
+@njit(cache=True)
+def _quad(a00, a01, a02, a11, a12, a22, ux, uy, uz, vx, vy, vz):
+    # u^T M v for symmetric M
+    mx = a00 * vx + a01 * vy + a02 * vz
+    my = a01 * vx + a11 * vy + a12 * vz
+    mz = a02 * vx + a12 * vy + a22 * vz
+    return ux * mx + uy * my + uz * mz
+
+
+@njit(cache=True)
+def eigvalsh3(m00, m01, m02, m11, m12, m22):
+    """Eigenvalues ``a <= b <= c`` of a symmetric 3x3 matrix, in closed form.
+
+    The trigonometric formula locates the eigenvalue farthest from the other
+    two; its eigenvector (well conditioned, since it is isolated) deflates the
+    matrix to a 2x2 block whose eigenvalues have a cancellation-free closed
+    form.  Absolute error ~1e-15 times the largest |eigenvalue|, also for
+    repeated eigenvalues and rank 0/1/2 matrices, where the plain
+    trigonometric form loses half the digits.  Entries are scaled by the
+    largest magnitude first, so any finite scale works.
+    """
+    scale = max(abs(m00), abs(m01), abs(m02), abs(m11), abs(m12), abs(m22))
+    if not (scale > 0.0) or not math.isfinite(scale):
+        if scale == 0.0:
+            return 0.0, 0.0, 0.0
+        return math.nan, math.nan, math.nan
+    inv = 1.0 / scale
+    a00 = m00 * inv
+    a01 = m01 * inv
+    a02 = m02 * inv
+    a11 = m11 * inv
+    a12 = m12 * inv
+    a22 = m22 * inv
+    a, b, c = _trig_eigvals(a00, a01, a02, a11, a12, a22)
+    if c - a <= 0.0:
+        return a * scale, a * scale, a * scale
+    lam = c if (c - b) >= (b - a) else a
+    vx, vy, vz = _nullvec(a00 - lam, a01, a02, a11 - lam, a12, a22 - lam)
+    # orthonormal basis (u, w) of the plane orthogonal to v
+    ax, ay, az = abs(vx), abs(vy), abs(vz)
+    if ax <= ay and ax <= az:
+        ux, uy, uz = 0.0, -vz, vy
+    elif ay <= az:
+        ux, uy, uz = vz, 0.0, -vx
+    else:
+        ux, uy, uz = -vy, vx, 0.0
+    s = 1.0 / math.sqrt(ux * ux + uy * uy + uz * uz)
+    ux *= s
+    uy *= s
+    uz *= s
+    wx = vy * uz - vz * uy
+    wy = vz * ux - vx * uz
+    wz = vx * uy - vy * ux
+    iso = _quad(a00, a01, a02, a11, a12, a22, vx, vy, vz, vx, vy, vz)
+    p11 = _quad(a00, a01, a02, a11, a12, a22, ux, uy, uz, ux, uy, uz)
+    p22 = _quad(a00, a01, a02, a11, a12, a22, wx, wy, wz, wx, wy, wz)
+    p12 = _quad(a00, a01, a02, a11, a12, a22, ux, uy, uz, wx, wy, wz)
+    mid = 0.5 * (p11 + p22)
+    half = 0.5 * (p11 - p22)
+    rad = math.sqrt(half * half + p12 * p12)
+    lo = mid - rad
+    hi = mid + rad
+    if lam == c:
+        a, b, c = lo, hi, iso
+    else:
+        a, b, c = iso, lo, hi
+    # sort (the isolated value can cross a neighbour only by rounding)
+    if b < a:
+        a, b = b, a
+    if c < b:
+        b, c = c, b
+        if b < a:
+            a, b = b, a
+    return a * scale, b * scale, c * scale
+
+
+@njit(cache=True)
+def _nullvec(r00, r01, r02, r11, r12, r22):
+    """Unit vector spanning (as far as possible) the null space of symmetric R.
+
+    Largest cross product of two rows; where R has rank <= 1, a deterministic
+    unit vector orthogonal to its largest row (or e_z for R = 0).
+    """
+    c0x = r01 * r12 - r02 * r11
+    c0y = r02 * r01 - r00 * r12
+    c0z = r00 * r11 - r01 * r01
+    c1x = r01 * r22 - r02 * r12
+    c1y = r02 * r02 - r00 * r22
+    c1z = r00 * r12 - r01 * r02
+    c2x = r11 * r22 - r12 * r12
+    c2y = r12 * r02 - r01 * r22
+    c2z = r01 * r12 - r11 * r02
+    n0 = c0x * c0x + c0y * c0y + c0z * c0z
+    n1 = c1x * c1x + c1y * c1y + c1z * c1z
+    n2 = c2x * c2x + c2y * c2y + c2z * c2z
+    best = max(n0, n1, n2)
+    if best > 1e-24:
+        if n0 == best:
+            x, y, z, nn = c0x, c0y, c0z, n0
+        elif n1 == best:
+            x, y, z, nn = c1x, c1y, c1z, n1
+        else:
+            x, y, z, nn = c2x, c2y, c2z, n2
+    else:
+        q0 = r00 * r00 + r01 * r01 + r02 * r02
+        q1 = r01 * r01 + r11 * r11 + r12 * r12
+        q2 = r02 * r02 + r12 * r12 + r22 * r22
+        if max(q0, q1, q2) <= 1e-24:
+            return 0.0, 0.0, 1.0
+        if q0 >= q1 and q0 >= q2:
+            ux, uy, uz = r00, r01, r02
+        elif q1 >= q2:
+            ux, uy, uz = r01, r11, r12
+        else:
+            ux, uy, uz = r02, r12, r22
+        ax, ay, az = abs(ux), abs(uy), abs(uz)
+        if ax <= ay and ax <= az:
+            x, y, z = 0.0, -uz, uy
+        elif ay <= az:
+            x, y, z = uz, 0.0, -ux
+        else:
+            x, y, z = -uy, ux, 0.0
+        nn = x * x + y * y + z * z
+    s = 1.0 / math.sqrt(nn)
+    return x * s, y * s, z * s
+
+
+@njit(cache=True)
+def smallest_eigvec3(m00, m01, m02, m11, m12, m22, lam):
+    """Unit eigenvector of eigenvalue ``lam`` (the smallest) of a symmetric 3x3 matrix.
+
+    Uses the largest cross product of two rows of ``M - lam*I``.  Where the
+    eigenspace is not one-dimensional (rank <= 1 of ``M - lam*I``), a
+    deterministic unit vector of the eigenspace is returned.  The sign is fixed:
+    the first non-zero of (z, y, x) components is positive.
+    """
+    scale = max(abs(m00), abs(m01), abs(m02), abs(m11), abs(m12), abs(m22))
+    if not (scale > 0.0) or not math.isfinite(scale):
+        return 0.0, 0.0, 1.0
+    inv = 1.0 / scale
+    l = lam * inv
+    x, y, z = _nullvec(m00 * inv - l, m01 * inv, m02 * inv, m11 * inv - l, m12 * inv, m22 * inv - l)
+    if z < 0.0 or (z == 0.0 and (y < 0.0 or (y == 0.0 and x < 0.0))):
+        x, y, z = -x, -y, -z
+    return x, y, z
+
+
+@njit(cache=True)
+def ratio_from_eigvals(a, b, c, kind):
+    """Flatness ratio of eigenvalues ``a <= b <= c``.
+
+    ``kind`` 0: ``a / c`` (the paper); 1: ``a / (a + b + c)`` (Pauly et al.).
+    A zero denominator (no spread at all) gives 0: such a neighbourhood is
+    treated as flat.  Negative rounding noise in ``a`` is clipped to 0.
+    """
+    if a < 0.0:
+        a = 0.0
+    if kind == 0:
+        den = c
+    else:
+        den = a + b + c
+    if den <= 0.0:
+        return 0.0
+    return a / den
+
+
+@njit(cache=True)
+def ratio_at_most(m00, m01, m02, m11, m12, m22, threshold, kind):
+    """Cheap proof that the flatness ratio is at most ``threshold``.
+
+    Returns True only when the matrix invariants (trace, sum of principal
+    minors, determinant) prove ``ratio <= threshold``; False means "unknown,
+    solve".  With ``m2/det = 1/a + 1/b + 1/c <= 3/a`` the smallest eigenvalue
+    obeys ``a <= A = 3 det / m2``; with ``c >= (tr - a) / 2``,
+    ``a/c <= 2A / (tr - A)``; and ``a/(a+b+c) <= A / tr``.  A relative margin
+    of 1e-9 covers rounding, so the answer never contradicts a full solve.
+    """
+    tr = m00 + m11 + m22
+    m2 = (m00 * m11 - m01 * m01) + (m00 * m22 - m02 * m02) + (m11 * m22 - m12 * m12)
+    det = (m00 * (m11 * m22 - m12 * m12)
+           - m01 * (m01 * m22 - m12 * m02)
+           + m02 * (m01 * m12 - m11 * m02))
+    rhs = threshold * tr * m2 * (1.0 - 1e-9)
+    if kind == 0:
+        return 3.0 * det * (2.0 + threshold) <= rhs
+    return 3.0 * det <= rhs

@@ -1,0 +1,133 @@
+"""The growing-neighbourhood PCA of the paper (Sec. 3), one pass per point.
+
+For every query point the 3x3 moment sums of its sorted neighbours are
+accumulated one neighbour at a time (a rank-one add each).  At every tested
+size k the flatness ratio is compared with the threshold; the first k where it
+is exceeded stops the growth.  Most tests are settled by
+:func:`ratio_at_most` from the matrix invariants alone; the closed-form
+eigenvalues are computed only when that bound cannot decide.
+"""
+import numpy as np
+from numba import njit, prange
+
+from .eig3 import eigvalsh3, ratio_at_most, ratio_from_eigvals, smallest_eigvec3
+
+
+@njit(cache=True)
+def _centered(s00, s01, s02, s11, s12, s22, sx, sy, sz, k, center_mean):
+    if not center_mean:
+        return s00, s01, s02, s11, s12, s22
+    ik = 1.0 / k
+    return (s00 - sx * sx * ik, s01 - sx * sy * ik, s02 - sx * sz * ik,
+            s11 - sy * sy * ik, s12 - sy * sz * ik, s22 - sz * sz * ik)
+
+
+@njit(parallel=True, cache=True)
+def grow(pts, query, nbr, d2, count, k_min, k_max, k_step, threshold, kind,
+         center_mean, deriv_weight, out_radius, out_kstop, out_fired,
+         out_normal, out_eig):
+    """Grow each query's neighbourhood until the flatness ratio exceeds ``threshold``.
+
+    Parameters
+    ----------
+    pts : (N, 3) float array
+        Points; neighbour indices refer to it.
+    query : (m,) int array
+        Query point of each row.
+    nbr, d2 : (m, W) arrays
+        Sorted neighbour indices (self excluded) and squared distances.
+    count : (m,) int array
+        Valid neighbours per row; the largest size tried is ``min(k_max, count)``.
+    k_min, k_max, k_step : int
+        Sizes tested: ``k_min, k_min + k_step, ...`` and always the last size.
+    threshold : float
+        Ratio threshold T; the test fires when ``f(k) + w * f'(k) > T``.
+    kind : int
+        0 for ``a/c``, 1 for ``a/(a+b+c)``.
+    center_mean : bool
+        Covariance about the neighbourhood mean instead of the query point.
+    deriv_weight : float
+        Weight ``w`` of the backward-difference derivative ``f'(k)`` (per
+        neighbour); 0 disables it.  ``f'`` at the first tested size is 0.
+    out_radius : (m,) float64
+        Distance to the farthest neighbour of the stopping neighbourhood.
+    out_kstop : (m,) int32
+        Stopping size (the last size tried when the test never fired).
+    out_fired : (m,) bool
+        Whether the test fired at all.
+    out_normal : (m, 3) float64
+        Unit eigenvector of the smallest eigenvalue at the stopping size.
+    out_eig : (m, 3) float64
+        Eigenvalues ``a <= b <= c`` at the stopping size (unnormalised sums).
+    """
+    m = query.shape[0]
+    for r in prange(m):
+        q = query[r]
+        px = np.float64(pts[q, 0])
+        py = np.float64(pts[q, 1])
+        pz = np.float64(pts[q, 2])
+        kmax = min(k_max, count[r])
+        s00 = 0.0
+        s01 = 0.0
+        s02 = 0.0
+        s11 = 0.0
+        s12 = 0.0
+        s22 = 0.0
+        sx = 0.0
+        sy = 0.0
+        sz = 0.0
+        next_k = k_min
+        f_prev = 0.0
+        k_prev = 0
+        stop = kmax
+        fired = False
+        for j in range(kmax):
+            c = nbr[r, j]
+            dx = np.float64(pts[c, 0]) - px
+            dy = np.float64(pts[c, 1]) - py
+            dz = np.float64(pts[c, 2]) - pz
+            s00 += dx * dx
+            s01 += dx * dy
+            s02 += dx * dz
+            s11 += dy * dy
+            s12 += dy * dz
+            s22 += dz * dz
+            sx += dx
+            sy += dy
+            sz += dz
+            k = j + 1
+            if k != next_k and k != kmax:
+                continue
+            next_k += k_step
+            m00, m01, m02, m11, m12, m22 = _centered(
+                s00, s01, s02, s11, s12, s22, sx, sy, sz, k, center_mean)
+            if deriv_weight == 0.0:
+                if ratio_at_most(m00, m01, m02, m11, m12, m22, threshold, kind):
+                    continue
+                a, b, cc = eigvalsh3(m00, m01, m02, m11, m12, m22)
+                score = ratio_from_eigvals(a, b, cc, kind)
+            else:
+                a, b, cc = eigvalsh3(m00, m01, m02, m11, m12, m22)
+                f = ratio_from_eigvals(a, b, cc, kind)
+                score = f
+                if k_prev > 0:
+                    score = f + deriv_weight * (f - f_prev) / (k - k_prev)
+                f_prev = f
+                k_prev = k
+            if score > threshold:
+                stop = k
+                fired = True
+                break
+        m00, m01, m02, m11, m12, m22 = _centered(
+            s00, s01, s02, s11, s12, s22, sx, sy, sz, stop, center_mean)
+        a, b, cc = eigvalsh3(m00, m01, m02, m11, m12, m22)
+        nx, ny, nz = smallest_eigvec3(m00, m01, m02, m11, m12, m22, a)
+        out_radius[r] = np.sqrt(d2[r, stop - 1])
+        out_kstop[r] = stop
+        out_fired[r] = fired
+        out_normal[r, 0] = nx
+        out_normal[r, 1] = ny
+        out_normal[r, 2] = nz
+        out_eig[r, 0] = a
+        out_eig[r, 1] = b
+        out_eig[r, 2] = cc

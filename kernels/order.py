@@ -1,0 +1,39 @@
+"""Spatial ordering: Morton (Z-order) codes of 3-D points."""
+import numpy as np
+from numba import njit, prange
+
+
+@njit(cache=True)
+def _spread21(v):
+    # interleave the low 21 bits of v with two zero bits between each
+    v = v & 0x1FFFFF
+    v = (v | (v << 32)) & 0x1F00000000FFFF
+    v = (v | (v << 16)) & 0x1F0000FF0000FF
+    v = (v | (v << 8)) & 0x100F00F00F00F00F
+    v = (v | (v << 4)) & 0x10C30C30C30C30C3
+    v = (v | (v << 2)) & 0x1249249249249249
+    return v
+
+
+@njit(parallel=True, cache=True)
+def morton_codes(points, lo, cell):
+    """63-bit Morton codes of ``points`` on a 2**21 grid starting at ``lo``.
+
+    ``cell`` is the grid step (same units as the points); coordinates are
+    clamped into the grid.
+    """
+    n = points.shape[0]
+    out = np.empty(n, dtype=np.uint64)
+    inv = 1.0 / cell
+    top = (1 << 21) - 1
+    for i in prange(n):
+        code = np.uint64(0)
+        for d in range(3):
+            g = int((np.float64(points[i, d]) - lo[d]) * inv)
+            if g < 0:
+                g = 0
+            elif g > top:
+                g = top
+            code |= np.uint64(_spread21(np.uint64(g))) << np.uint64(d)
+        out[i] = code
+    return out

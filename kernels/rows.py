@@ -1,0 +1,95 @@
+"""Neighbour rows: exact float64 distances and an order-independent tie-break.
+
+A kd-tree returns each query's candidates roughly sorted.  These kernels
+recompute squared distances in float64 relative to the query point, drop the
+query point itself, and sort every row by the key ``(d2, x, y, z)`` of the
+neighbour.  Equal-distance neighbours are thus ordered by their coordinates,
+never by their index, so results do not depend on the input's point order.
+"""
+import numpy as np
+from numba import njit, prange
+
+
+@njit(cache=True)
+def _key_less(d2a, pa, d2b, pb, pts):
+    if d2a != d2b:
+        return d2a < d2b
+    for c in range(3):
+        xa = pts[pa, c]
+        xb = pts[pb, c]
+        if xa != xb:
+            return xa < xb
+    return False
+
+
+@njit(parallel=True, cache=True)
+def prepare_rows(pts, query, cand, width, exhaustive, out_idx, out_d2, out_count, out_open):
+    """Clean, sort and truncate candidate rows.
+
+    Parameters
+    ----------
+    pts : (N, 3) float array
+        All points (the array the candidate indices refer to).
+    query : (m,) int array
+        Index of the query point of each row.
+    cand : (m, L) int array
+        Candidate neighbour indices per row; negative entries are ignored.
+    width : int
+        Number of neighbours to keep per row.
+    exhaustive : bool
+        True when the candidate rows hold every point of the cloud (so no row
+        can be "open").
+    out_idx : (m, width) int32 array
+        Sorted neighbour indices (self removed); unused slots are -1.
+    out_d2 : (m, width) float64 array
+        Their squared distances.
+    out_count : (m,) int64 array
+        Number of valid entries per row.
+    out_open : (m,) bool array
+        True where the row was full and its last kept neighbour ties, at a
+        non-zero distance, with the last candidate: neighbours beyond the
+        candidate list could belong to the tie, so the row must be queried
+        again with more candidates to be exact.
+    """
+    m, L = cand.shape
+    for r in prange(m):
+        q = query[r]
+        px = np.float64(pts[q, 0])
+        py = np.float64(pts[q, 1])
+        pz = np.float64(pts[q, 2])
+        n = 0
+        last_d2 = -1.0
+        self_seen = False
+        for j in range(L):
+            c = cand[r, j]
+            if c < 0:
+                continue
+            if c == q and not self_seen:
+                self_seen = True
+                continue
+            dx = np.float64(pts[c, 0]) - px
+            dy = np.float64(pts[c, 1]) - py
+            dz = np.float64(pts[c, 2]) - pz
+            d2 = dx * dx + dy * dy + dz * dz
+            if d2 > last_d2:
+                last_d2 = d2
+            # insertion into the sorted prefix of length n (capped at width)
+            if n < width:
+                pos = n
+                n += 1
+            elif _key_less(d2, c, out_d2[r, width - 1], out_idx[r, width - 1], pts):
+                pos = width - 1
+            else:
+                continue
+            while pos > 0 and _key_less(d2, c, out_d2[r, pos - 1], out_idx[r, pos - 1], pts):
+                out_idx[r, pos] = out_idx[r, pos - 1]
+                out_d2[r, pos] = out_d2[r, pos - 1]
+                pos -= 1
+            out_idx[r, pos] = c
+            out_d2[r, pos] = d2
+        for j in range(n, width):
+            out_idx[r, j] = -1
+            out_d2[r, j] = np.inf
+        out_count[r] = n
+        out_open[r] = (not exhaustive and n == width and out_d2[r, width - 1] > 0.0
+                       and out_d2[r, width - 1] >= last_d2)

@@ -1,0 +1,107 @@
+"""Slow, obviously-right references for every stage (plain numpy, explicit loops).
+
+Each function mirrors the documented semantics of its fastfeat counterpart:
+neighbours exclude the point itself and are ordered by (d2, x, y, z); the
+covariance is rebuilt from scratch at every k and solved with
+``np.linalg.eigvalsh``; the filter is a double loop.
+"""
+import numpy as np
+
+
+def knn(points, k):
+    """Brute-force sorted kNN: (indices (N, k), squared distances (N, k))."""
+    p = np.asarray(points, dtype=np.float64)
+    n = p.shape[0]
+    idx = np.empty((n, k), dtype=np.int64)
+    d2 = np.empty((n, k))
+    for i in range(n):
+        d = p - p[i]
+        dist2 = d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] + d[:, 2] * d[:, 2]
+        others = np.delete(np.arange(n), i)
+        o = np.lexsort((p[others, 2], p[others, 1], p[others, 0], dist2[others]))
+        idx[i] = others[o[:k]]
+        d2[i] = dist2[idx[i]]
+    return idx, d2
+
+
+def tested_sizes(k_min, k_max, k_step):
+    ks = list(range(k_min, k_max + 1, k_step))
+    if ks[-1] != k_max:
+        ks.append(k_max)
+    return ks
+
+
+def ratio(evals, kind):
+    a, b, c = evals
+    a = max(a, 0.0)
+    den = c if kind == "a/c" else a + b + c
+    return 0.0 if den <= 0 else a / den
+
+
+def distance_field(points, k_min=8, k_max=64, k_step=1, ratio_threshold=0.1, ratio_kind="a/c",
+                   center="point", derivative_weight=0.0, table=None):
+    """Per point: (h, radius, k_stop, fired) from eigvalsh at every tested k."""
+    p = np.asarray(points, dtype=np.float64)
+    n = p.shape[0]
+    idx, d2 = knn(p, k_max) if table is None else table
+    h = np.empty(n)
+    radius = np.empty(n)
+    k_stop = np.empty(n, dtype=np.int64)
+    fired = np.zeros(n, dtype=bool)
+    ks = tested_sizes(k_min, k_max, k_step)
+    for i in range(n):
+        stop = k_max
+        f_prev, k_prev = None, None
+        for k in ks:
+            d = p[idx[i, :k]] - p[i]
+            if center == "mean":
+                d = d - d.mean(axis=0)
+            f = ratio(np.linalg.eigvalsh(d.T @ d), ratio_kind)
+            score = f
+            if derivative_weight and k_prev is not None:
+                score = f + derivative_weight * (f - f_prev) / (k - k_prev)
+            f_prev, k_prev = f, k
+            if score > ratio_threshold:
+                stop = k
+                fired[i] = True
+                break
+        k_stop[i] = stop
+        radius[i] = np.sqrt(d2[i, stop - 1])
+        h[i] = 0.0 if (fired[i] and stop == k_min) else radius[i]
+    return h, radius, k_stop, fired
+
+
+def bilateral(points, values, nbr, sigma_spatial, sigma_range, alpha, iterations=1):
+    """Explicit double loop of the paper's filter over each point and its neighbours."""
+    p = np.asarray(points, dtype=np.float64)
+    h = np.asarray(values, dtype=np.float64).copy()
+    for _ in range(iterations):
+        out = np.empty_like(h)
+        for j in range(len(h)):
+            num, den = h[j], 1.0
+            for i in nbr[j]:
+                w = np.exp(-np.sum((p[i] - p[j]) ** 2) / (2 * sigma_spatial ** 2)
+                           - (h[j] - h[i]) ** 2 / (2 * sigma_range ** 2))
+                num += w * h[i]
+                den += w
+            out[j] = (1 - alpha) * h[j] + alpha * num / den
+        h = out
+    return h
+
+
+def detect(points, k_min=8, k_max=64, k_step=1, ratio_threshold=0.1, ratio_kind="a/c", center="point",
+           derivative_weight=0.0, replace_zeros=True, filter_alpha=0.5, filter_sigma_spatial=1.0,
+           filter_sigma_range=1.0, filter_neighbors=16, filter_iterations=1):
+    """The whole pipeline: returns (h, filtered, k_stop, spacing, max_h)."""
+    p = np.asarray(points, dtype=np.float64)
+    table = knn(p, max(k_max, filter_neighbors))
+    h, radius, k_stop, _ = distance_field(p, k_min, k_max, k_step, ratio_threshold, ratio_kind, center,
+                                          derivative_weight, table=table)
+    spacing = np.sqrt(table[1][:, 0]).mean()
+    max_h = radius.max()
+    vals = h.copy()
+    if replace_zeros:
+        vals[h == 0] = -max_h
+    filtered = bilateral(p, vals, table[0][:, :filter_neighbors], filter_sigma_spatial * spacing,
+                         filter_sigma_range * spacing, filter_alpha, filter_iterations)
+    return h, filtered, k_stop, spacing, max_h

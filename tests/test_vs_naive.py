@@ -1,0 +1,79 @@
+"""Kernels against the slow references of tests/naive.py."""
+import numpy as np
+import pytest
+
+import fastfeat
+import naive
+from conftest import small_clouds
+
+CLOUDS = small_clouds()
+CASES = [
+    dict(),
+    dict(center="mean"),
+    dict(ratio="a/(a+b+c)", ratio_threshold=0.05),
+    dict(k_min=5, k_max=30, k_step=3),
+    dict(derivative_weight=4.0, k_max=40),
+    dict(ratio_threshold=0.3, k_min=3, k_max=20),
+]
+
+NAIVE_KEYS = {"ratio": "ratio_kind"}
+
+
+def _naive_kwargs(params):
+    p = fastfeat.Parameters(**params).to_dict()
+    drop = {"method", "feature_threshold", "threshold_unit"}
+    return {NAIVE_KEYS.get(k, k): v for k, v in p.items() if k not in drop}
+
+
+def test_neighbors_match_bruteforce():
+    for name, pts in CLOUDS.items():
+        idx, dist = fastfeat.neighbors(pts, 20)
+        ridx, rd2 = naive.knn(pts, 20)
+        np.testing.assert_array_equal(idx, ridx, err_msg=name)
+        np.testing.assert_array_equal(dist, np.sqrt(rd2), err_msg=name)
+
+
+@pytest.mark.parametrize("case", CASES, ids=lambda c: ",".join(f"{k}={v}" for k, v in c.items()) or "defaults")
+@pytest.mark.parametrize("name", list(CLOUDS))
+def test_detect_matches_naive(name, case):
+    pts = CLOUDS[name]
+    res = fastfeat.detect(pts, **case)
+    h, filtered, k_stop, spacing, max_h = naive.detect(pts, **_naive_kwargs(case))
+    np.testing.assert_array_equal(res.k_stop, k_stop)
+    np.testing.assert_allclose(res.distance, h, rtol=1e-9, atol=0)
+    scale = np.abs(filtered).max()
+    np.testing.assert_allclose(res.filtered, filtered, rtol=1e-9, atol=1e-12 * scale)
+    assert res.spacing == pytest.approx(spacing, rel=1e-12)
+    assert res.max_distance == pytest.approx(max_h, rel=1e-12)
+
+
+def test_bilateral_filter_stage_matches_naive():
+    pts = CLOUDS["cube"]
+    vals = np.random.default_rng(0).random(len(pts))
+    out = fastfeat.bilateral_filter(pts, vals, alpha=0.7, sigma_spatial=0.05, sigma_range=0.3,
+                                    n_neighbors=10, iterations=2)
+    idx, _ = naive.knn(pts, 10)
+    ref = naive.bilateral(pts, vals, idx, 0.05, 0.3, 0.7, iterations=2)
+    np.testing.assert_allclose(out, ref, rtol=1e-12, atol=1e-14)
+
+
+def test_distance_field_stage_matches_naive():
+    pts = CLOUDS["box_cylinder_noisy"]
+    df = fastfeat.distance_field(pts, k_min=6, k_max=32)
+    h, radius, k_stop, fired = naive.distance_field(pts, k_min=6, k_max=32)
+    np.testing.assert_array_equal(df.k_stop, k_stop)
+    np.testing.assert_array_equal(df.fired, fired)
+    np.testing.assert_allclose(df.distance, h, rtol=1e-12)
+    np.testing.assert_allclose(df.radius, radius, rtol=1e-12)
+
+
+def test_normals_are_smallest_eigenvectors():
+    pts = CLOUDS["cube"]
+    df = fastfeat.distance_field(pts, k_max=24)
+    idx, _ = naive.knn(pts, 24)
+    for i in range(0, len(pts), 37):
+        d = pts[idx[i, :df.k_stop[i]]] - pts[i]
+        w, v = np.linalg.eigh(d.T @ d)
+        if w[1] - w[0] > 1e-6 * w[2]:
+            assert abs(abs(v[:, 0] @ df.normal[i]) - 1) < 1e-6
+        np.testing.assert_allclose(df.eigenvalues[i], w, rtol=1e-9, atol=1e-12 * w[2])
