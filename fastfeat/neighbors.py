@@ -11,7 +11,7 @@ from fastfeat.validate import as_points
 
 # extra candidates asked of the tree so that distance ties at the last kept
 # neighbour can be ordered by coordinates without a second query
-_TIE_MARGIN = 4
+_TIE_MARGIN = 1
 
 
 class NeighborSearch:
@@ -40,8 +40,7 @@ class NeighborSearch:
         while todo.size:
             qpts = self.points[query[todo]]
             _, cand = self.tree.query(qpts, k=kq, sqr_dists=True)
-            cand = cand.reshape(todo.size, kq).astype(np.int64)
-            cand[cand >= self.n] = -1
+            cand = cand.reshape(todo.size, kq)
             o_idx = np.empty((todo.size, width), dtype=np.int32)
             o_d2 = np.empty((todo.size, width), dtype=np.float64)
             o_cnt = np.empty(todo.size, dtype=np.int64)

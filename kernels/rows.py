@@ -33,7 +33,8 @@ def prepare_rows(pts, query, cand, width, exhaustive, out_idx, out_d2, out_count
     query : (m,) int array
         Index of the query point of each row.
     cand : (m, L) int array
-        Candidate neighbour indices per row; negative entries are ignored.
+        Candidate neighbour indices per row; entries outside [0, N) are ignored
+        (pykdtree marks missing neighbours with N).
     width : int
         Number of neighbours to keep per row.
     exhaustive : bool
@@ -52,6 +53,7 @@ def prepare_rows(pts, query, cand, width, exhaustive, out_idx, out_d2, out_count
         again with more candidates to be exact.
     """
     m, L = cand.shape
+    npts = pts.shape[0]
     for r in prange(m):
         q = query[r]
         px = np.float64(pts[q, 0])
@@ -61,8 +63,8 @@ def prepare_rows(pts, query, cand, width, exhaustive, out_idx, out_d2, out_count
         last_d2 = -1.0
         self_seen = False
         for j in range(L):
-            c = cand[r, j]
-            if c < 0:
+            c = np.int64(cand[r, j])
+            if c < 0 or c >= npts:
                 continue
             if c == q and not self_seen:
                 self_seen = True
