@@ -1,12 +1,97 @@
-"""Command line: ``fastfeat demo`` (more sub-commands build on the same parser)."""
+"""The ``fastfeat`` command: detect, info, demo.
+
+Exit codes: 0 success, 2 bad arguments or input, 1 anything else, 130 interrupted.
+Errors are one line on stderr; ``--debug`` shows the traceback.
+"""
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
+import os
 import sys
 import time
 
 import numpy as np
+
+EXIT_OK, EXIT_ERROR, EXIT_INPUT, EXIT_INTERRUPT = 0, 1, 2, 130
+
+
+def _add_param_flags(parser):
+    from fastfeat.params import Parameters
+
+    g = parser.add_argument_group("detector parameters (see README's table)")
+    for f in dataclasses.fields(Parameters):
+        flag = "--" + f.name.replace("_", "-")
+        kw = {"dest": f.name, "default": None, "help": f"{f.metadata['help']} (default {f.default!r})"}
+        if f.type in ("bool", bool):
+            kw["type"] = lambda s: s.lower() in ("1", "true", "yes", "on")
+            kw["metavar"] = "BOOL"
+        elif f.metadata.get("choices"):
+            kw["choices"] = f.metadata["choices"]
+        else:
+            kw["type"] = int if isinstance(f.default, int) and not isinstance(f.default, bool) else float
+        g.add_argument(flag, **kw)
+
+
+def _params_from(args):
+    from fastfeat.params import Parameters
+
+    kw = {f.name: getattr(args, f.name) for f in dataclasses.fields(Parameters)
+          if getattr(args, f.name, None) is not None}
+    return Parameters(**kw)
+
+
+def _detect(args) -> int:
+    import fastfeat
+    from fastfeat.io import read_points, write_points
+
+    params = _params_from(args)
+    if os.path.exists(args.output) and not args.overwrite:
+        raise _Usage(f"{args.output}: exists; pass --overwrite to replace it")
+    t0 = time.perf_counter()
+    cloud = read_points(args.input)
+    t1 = time.perf_counter()
+    res = fastfeat.detect(cloud.xyz, params=params, threads=args.threads)
+    t2 = time.perf_counter()
+    write_points(args.output, cloud, res.fields(), overwrite=args.overwrite)
+    t3 = time.perf_counter()
+    summary = {
+        "input": args.input, "output": args.output, "points": len(cloud), "features": res.n_features,
+        "feature_fraction": round(res.n_features / max(len(cloud), 1), 4),
+        "mean_spacing": res.spacing, "max_distance": res.max_distance, "threshold": res.threshold,
+        "seconds": {"read": round(t1 - t0, 3), **{k: round(w, 3) for k, (w, _) in res.timings.items()},
+                    "write": round(t3 - t2, 3)},
+        "params": params.to_dict(),
+    }
+    if args.summary:
+        from fastfeat.io.base import atomic_output
+
+        with atomic_output(args.summary) as tmp, open(tmp, "w") as fh:
+            json.dump(summary, fh, indent=2)
+    if not args.quiet:
+        s = summary["seconds"]
+        print(f"{summary['points']:,} points, {summary['features']:,} features "
+              f"({100 * summary['feature_fraction']:.1f}%) -> {args.output}; "
+              + ", ".join(f"{k} {v:.2f}s" for k, v in s.items()), file=sys.stderr)
+    return EXIT_OK
+
+
+def _info(args) -> int:
+    from fastfeat.datasets import mean_spacing
+    from fastfeat.io import read_points
+
+    cloud = read_points(args.input)
+    n = len(cloud)
+    info = {"file": args.input, "points": n,
+            "bounds_min": cloud.xyz.min(axis=0).tolist() if n else None,
+            "bounds_max": cloud.xyz.max(axis=0).tolist() if n else None,
+            "fields": {k: str(np.asarray(v).dtype) for k, v in cloud.fields.items()}}
+    if n >= 2:
+        sub = cloud.xyz if n <= 200_000 else cloud.xyz[np.random.default_rng(0).choice(n, 200_000, replace=False)]
+        info["mean_spacing_estimate"] = mean_spacing(np.unique(sub, axis=0)) * (len(sub) / n) ** 0.5
+    print(json.dumps(info, indent=2))
+    return EXIT_OK
 
 
 def _demo(args) -> int:
@@ -23,33 +108,80 @@ def _demo(args) -> int:
     tp = int(np.count_nonzero(res.is_feature & truth))
     f1 = 2 * tp / max(res.n_features + int(truth.sum()), 1)
     summary = {
-        "shape": args.shape,
-        "points": int(len(sample.points)),
-        "features": res.n_features,
-        "f1_vs_2_spacings": round(f1, 4),
-        "mean_spacing": res.spacing,
-        "sample_seconds": round(t1 - t0, 3),
-        "detect_seconds": round(t2 - t1, 3),
+        "shape": args.shape, "points": int(len(sample.points)), "features": res.n_features,
+        "f1_vs_2_spacings": round(f1, 4), "mean_spacing": res.spacing,
+        "sample_seconds": round(t1 - t0, 3), "detect_seconds": round(t2 - t1, 3),
         "stages": {k: round(w, 3) for k, (w, _) in res.timings.items()},
     }
+    if args.output:
+        from fastfeat.io import PointFile, write_points
+
+        os.makedirs(args.output, exist_ok=True)
+        out = os.path.join(args.output, f"{args.shape}_features.ply")
+        write_points(out, PointFile.from_xyz(sample.points), res.fields(), overwrite=True)
+        summary["result_file"] = out
     print(json.dumps(summary, indent=2))
-    return 0
+    return EXIT_OK
+
+
+class _Usage(Exception):
+    pass
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        self.print_usage(sys.stderr)
+        print(f"{self.prog}: error: {message}", file=sys.stderr)
+        raise SystemExit(EXIT_INPUT)
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="fastfeat", description="Sharp features on 3-D point clouds.")
-    sub = p.add_subparsers(dest="command", required=True)
-    d = sub.add_parser("demo", help="sample a generated CAD model, detect its edges, print a summary")
-    d.add_argument("--shape", default="box_cylinder", choices=["box_cylinder", "cube"])
-    d.add_argument("--points", type=int, default=100_000)
+    """The argparse parser (detector flags are derived from :class:`fastfeat.Parameters`)."""
+    p = _Parser(prog="fastfeat", description="Sharp features on 3-D point clouds.")
+    p.add_argument("--debug", action="store_true", help="show tracebacks")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    d = sub.add_parser("detect", help="add feature fields to a point file")
+    d.add_argument("input", help="LAS/LAZ, PLY, XYZ/TXT/CSV or NPY/NPZ file")
+    d.add_argument("-o", "--output", required=True, help="output file (format by extension)")
+    d.add_argument("--overwrite", action="store_true", help="replace an existing output file")
     d.add_argument("--threads", type=int, default=None)
-    d.set_defaults(func=_demo)
+    d.add_argument("--summary", help="write a JSON summary here")
+    d.add_argument("--quiet", action="store_true", help="print nothing on success")
+    _add_param_flags(d)
+    d.set_defaults(func=_detect)
+    i = sub.add_parser("info", help="point count, bounds, fields, mean spacing")
+    i.add_argument("input")
+    i.set_defaults(func=_info)
+    m = sub.add_parser("demo", help="sample a generated CAD model, detect its edges, print a summary")
+    m.add_argument("--shape", default="box_cylinder", choices=["box_cylinder", "cube"])
+    m.add_argument("--points", type=int, default=100_000)
+    m.add_argument("--threads", type=int, default=None)
+    m.add_argument("-o", "--output", help="folder for the result file")
+    m.set_defaults(func=_demo)
     return p
 
 
 def main(argv=None) -> int:
-    args = build_parser().parse_args(argv)
-    return args.func(args)
+    """Run the command line; returns the exit code."""
+    from fastfeat.io import InputError
+
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except KeyboardInterrupt:
+        print("fastfeat: interrupted; no output written", file=sys.stderr)
+        return EXIT_INTERRUPT
+    except (InputError, _Usage, ValueError, TypeError) as exc:
+        if args.debug:
+            raise
+        print(f"fastfeat: error: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+    except Exception as exc:  # noqa: BLE001 - the CLI's promise: one line, exit 1
+        if args.debug:
+            raise
+        print(f"fastfeat: error: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return EXIT_ERROR
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -1,0 +1,103 @@
+"""Point files in and out: LAS/LAZ, PLY, XYZ/TXT/CSV, NPY/NPZ.
+
+Every reader returns a :class:`PointFile` (coordinates as float64 plus every
+per-point field under its name, laspy-style); :func:`write_points` writes the
+same file back with new fields added, atomically (temporary file in the target
+folder, then rename), never over the input and never over an existing file
+unless asked.
+"""
+from __future__ import annotations
+
+import os
+
+from fastfeat.io.base import InputError, PointFile, atomic_output
+from fastfeat.io import las, npy, ply, text
+
+_FORMATS = {
+    ".las": las, ".laz": las,
+    ".ply": ply,
+    ".xyz": text, ".txt": text, ".csv": text, ".pts": text,
+    ".npy": npy, ".npz": npy,
+}
+
+__all__ = ["read_points", "write_points", "PointFile", "InputError", "FORMATS"]
+FORMATS = tuple(sorted(_FORMATS))
+
+
+def _module(path):
+    ext = os.path.splitext(os.fspath(path))[1].lower()
+    if ext not in _FORMATS:
+        raise InputError(f"{path}: unsupported extension {ext!r}; use one of {', '.join(FORMATS)}")
+    return _FORMATS[ext]
+
+
+def read_points(path) -> PointFile:
+    """Read a point file; the format is chosen by the extension.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        .las/.laz (laspy + lazrs), .ply (plyfile), .xyz/.txt/.csv/.pts (x y z
+        first, extra columns kept), .npy/.npz.
+
+    Returns
+    -------
+    PointFile
+
+    Raises
+    ------
+    InputError
+        Missing, unreadable, truncated or corrupt file, or an unknown extension;
+        the message names the file.
+    """
+    path = os.fspath(path)
+    mod = _module(path)
+    if not os.path.exists(path):
+        raise InputError(f"{path}: no such file")
+    if os.path.isdir(path):
+        raise InputError(f"{path}: is a folder, not a point file")
+    if not os.access(path, os.R_OK):
+        raise InputError(f"{path}: permission denied")
+    try:
+        return mod.read(path)
+    except InputError:
+        raise
+    except ImportError as exc:
+        raise InputError(f"{path}: reading this format needs an optional package: {exc} "
+                         "(pip install 'fastfeat[io]')") from exc
+    except Exception as exc:  # corrupt or truncated input: one clear line
+        raise InputError(f"{path}: cannot read as {os.path.splitext(path)[1]} file: {exc}") from exc
+
+
+def write_points(path, cloud: PointFile, fields: dict, *, overwrite: bool = False) -> None:
+    """Write ``cloud`` with extra per-point ``fields`` to ``path`` (format by extension).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Output file.  Written to a temporary file in the same folder, then
+        renamed, so an interrupted run leaves no partial file.
+    cloud : PointFile
+        What :func:`read_points` returned (or ``PointFile.from_xyz``).
+    fields : dict of str -> (N,) array
+        New fields (e.g. ``FeatureResult.fields()``); an existing field of the
+        same name is replaced.
+    overwrite : bool, default False
+        Replace an existing output file.  The input file itself is never
+        overwritten.
+    """
+    path = os.fspath(path)
+    mod = _module(path)
+    if cloud.path and os.path.exists(path) and os.path.samefile(path, cloud.path):
+        raise InputError(f"{path}: refusing to overwrite the input file; choose another output")
+    if os.path.exists(path) and not overwrite:
+        raise InputError(f"{path}: exists; pass overwrite=True (--overwrite) to replace it")
+    folder = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(folder):
+        raise InputError(f"{path}: output folder {folder} does not exist")
+    n = len(cloud)
+    for name, arr in fields.items():
+        if len(arr) != n:
+            raise ValueError(f"field {name!r} has {len(arr)} values for {n} points")
+    with atomic_output(path) as tmp:
+        mod.write(tmp, cloud, fields)

@@ -1,0 +1,64 @@
+"""What every format module shares: the PointFile type and atomic output."""
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+class InputError(ValueError):
+    """A point file cannot be read or written as asked (the message names the file)."""
+
+
+@dataclass
+class PointFile:
+    """A point file in memory: coordinates plus named per-point fields.
+
+    Attributes
+    ----------
+    xyz : (N, 3) float64
+        Coordinates in the file's units (LAS scale and offset applied).
+    fields : dict of str -> (N,) array
+        Every other per-point field, under the file's own names.
+    path : str or None
+        Where it was read from.
+    source : object
+        Format-specific original (laspy ``LasData``, plyfile ``PlyData``, text
+        header ...) used to write the file back without losing anything.
+    """
+
+    xyz: np.ndarray
+    fields: dict = field(default_factory=dict)
+    path: str | None = None
+    source: object = None
+
+    def __len__(self):
+        return int(self.xyz.shape[0])
+
+    @classmethod
+    def from_xyz(cls, xyz, **fields):
+        """A PointFile from an (N, 3) array and optional named fields."""
+        return cls(np.asarray(xyz, dtype=np.float64), dict(fields))
+
+
+@contextlib.contextmanager
+def atomic_output(path):
+    """Yield a temporary path beside ``path``; rename it over ``path`` on success only.
+
+    On any exception (including KeyboardInterrupt) the temporary file is
+    removed and ``path`` is untouched.
+    """
+    folder, name = os.path.split(os.path.abspath(path))
+    stem, ext = os.path.splitext(name)
+    fd, tmp = tempfile.mkstemp(prefix=f".{stem}.", suffix=f".part{ext}", dir=folder)
+    os.close(fd)
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise

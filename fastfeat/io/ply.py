@@ -1,0 +1,56 @@
+"""PLY through plyfile: ascii or binary, every vertex property and element (faces) kept."""
+from __future__ import annotations
+
+import numpy as np
+
+from fastfeat.io.base import InputError, PointFile
+
+_PLY_TYPES = {"b": "u1", "i": "i4", "u": "u4", "f": "f8"}
+
+
+def read(path) -> PointFile:
+    from plyfile import PlyData
+
+    ply = PlyData.read(path)
+    if "vertex" not in ply:
+        raise InputError(f"{path}: PLY file has no 'vertex' element")
+    v = ply["vertex"].data
+    for c in "xyz":
+        if c not in v.dtype.names:
+            raise InputError(f"{path}: PLY vertex element has no '{c}' property")
+    xyz = np.column_stack([v["x"], v["y"], v["z"]]).astype(np.float64)
+    fields = {name: np.asarray(v[name]) for name in v.dtype.names if name not in ("x", "y", "z")}
+    return PointFile(xyz, fields, str(path), ply)
+
+
+def write(tmp, cloud: PointFile, fields: dict) -> None:
+    from plyfile import PlyData, PlyElement
+
+    src = cloud.source
+    if src is not None:
+        base = src["vertex"].data
+    else:
+        base = np.empty(len(cloud), dtype=[("x", "f8"), ("y", "f8"), ("z", "f8")])
+        for i, c in enumerate("xyz"):
+            base[c] = cloud.xyz[:, i]
+    names = list(base.dtype.names)
+    dtype = [(nm, base.dtype[nm]) for nm in names]
+    for name, arr in fields.items():
+        if name not in names:
+            arr = np.asarray(arr)
+            dtype.append((name, "f4" if name in ("nx", "ny", "nz") else _PLY_TYPES[arr.dtype.kind]))
+    out = np.empty(len(cloud), dtype=dtype)
+    for nm in names:
+        out[nm] = base[nm]
+    for name, arr in fields.items():
+        out[name] = arr
+    elements = [PlyElement.describe(out, "vertex")]
+    text = False
+    if src is not None:
+        elements += [e for e in src.elements if e.name != "vertex"]
+        text = src.text
+        ply = PlyData(elements, text=text, byte_order=src.byte_order, comments=src.comments,
+                      obj_info=src.obj_info)
+    else:
+        ply = PlyData(elements, text=text)
+    ply.write(tmp)

@@ -1,0 +1,59 @@
+"""The command line end to end, through a subprocess."""
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import fastfeat
+from fastfeat.io import read_points
+from conftest import shared_file
+
+
+def run(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "fastfeat", *map(str, args)], capture_output=True, text=True,
+                          cwd=cwd, timeout=600)
+
+
+def test_detect_fields_equal_api(tmp_path):
+    src = shared_file("scans/simple.laz")
+    out = tmp_path / "out.laz"
+    p = run("detect", src, "-o", out, "--k-max", 32, "--threads", 1, "--summary", tmp_path / "s.json")
+    assert p.returncode == 0, p.stderr
+    got = read_points(out)
+    ref = fastfeat.detect(read_points(src).xyz, k_max=32)
+    np.testing.assert_array_equal(got.fields["k_stop"], ref.k_stop)
+    np.testing.assert_array_equal(got.fields["is_feature"].astype(bool), ref.is_feature)
+    np.testing.assert_allclose(got.fields["feature_distance_filtered"], ref.filtered)
+    s = json.loads((tmp_path / "s.json").read_text())
+    assert s["features"] == ref.n_features and s["params"]["k_max"] == 32
+
+
+def test_exit_codes_and_no_partial_output(tmp_path):
+    p = run("detect", tmp_path / "missing.las", "-o", tmp_path / "o.las")
+    assert p.returncode == 2 and "no such file" in p.stderr and "Traceback" not in p.stderr
+    (tmp_path / "bad.las").write_bytes(b"LASF" + b"\x00" * 300)
+    p = run("detect", tmp_path / "bad.las", "-o", tmp_path / "o.las")
+    assert p.returncode == 2 and "bad.las" in p.stderr
+    assert not (tmp_path / "o.las").exists()
+    np.save(tmp_path / "a.npy", np.random.default_rng(0).random((500, 3)))
+    (tmp_path / "exists.npy").write_bytes(b"keep")
+    p = run("detect", tmp_path / "a.npy", "-o", tmp_path / "exists.npy")
+    assert p.returncode == 2 and "exists" in p.stderr
+    assert (tmp_path / "exists.npy").read_bytes() == b"keep"
+    p = run("detect", tmp_path / "a.npy", "-o", tmp_path / "nofolder" / "o.npy")
+    assert p.returncode == 2 and "folder" in p.stderr
+    p = run("detect", tmp_path / "a.npy", "-o", tmp_path / "o.npy", "--k-min", "2")
+    assert p.returncode == 2 and "k_min" in p.stderr
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["a.npy", "bad.las", "exists.npy"]
+
+
+def test_info_and_demo(tmp_path):
+    p = run("info", shared_file("scans/simple.las"))
+    assert p.returncode == 0, p.stderr
+    info = json.loads(p.stdout)
+    assert info["points"] == 1065 and "intensity" in info["fields"] and info["mean_spacing_estimate"] > 0
+    p = run("demo", "--points", 4000, "-o", tmp_path)
+    assert p.returncode == 0, p.stderr
+    assert json.loads(p.stdout)["features"] > 0 and (tmp_path / "box_cylinder_features.ply").exists()

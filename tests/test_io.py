@@ -1,0 +1,146 @@
+"""Round trips for every format, with files written by each format's own library."""
+import os
+
+import numpy as np
+import pytest
+
+import fastfeat
+from fastfeat.io import InputError, PointFile, read_points, write_points
+from conftest import shared_file
+
+laspy = pytest.importorskip("laspy")
+plyfile = pytest.importorskip("plyfile")
+
+
+@pytest.fixture(scope="module")
+def cloud():
+    from fastfeat import datasets
+
+    v, f = datasets.cube_mesh(10.0)
+    return datasets.sample_mesh(v, f, 3000, seed=5).points
+
+
+def _fields(n):
+    rng = np.random.default_rng(0)
+    return {"feature_distance": rng.random(n), "is_feature": rng.random(n) < 0.3,
+            "k_stop": rng.integers(8, 64, n).astype(np.int32), "nx": rng.random(n)}
+
+
+def _check(path_in, path_out, n):
+    src = read_points(path_in)
+    new = _fields(n)
+    write_points(path_out, src, new)
+    back = read_points(path_out)
+    np.testing.assert_allclose(back.xyz, src.xyz, rtol=0, atol=1e-9 * max(1, np.abs(src.xyz).max()))
+    for k, v in src.fields.items():
+        np.testing.assert_array_equal(back.fields[k], v, err_msg=k)
+    np.testing.assert_array_equal(back.fields["is_feature"].astype(bool), new["is_feature"])
+    np.testing.assert_array_equal(back.fields["k_stop"], new["k_stop"])
+    np.testing.assert_allclose(back.fields["feature_distance"], new["feature_distance"])
+    return src, back
+
+
+@pytest.mark.parametrize("ext", [".las", ".laz"])
+def test_las_utm_offset_roundtrip(tmp_path, cloud, ext):
+    header = laspy.LasHeader(point_format=3, version="1.2")
+    header.offsets = [500000.0, 4000000.0, 100.0]
+    header.scales = [0.001, 0.001, 0.001]
+    las = laspy.LasData(header)
+    xyz = cloud + header.offsets
+    las.x, las.y, las.z = xyz[:, 0], xyz[:, 1], xyz[:, 2]
+    las.intensity = np.arange(len(xyz)) % 65535
+    las.classification = np.full(len(xyz), 6)
+    path = tmp_path / f"in{ext}"
+    las.write(path)
+    src, back = _check(path, tmp_path / f"out{ext}", len(xyz))
+    np.testing.assert_allclose(src.xyz, xyz, atol=6e-4)  # scaled integers -> float64
+    assert laspy.read(tmp_path / f"out{ext}").header.offsets.tolist() == [500000.0, 4000000.0, 100.0]
+
+
+def test_real_laz_keeps_crs_and_vlrs(tmp_path):
+    path = shared_file("scans/1_4_w_evlr.laz")
+    src = read_points(path)
+    write_points(tmp_path / "o.laz", src, _fields(len(src)))
+    a, b = laspy.read(path), laspy.read(tmp_path / "o.laz")
+    ids = lambda vl: [(v.user_id, v.record_id) for v in vl]
+    assert set(ids(a.header.vlrs)) <= set(ids(b.header.vlrs))  # CRS (WKT) and every other VLR kept
+    wkt = [v.string for v in a.header.vlrs if type(v).__name__ == "WktCoordinateSystemVlr"]
+    assert wkt and [v.string for v in b.header.vlrs if type(v).__name__ == "WktCoordinateSystemVlr"] == wkt
+    assert len(b.evlrs or []) == len(a.evlrs or [])
+
+
+@pytest.mark.parametrize("text", [False, True])
+def test_ply_extra_properties_and_faces(tmp_path, cloud, text):
+    n = len(cloud)
+    v = np.empty(n, dtype=[("x", "f4"), ("y", "f4"), ("z", "f4"), ("red", "u1"), ("quality", "f8")])
+    v["x"], v["y"], v["z"] = cloud.T.astype(np.float32)
+    v["red"] = np.arange(n) % 255
+    v["quality"] = np.linspace(0, 1, n)
+    faces = np.empty(2, dtype=[("vertex_indices", "i4", (3,))])
+    faces["vertex_indices"] = [[0, 1, 2], [2, 3, 4]]
+    ply = plyfile.PlyData([plyfile.PlyElement.describe(v, "vertex"), plyfile.PlyElement.describe(faces, "face")],
+                          text=text)
+    ply.write(tmp_path / "in.ply")
+    _check(tmp_path / "in.ply", tmp_path / "out.ply", n)
+    out = plyfile.PlyData.read(tmp_path / "out.ply")
+    assert out.text == text
+    np.testing.assert_array_equal(np.stack(out["face"]["vertex_indices"]), [[0, 1, 2], [2, 3, 4]])
+
+
+@pytest.mark.parametrize("name, delim, header", [("a.xyz", " ", False), ("b.csv", ",", True), ("c.txt", " ", True)])
+def test_text_roundtrip(tmp_path, cloud, name, delim, header):
+    data = np.column_stack([cloud, np.arange(len(cloud))])
+    np.savetxt(tmp_path / name, data, delimiter=delim, header=delim.join("x y z intensity".split()) if header else "",
+               comments="")
+    src, back = _check(tmp_path / name, tmp_path / ("out_" + name), len(cloud))
+    assert ("intensity" if header else "column_3") in back.fields
+
+
+@pytest.mark.parametrize("name", ["a.npy", "a.npz"])
+def test_numpy_roundtrip(tmp_path, cloud, name):
+    if name.endswith(".npy"):
+        np.save(tmp_path / name, cloud)
+    else:
+        np.savez(tmp_path / name, points=cloud)
+    _check(tmp_path / name, tmp_path / ("out_" + name), len(cloud))
+
+
+def test_refuses_existing_output_and_the_input(tmp_path, cloud):
+    np.save(tmp_path / "a.npy", cloud)
+    src = read_points(tmp_path / "a.npy")
+    with pytest.raises(InputError, match="input file"):
+        write_points(tmp_path / "a.npy", src, {}, overwrite=True)
+    (tmp_path / "b.npy").write_bytes(b"keep")
+    with pytest.raises(InputError, match="exists"):
+        write_points(tmp_path / "b.npy", src, {})
+    assert (tmp_path / "b.npy").read_bytes() == b"keep"
+
+
+def test_failed_write_leaves_nothing(tmp_path, cloud, monkeypatch):
+    from fastfeat.io import npy
+
+    def boom(tmp, c, f):
+        with open(tmp, "wb") as fh:
+            fh.write(b"partial")
+        raise OSError(28, "No space left on device")
+    monkeypatch.setattr(npy, "write", boom)
+    (tmp_path / "out.npy").write_bytes(b"old")
+    with pytest.raises(OSError):
+        write_points(tmp_path / "out.npy", PointFile.from_xyz(cloud), {}, overwrite=True)
+    assert os.listdir(tmp_path) == ["out.npy"] and (tmp_path / "out.npy").read_bytes() == b"old"
+
+
+@pytest.mark.parametrize("name, content", [("t.las", b"LASF" + b"\0" * 50), ("t.ply", b"ply\nformat ascii 1.0\nelement vertex 5\n"),
+                                           ("t.xyz", b"1 2\n3 4\n"), ("t.laz", b"garbage"), ("t.foo", b"1 2 3")])
+def test_corrupt_or_unknown_files_raise_input_error(tmp_path, name, content):
+    (tmp_path / name).write_bytes(content)
+    with pytest.raises(InputError, match=name):
+        read_points(tmp_path / name)
+
+
+def test_real_scans_read(tmp_path):
+    for name in ["simple.las", "simple.laz", "extrabytes.las", "point-color.las.laz"]:
+        pf = read_points(shared_file(f"scans/{name}"))
+        assert len(pf) > 1000 and np.isfinite(pf.xyz).all()
+    res = fastfeat.detect(pf.xyz, k_max=32)
+    assert 0 < res.n_features < len(pf)
