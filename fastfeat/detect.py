@@ -91,10 +91,29 @@ def _grow_all(spts, rows, params, timer):
                  float(params.ratio_threshold), _RATIO_KIND[params.ratio], params.center == "mean",
                  float(params.derivative_weight), g.radius[sl], g.k_stop[sl], g.fired[sl],
                  g.normal[sl], g.eig[sl])
-            g.nn_dist[sl] = np.sqrt(d2[:, 0])
+            g.nn_dist[sl] = _nearest_distinct(d2)
             g.f_idx[sl] = idx[:, :nf]
             g.f_cnt[sl] = np.minimum(cnt, nf)
     return g
+
+
+def _nearest_distinct(d2):
+    """Distance to the nearest neighbour at a non-zero distance (0 if none in the row).
+
+    Exact duplicates would otherwise pull the mean spacing, and with it every
+    length in spacing units, towards zero.
+    """
+    pos = d2 > 0.0
+    first = np.argmax(pos, axis=1)
+    out = np.sqrt(d2[np.arange(d2.shape[0]), first])
+    out[~pos.any(axis=1)] = 0.0
+    return out
+
+
+def _check_extent(spacing):
+    if not spacing > 0.0:
+        raise ValueError("points: all points coincide (no two distinct positions within any "
+                         "neighbourhood); there is no surface to analyse")
 
 
 def _mean_spacing(nn_dist):
@@ -170,6 +189,7 @@ def distance_field(points, *, neighbors=None, nn_ptr=None, params: Parameters | 
         g = _grow_all(spts, rows, params, _Timer())
     h = _raw_distance(g, params)
     spacing = _mean_spacing(g.nn_dist)
+    _check_extent(spacing)
     h, radius, k_stop, fired, normal, eig = _unpermute(perm, h, g.radius, g.k_stop, g.fired, g.normal, g.eig)
     return DistanceField(h, radius, k_stop, fired, normal, eig, spacing)
 
@@ -221,7 +241,7 @@ def bilateral_filter(points, values, *, alpha: float = 0.5, sigma_spatial: float
         perm = morton_order(pts)
         spts = np.ascontiguousarray(pts[perm], dtype=np.float64)
         idx, d2, cnt = NeighborSearch(spts).rows(np.arange(pts.shape[0]), max(n_neighbors, 1))
-        spacing = _mean_spacing(np.sqrt(d2[:, 0]))
+        spacing = _mean_spacing(_nearest_distinct(d2))
         ss = spacing if sigma_spatial is None else float(sigma_spatial)
         sr = spacing if sigma_range is None else float(sigma_range)
         if not (ss > 0 and sr > 0):
@@ -289,6 +309,7 @@ def detect(points, *, neighbors=None, nn_ptr=None, params: Parameters | None = N
         with timer.stage("filter"):
             h = _raw_distance(g, params)
             spacing = _mean_spacing(g.nn_dist)
+            _check_extent(spacing)
             max_h = float(g.radius.max()) if g.radius.size else 0.0
             vals = h.copy()
             if params.replace_zeros:

@@ -28,7 +28,8 @@ class DistanceField:
     eigenvalues : (N, 3) float64
         ``a <= b <= c`` of the stopping neighbourhood's moment matrix (input units squared).
     spacing : float
-        Mean nearest-neighbour distance of the cloud (input units).
+        Mean distance from each point to its nearest neighbour at a non-zero
+        distance (exact duplicates do not count), input units.
     """
 
     distance: np.ndarray
@@ -62,7 +63,7 @@ class FeatureResult:
     params : Parameters
         Parameters used.
     spacing : float
-        Mean nearest-neighbour distance (input units).
+        Mean nearest-neighbour distance, duplicates excluded (input units).
     max_distance : float
         max(h), the value used for the −max replacement and relative thresholds.
     threshold : float

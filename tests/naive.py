@@ -97,7 +97,8 @@ def detect(points, k_min=8, k_max=64, k_step=1, ratio_threshold=0.1, ratio_kind=
     table = knn(p, max(k_max, filter_neighbors))
     h, radius, k_stop, _ = distance_field(p, k_min, k_max, k_step, ratio_threshold, ratio_kind, center,
                                           derivative_weight, table=table)
-    spacing = np.sqrt(table[1][:, 0]).mean()
+    # nearest neighbour at a non-zero distance (duplicates do not shrink the spacing)
+    spacing = np.mean([np.sqrt(row[row > 0][0]) if (row > 0).any() else 0.0 for row in table[1]])
     max_h = radius.max()
     vals = h.copy()
     if replace_zeros:

@@ -1,0 +1,93 @@
+"""Degenerate and hostile input: defined behaviour, finite outputs or a clear error, never a crash."""
+import threading
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings, strategies as st
+from hypothesis.extra.numpy import arrays
+
+import fastfeat
+
+
+def _f1(a, b):
+    return 2 * np.count_nonzero(a & b) / max(np.count_nonzero(a) + np.count_nonzero(b), 1)
+
+
+def test_five_percent_duplicates_do_not_change_the_mask(fandisk_sample):
+    p = fandisk_sample.points
+    pick = np.random.default_rng(0).choice(len(p), len(p) // 20, replace=False)
+    ref = fastfeat.detect(p)
+    dup = fastfeat.detect(np.vstack([p, p[pick]]))
+    assert _f1(dup.is_feature[:len(p)], ref.is_feature) >= 0.95
+    assert dup.spacing == pytest.approx(ref.spacing, rel=1e-3)
+
+
+def test_planar_and_collinear_clouds_are_finite_and_featureless():
+    rng = np.random.default_rng(0)
+    plane = np.column_stack([rng.random((3000, 2)), np.full(3000, 7.0)])
+    r = fastfeat.detect(plane)
+    inner = (np.abs(plane[:, :2] - 0.5) < 0.35).all(axis=1)
+    assert not r.is_feature[inner].any()
+    line = np.column_stack([rng.random(400), np.zeros(400), np.zeros(400)])
+    r = fastfeat.detect(line)
+    for a in (r.distance, r.filtered, r.normal, r.eigenvalues):
+        assert np.isfinite(a).all()
+
+
+def test_identical_points_are_a_clear_error():
+    with pytest.raises(ValueError, match="coincide"):
+        fastfeat.detect(np.ones((100, 3)))
+
+
+def test_clusters_of_duplicates_are_finite():
+    rng = np.random.default_rng(1)
+    base = rng.random((60, 3))
+    pts = np.repeat(base, 10, axis=0)  # every position 10 times
+    r = fastfeat.detect(pts, k_max=32)
+    assert np.isfinite(r.filtered).all() and np.isfinite(r.normal).all()
+
+
+@pytest.mark.parametrize("scale, offset", [(1e-6, 0.0), (1e7, 0.0), (1.0, 1e7), (1e-3, 1e6)])
+def test_extreme_magnitudes_same_mask(cube_sample, scale, offset):
+    p = cube_sample.points[:6000]
+    ref = fastfeat.detect(p)
+    r = fastfeat.detect(p * scale + offset)
+    assert _f1(r.is_feature, ref.is_feature) >= 0.99
+    assert np.mean(r.k_stop == ref.k_stop) >= 0.99
+
+
+def test_concurrent_calls_from_python_threads(cube_sample):
+    p = cube_sample.points[:5000]
+    ref = fastfeat.detect(p)
+    out, errors = [None] * 4, []
+
+    def work(i):
+        try:
+            out[i] = fastfeat.detect(p, threads=1 + i % 2)
+        except Exception as exc:  # pragma: no cover - reported below
+            errors.append(exc)
+    ts = [threading.Thread(target=work, args=(i,)) for i in range(4)]
+    [t.start() for t in ts]
+    [t.join() for t in ts]
+    assert not errors
+    for r in out:
+        np.testing.assert_array_equal(r.filtered, ref.filtered)
+
+
+values = st.one_of(st.floats(allow_nan=True, allow_infinity=True, width=64),
+                   st.sampled_from([0.0, 1.0, 1e-300, 1e300, -1e12]))
+
+
+@settings(suppress_health_check=[HealthCheck.too_slow], deadline=None)
+@given(arrays(np.float64, st.tuples(st.integers(0, 90), st.just(3)), elements=values),
+       st.integers(3, 12), st.booleans())
+def test_random_arrays_give_result_or_clear_error(pts, k_max, dup):
+    if dup and len(pts):
+        pts = np.vstack([pts, pts[: len(pts) // 2]])
+    try:
+        r = fastfeat.detect(pts, k_min=3, k_max=k_max, filter_neighbors=4)
+    except (ValueError, TypeError):
+        return
+    for a in (r.distance, r.filtered, r.normal, r.eigenvalues):
+        assert np.isfinite(a).all()
+    assert r.is_feature.dtype == bool
