@@ -1,4 +1,4 @@
-"""The ``fastfeat`` command: detect, info, demo.
+"""The ``fastfeat`` command: detect, render, info, demo.
 
 Exit codes: 0 success, 2 bad arguments or input, 1 anything else, 130 interrupted.
 Errors are one line on stderr; ``--debug`` shows the traceback.
@@ -42,6 +42,35 @@ def _params_from(args):
     return Parameters(**kw)
 
 
+class _Progress:
+    """tqdm bars per stage on stderr; silent when stderr is not a terminal, with --quiet,
+    or without tqdm installed."""
+
+    def __init__(self, enabled):
+        self.bars = {}
+        self.tqdm = None
+        if enabled and sys.stderr.isatty():
+            try:
+                from tqdm import tqdm
+
+                self.tqdm = tqdm
+            except ImportError:
+                pass
+
+    def __call__(self, stage, done, total):
+        if self.tqdm is None:
+            return
+        bar = self.bars.get(stage)
+        if bar is None:
+            bar = self.bars[stage] = self.tqdm(total=total, desc=stage, unit="pt" if stage == "grow" else "pass",
+                                               unit_scale=True, leave=False, file=sys.stderr)
+        bar.update(done - bar.n)
+
+    def close(self):
+        for bar in self.bars.values():
+            bar.close()
+
+
 def _detect(args) -> int:
     import fastfeat
     from fastfeat.io import read_points, write_points
@@ -52,7 +81,12 @@ def _detect(args) -> int:
     t0 = time.perf_counter()
     cloud = read_points(args.input)
     t1 = time.perf_counter()
-    res = fastfeat.detect(cloud.xyz, params=params, threads=args.threads)
+    progress = _Progress(not args.quiet)
+    try:
+        res = fastfeat.detect(cloud.xyz, params=params, threads=args.threads, nonfinite=args.nonfinite,
+                              progress=progress)
+    finally:
+        progress.close()
     t2 = time.perf_counter()
     write_points(args.output, cloud, res.fields(), overwrite=args.overwrite)
     t3 = time.perf_counter()
@@ -74,6 +108,26 @@ def _detect(args) -> int:
         print(f"{summary['points']:,} points, {summary['features']:,} features "
               f"({100 * summary['feature_fraction']:.1f}%) -> {args.output}; "
               + ", ".join(f"{k} {v:.2f}s" for k, v in s.items()), file=sys.stderr)
+    return EXIT_OK
+
+
+def _render(args) -> int:
+    import fastfeat
+    from fastfeat.io import read_points
+    from fastfeat.render import render
+
+    cloud = read_points(args.input)
+    if "feature_distance_filtered" in cloud.fields and "is_feature" in cloud.fields and not args.detect:
+        values = cloud.fields["feature_distance_filtered"]
+        mask = np.asarray(cloud.fields["is_feature"]).astype(bool)
+        how = "fields of a detect output"
+    else:
+        res = fastfeat.detect(cloud.xyz, params=_params_from(args), threads=args.threads, nonfinite="drop")
+        values, mask, how = res.filtered, res.is_feature, "detected now"
+    render(cloud.xyz, values, args.output, is_feature=mask, width=args.width, height=args.height,
+           views=args.views.split(","), title=args.title or os.path.basename(args.input))
+    if not args.quiet:
+        print(f"{args.output}: {args.width}x{args.height} PNG ({how}, {int(mask.sum()):,} features)", file=sys.stderr)
     return EXIT_OK
 
 
@@ -120,6 +174,14 @@ def _demo(args) -> int:
         out = os.path.join(args.output, f"{args.shape}_features.ply")
         write_points(out, PointFile.from_xyz(sample.points), res.fields(), overwrite=True)
         summary["result_file"] = out
+        try:
+            from fastfeat.render import render
+
+            png = os.path.join(args.output, f"{args.shape}_features.png")
+            render(sample.points, res.filtered, png, is_feature=res.is_feature, title=f"fastfeat demo: {args.shape}")
+            summary["picture"] = png
+        except ImportError:
+            summary["picture"] = "not drawn: pip install 'fastfeat[render]' for matplotlib"
     print(json.dumps(summary, indent=2))
     return EXIT_OK
 
@@ -146,9 +208,23 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--overwrite", action="store_true", help="replace an existing output file")
     d.add_argument("--threads", type=int, default=None)
     d.add_argument("--summary", help="write a JSON summary here")
-    d.add_argument("--quiet", action="store_true", help="print nothing on success")
+    d.add_argument("--quiet", action="store_true", help="no progress bars, nothing printed on success")
+    d.add_argument("--nonfinite", choices=["raise", "drop"], default="raise",
+                   help="points with NaN/inf coordinates: an error (default) or dropped, with NaN/-1/0 outputs")
     _add_param_flags(d)
     d.set_defaults(func=_detect)
+    r = sub.add_parser("render", help="PNG of the distance function and the features")
+    r.add_argument("input", help="a detect output (uses its fields) or any point file (detects first)")
+    r.add_argument("-o", "--output", required=True, help="PNG file")
+    r.add_argument("--width", type=int, default=1600)
+    r.add_argument("--height", type=int, default=900)
+    r.add_argument("--views", default="front,side,top,iso", help="comma-separated: front, side, top, iso")
+    r.add_argument("--title")
+    r.add_argument("--detect", action="store_true", help="detect again even if the file has feature fields")
+    r.add_argument("--threads", type=int, default=None)
+    r.add_argument("--quiet", action="store_true")
+    _add_param_flags(r)
+    r.set_defaults(func=_render)
     i = sub.add_parser("info", help="point count, bounds, fields, mean spacing")
     i.add_argument("input")
     i.set_defaults(func=_info)
@@ -156,7 +232,7 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--shape", default="box_cylinder", choices=["box_cylinder", "cube"])
     m.add_argument("--points", type=int, default=100_000)
     m.add_argument("--threads", type=int, default=None)
-    m.add_argument("-o", "--output", help="folder for the result file")
+    m.add_argument("-o", "--output", help="folder for the result file and its picture")
     m.set_defaults(func=_demo)
     return p
 

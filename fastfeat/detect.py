@@ -76,7 +76,7 @@ def _prepare(points, params, neighbors, nn_ptr):
     return spts, None, rows
 
 
-def _grow_all(spts, rows, params, timer):
+def _grow_all(spts, rows, params, timer, progress=None):
     n = spts.shape[0]
     nf = params.filter_neighbors
     width = max(params.k_max, nf, 1)
@@ -94,6 +94,8 @@ def _grow_all(spts, rows, params, timer):
             g.nn_dist[sl] = _nearest_distinct(d2)
             g.f_idx[sl] = idx[:, :nf]
             g.f_cnt[sl] = np.minimum(cnt, nf)
+        if progress is not None:
+            progress("grow", start + q.size, n)
     return g
 
 
@@ -138,13 +140,42 @@ def _unpermute(perm, *arrays):
     return tuple(out)
 
 
-def _run_filter(spts, values, f_idx, f_cnt, sigma_spatial, sigma_range, alpha, iterations):
+def _run_filter(spts, values, f_idx, f_cnt, sigma_spatial, sigma_range, alpha, iterations, progress=None):
     cur = np.array(values, dtype=np.float64)
     nxt = np.empty_like(cur)
-    for _ in range(iterations):
+    for it in range(iterations):
         bilateral(spts, cur, f_idx, f_cnt, sigma_spatial, sigma_range, alpha, nxt)
         cur, nxt = nxt, cur
+        if progress is not None:
+            progress("filter", it + 1, iterations)
     return cur
+
+
+NONFINITE = ("raise", "drop")
+
+
+def _finite_rows(points, nonfinite, neighbors):
+    """(points to process, mask of kept rows or None) for the ``nonfinite`` policy."""
+    if nonfinite not in NONFINITE:
+        raise ValueError(f"nonfinite must be one of {NONFINITE}, got {nonfinite!r}")
+    if nonfinite == "raise":
+        return points, None
+    arr = np.asarray(points)
+    if arr.ndim != 2 or arr.dtype.kind not in "fiu":
+        return points, None  # as_points reports the real problem
+    mask = np.isfinite(arr).all(axis=1)
+    if mask.all():
+        return points, None
+    if neighbors is not None:
+        raise ValueError("nonfinite='drop' cannot be combined with a precomputed neighbour table "
+                         "(its indices refer to the dropped points too); drop them before building it")
+    return arr[mask], mask
+
+
+def _expand(arr, mask, fill):
+    out = np.full((mask.size,) + arr.shape[1:], fill, dtype=arr.dtype)
+    out[mask] = arr
+    return out
 
 
 def resolve_threshold(params: Parameters, spacing: float, max_distance: float) -> float:
@@ -158,7 +189,8 @@ def resolve_threshold(params: Parameters, spacing: float, max_distance: float) -
 
 
 def distance_field(points, *, neighbors=None, nn_ptr=None, params: Parameters | None = None,
-                   threads: int | None = None, **kwargs) -> DistanceField:
+                   threads: int | None = None, nonfinite: str = "raise", progress=None,
+                   **kwargs) -> DistanceField:
     """Per-point distance to the nearest feature, by growing PCA (paper Sec. 3).
 
     Parameters
@@ -176,6 +208,11 @@ def distance_field(points, *, neighbors=None, nn_ptr=None, params: Parameters | 
         Base parameters; keyword arguments override single fields.
     threads : int, optional
         Threads (default: Numba's setting, i.e. ``NUMBA_NUM_THREADS``).
+    nonfinite : {'raise', 'drop'}, default 'raise'
+        Points with NaN/inf coordinates: a ValueError, or processed without
+        them and given NaN / -1 / False in every output, in place.
+    progress : callable, optional
+        Called as ``progress(stage, done, total)`` after each chunk.
     **kwargs
         Any field of :class:`Parameters` (only the growth ones matter here).
 
@@ -184,13 +221,17 @@ def distance_field(points, *, neighbors=None, nn_ptr=None, params: Parameters | 
     DistanceField
     """
     params = Parameters.from_kwargs(params, **kwargs)
+    points, keep = _finite_rows(points, nonfinite, neighbors)
     with using_threads(threads):
         spts, perm, rows = _prepare(points, params, neighbors, nn_ptr)
-        g = _grow_all(spts, rows, params, _Timer())
+        g = _grow_all(spts, rows, params, _Timer(), progress)
     h = _raw_distance(g, params)
     spacing = _mean_spacing(g.nn_dist)
     _check_extent(spacing)
     h, radius, k_stop, fired, normal, eig = _unpermute(perm, h, g.radius, g.k_stop, g.fired, g.normal, g.eig)
+    if keep is not None:
+        h, radius, normal, eig = (_expand(a, keep, np.nan) for a in (h, radius, normal, eig))
+        k_stop, fired = _expand(k_stop, keep, -1), _expand(fired, keep, False)
     return DistanceField(h, radius, k_stop, fired, normal, eig, spacing)
 
 
@@ -276,7 +317,8 @@ def extract_features(values, threshold: float = 0.0) -> np.ndarray:
 
 
 def detect(points, *, neighbors=None, nn_ptr=None, params: Parameters | None = None,
-           threads: int | None = None, **kwargs) -> FeatureResult:
+           threads: int | None = None, nonfinite: str = "raise", progress=None,
+           **kwargs) -> FeatureResult:
     """Detect sharp features: distance field, bilateral filter, threshold.
 
     Parameters
@@ -291,6 +333,14 @@ def detect(points, *, neighbors=None, nn_ptr=None, params: Parameters | None = N
     threads : int, optional
         Threads for every stage (default: Numba's setting, i.e. NUMBA_NUM_THREADS).
         Results are bit-identical for any thread count.
+    nonfinite : {'raise', 'drop'}, default 'raise'
+        Points with NaN/inf coordinates: a ValueError naming how many and the
+        first index, or ``'drop'``: the finite points are processed and the
+        dropped ones get NaN (distances, normals), -1 (k_stop) and False
+        (is_feature) in place, so indices still line up.
+    progress : callable, optional
+        Called as ``progress(stage, done, total)`` as stages advance
+        ("grow" per chunk of points, "filter" per pass).
     **kwargs
         Fields of :class:`Parameters`, e.g. ``k_max=48, feature_threshold=0.2,
         threshold_unit="relative"``.
@@ -301,11 +351,12 @@ def detect(points, *, neighbors=None, nn_ptr=None, params: Parameters | None = N
         Arrays in the input's point order.
     """
     params = Parameters.from_kwargs(params, **kwargs)
+    points, keep = _finite_rows(points, nonfinite, neighbors)
     timer = _Timer()
     with using_threads(threads):
         with timer.stage("order"):
             spts, perm, rows = _prepare(points, params, neighbors, nn_ptr)
-        g = _grow_all(spts, rows, params, timer)
+        g = _grow_all(spts, rows, params, timer, progress)
         with timer.stage("filter"):
             h = _raw_distance(g, params)
             spacing = _mean_spacing(g.nn_dist)
@@ -318,7 +369,7 @@ def detect(points, *, neighbors=None, nn_ptr=None, params: Parameters | None = N
                 filtered = _run_filter(spts, vals, g.f_idx, g.f_cnt,
                                        params.filter_sigma_spatial * spacing,
                                        params.filter_sigma_range * spacing,
-                                       float(params.filter_alpha), params.filter_iterations)
+                                       float(params.filter_alpha), params.filter_iterations, progress)
             else:
                 filtered = vals
         with timer.stage("extract"):
@@ -326,6 +377,9 @@ def detect(points, *, neighbors=None, nn_ptr=None, params: Parameters | None = N
             is_feature = extract_features(filtered, th)
             h, filtered, is_feature, k_stop, normal, eig = _unpermute(
                 perm, h, filtered, is_feature, g.k_stop, g.normal, g.eig)
+            if keep is not None:
+                h, filtered, normal, eig = (_expand(a, keep, np.nan) for a in (h, filtered, normal, eig))
+                k_stop, is_feature = _expand(k_stop, keep, -1), _expand(is_feature, keep, False)
     return FeatureResult(distance=h, filtered=filtered, is_feature=is_feature, k_stop=k_stop, normal=normal,
                          eigenvalues=eig, params=params, spacing=spacing, max_distance=max_h, threshold=th,
                          timings=dict(timer))

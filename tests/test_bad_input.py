@@ -91,3 +91,31 @@ def test_random_arrays_give_result_or_clear_error(pts, k_max, dup):
     for a in (r.distance, r.filtered, r.normal, r.eigenvalues):
         assert np.isfinite(a).all()
     assert r.is_feature.dtype == bool
+
+
+def test_nonfinite_drop_keeps_indices(cube_sample):
+    p = cube_sample.points[:3000].copy()
+    ref = fastfeat.detect(np.delete(p, [3, 100], axis=0))
+    p[3, 1] = np.inf
+    p[100, 0] = np.nan
+    with pytest.raises(ValueError, match=r"2 point\(s\).*first at index 3"):
+        fastfeat.detect(p)
+    r = fastfeat.detect(p, nonfinite="drop")
+    assert r.k_stop[3] == -1 and r.k_stop[100] == -1 and not r.is_feature[[3, 100]].any()
+    assert np.isnan(r.distance[[3, 100]]).all() and np.isnan(r.normal[[3, 100]]).all()
+    keep = np.ones(len(p), bool)
+    keep[[3, 100]] = False
+    np.testing.assert_array_equal(r.filtered[keep], ref.filtered)
+    np.testing.assert_array_equal(r.k_stop[keep], ref.k_stop)
+    df = fastfeat.distance_field(p, nonfinite="drop")
+    np.testing.assert_array_equal(df.k_stop, r.k_stop)
+    with pytest.raises(ValueError, match="nonfinite"):
+        fastfeat.detect(p, nonfinite="ignore")
+
+
+def test_progress_callback_reports_every_stage(cube_sample):
+    seen = []
+    fastfeat.detect(cube_sample.points, progress=lambda s, d, t: seen.append((s, d, t)))
+    assert seen[-1] == ("filter", 1, 1)
+    grow = [x for x in seen if x[0] == "grow"]
+    assert grow[-1][1] == grow[-1][2] == len(cube_sample.points)

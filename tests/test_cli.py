@@ -57,3 +57,46 @@ def test_info_and_demo(tmp_path):
     p = run("demo", "--points", 4000, "-o", tmp_path)
     assert p.returncode == 0, p.stderr
     assert json.loads(p.stdout)["features"] > 0 and (tmp_path / "box_cylinder_features.ply").exists()
+
+
+def test_render_command_on_detect_output(tmp_path):
+    src = shared_file("scans/simple.las")
+    assert run("detect", src, "-o", tmp_path / "d.las", "--k-max", 32).returncode == 0
+    p = run("render", tmp_path / "d.las", "-o", tmp_path / "v.png", "--width", 800, "--height", 400)
+    assert p.returncode == 0, p.stderr
+    from matplotlib.image import imread
+
+    assert imread(tmp_path / "v.png").shape[:2] == (400, 800)
+    p = run("render", src, "-o", tmp_path / "w.png", "--k-max", 32, "--views", "top")
+    assert p.returncode == 0 and (tmp_path / "w.png").exists()
+
+
+def test_nonfinite_drop_through_cli(tmp_path):
+    pts = np.random.default_rng(0).random((400, 3))
+    pts[7] = np.nan
+    np.save(tmp_path / "a.npy", pts)
+    p = run("detect", tmp_path / "a.npy", "-o", tmp_path / "o.npy")
+    assert p.returncode == 2 and "first at index 7" in p.stderr
+    p = run("detect", tmp_path / "a.npy", "-o", tmp_path / "o.npy", "--nonfinite", "drop", "--k-max", 16)
+    assert p.returncode == 0, p.stderr
+    out = np.load(tmp_path / "o.npy")
+    assert out["k_stop"][7] == -1 and not out["is_feature"][7] and np.isnan(out["feature_distance"][7])
+
+
+def test_sigint_leaves_no_output_and_keeps_existing(tmp_path):
+    import signal
+    import time
+
+    pts = np.random.default_rng(0).random((1_500_000, 3))
+    np.save(tmp_path / "big.npy", pts)
+    (tmp_path / "out.npy").write_bytes(b"previous result")
+    proc = subprocess.Popen([sys.executable, "-m", "fastfeat", "detect", str(tmp_path / "big.npy"), "-o",
+                             str(tmp_path / "out.npy"), "--overwrite", "--threads", "1"],
+                            stderr=subprocess.PIPE, text=True)
+    time.sleep(4.0)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 130, err
+    assert "interrupted" in err
+    assert (tmp_path / "out.npy").read_bytes() == b"previous result"
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["big.npy", "out.npy"]

@@ -1,0 +1,100 @@
+"""Pictures like the paper's Figures 3 and 4: the distance function as a colour map
+and the detected features, from a few viewing directions (matplotlib, no display)."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from fastfeat.io.base import atomic_output
+
+# (azimuth, elevation) in degrees of the viewing direction
+VIEWS = {"front": (-90.0, 0.0), "side": (0.0, 0.0), "top": (-90.0, 90.0), "iso": (-60.0, 30.0)}
+
+
+def _project(points, azim, elev):
+    a, e = math.radians(azim), math.radians(elev)
+    forward = np.array([math.cos(e) * math.cos(a), math.cos(e) * math.sin(a), math.sin(e)])
+    up0 = np.array([0.0, 0.0, 1.0]) if abs(elev) < 89.0 else np.array([0.0, 1.0, 0.0])
+    right = np.cross(up0, forward)
+    right /= np.linalg.norm(right)
+    up = np.cross(forward, right)
+    c = points - points.mean(axis=0)
+    return c @ right, c @ up, c @ forward
+
+
+def render(points, values, path, *, is_feature=None, width: int = 1600, height: int = 900,
+           views=("front", "side", "top", "iso"), title: str | None = None, max_points: int = 400_000,
+           seed: int = 0) -> None:
+    """Write a PNG: top row the distance function, bottom row the features.
+
+    Parameters
+    ----------
+    points : (N, 3) array
+        Coordinates.
+    values : (N,) array
+        Distance function (e.g. ``FeatureResult.filtered``); shown clipped at 0
+        (features) and its 99th percentile.  NaN values are not drawn.
+    path : str or os.PathLike
+        Output PNG (written atomically).
+    is_feature : (N,) bool array, optional
+        Feature mask for the bottom row; without it only the top row is drawn.
+    width, height : int, default 1600 x 900
+        Picture size in pixels (exact).
+    views : sequence of str, default all four
+        Names from ``VIEWS`` ('front', 'side', 'top', 'iso').
+    title : str, optional
+        Figure title.
+    max_points : int, default 400000
+        Larger clouds are randomly subsampled for drawing.
+    seed : int, default 0
+        Subsampling seed.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    if not (isinstance(width, int) and isinstance(height, int) and width >= 64 and height >= 64):
+        raise ValueError(f"width and height must be integers >= 64, got {width}x{height}")
+    unknown = [v for v in views if v not in VIEWS]
+    if unknown or not views:
+        raise ValueError(f"views must be a non-empty subset of {sorted(VIEWS)}, got {list(views)}")
+    pts = np.asarray(points, dtype=np.float64)
+    vals = np.asarray(values, dtype=np.float64)
+    ok = np.isfinite(vals) & np.isfinite(pts).all(axis=1)
+    idx = np.flatnonzero(ok)
+    if idx.size > max_points:
+        idx = np.sort(np.random.default_rng(seed).choice(idx, max_points, replace=False))
+    if idx.size == 0:
+        raise ValueError("nothing to draw: no point has a finite value")
+    pts, vals = pts[idx], vals[idx]
+    feat = None if is_feature is None else np.asarray(is_feature, dtype=bool)[idx]
+    rows = 1 if feat is None else 2
+    dpi = 100
+    fig = Figure(figsize=(width / dpi, height / dpi), dpi=dpi)
+    FigureCanvasAgg(fig)
+    vmax = float(np.percentile(np.maximum(vals, 0), 99)) or 1.0
+    size = max(0.05, min(4.0, 2.0e4 / idx.size))
+    mappable = None
+    for col, name in enumerate(views):
+        x, y, depth = _project(pts, *VIEWS[name])
+        order = np.argsort(-depth, kind="stable")  # far first, so near points cover them
+        ax = fig.add_subplot(rows, len(views), col + 1)
+        mappable = ax.scatter(x[order], y[order], c=np.clip(vals[order], 0, vmax), s=size, cmap="viridis",
+                              vmin=0, vmax=vmax, linewidths=0, rasterized=True)
+        ax.set_title(name, fontsize=9)
+        if feat is not None:
+            ax2 = fig.add_subplot(rows, len(views), len(views) + col + 1)
+            f = feat[order]
+            ax2.scatter(x[order][~f], y[order][~f], c="0.8", s=size, linewidths=0, rasterized=True)
+            ax2.scatter(x[order][f], y[order][f], c="crimson", s=size * 1.5, linewidths=0, rasterized=True)
+        for a in fig.axes[-2:] if feat is not None else fig.axes[-1:]:
+            a.set_aspect("equal")
+            a.set_xticks([])
+            a.set_yticks([])
+    fig.subplots_adjust(left=0.01, right=0.9, top=0.92, bottom=0.02, wspace=0.02, hspace=0.08)
+    cax = fig.add_axes([0.92, 0.55 if feat is not None else 0.1, 0.015, 0.35 if feat is not None else 0.8])
+    fig.colorbar(mappable, cax=cax, label="distance to nearest feature")
+    if title:
+        fig.suptitle(title, fontsize=11)
+    with atomic_output(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=dpi)

@@ -1,0 +1,37 @@
+"""fastfeat render: a real PNG of the requested size, headless."""
+import numpy as np
+import pytest
+
+import fastfeat
+from fastfeat import datasets
+
+pytest.importorskip("matplotlib")
+
+
+def test_render_png_size_and_content(tmp_path):
+    from matplotlib.image import imread
+
+    from fastfeat.render import render
+
+    v, f = datasets.cube_mesh()
+    s = datasets.sample_mesh(v, f, 6000, seed=2)
+    res = fastfeat.detect(s.points)
+    out = tmp_path / "view.png"
+    render(s.points, res.filtered, out, is_feature=res.is_feature, width=640, height=360, views=("iso", "top"))
+    img = imread(out)
+    assert img.shape[:2] == (360, 640)
+    flat = img[..., :3].reshape(-1, 3)
+    assert len(np.unique(flat.round(2), axis=0)) > 20  # not a single colour
+    red = (flat[:, 0] > 0.7) & (flat[:, 1] < 0.3) & (flat[:, 2] < 0.4)
+    assert red.sum() > 100  # features are drawn in red
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["view.png"]
+
+
+def test_render_rejects_bad_arguments(tmp_path):
+    from fastfeat.render import render
+
+    pts = np.random.default_rng(0).random((100, 3))
+    with pytest.raises(ValueError, match="views"):
+        render(pts, pts[:, 0], tmp_path / "a.png", views=("back",))
+    with pytest.raises(ValueError, match="width"):
+        render(pts, pts[:, 0], tmp_path / "a.png", width=10)
