@@ -26,8 +26,7 @@ def test_planar_and_collinear_clouds_are_finite_and_featureless():
     rng = np.random.default_rng(0)
     plane = np.column_stack([rng.random((3000, 2)), np.full(3000, 7.0)])
     r = fastfeat.detect(plane)
-    inner = (np.abs(plane[:, :2] - 0.5) < 0.35).all(axis=1)
-    assert not r.is_feature[inner].any()
+    assert not r.is_feature.any()  # an exactly planar cloud has no features, border included
     line = np.column_stack([rng.random(400), np.zeros(400), np.zeros(400)])
     r = fastfeat.detect(line)
     for a in (r.distance, r.filtered, r.normal, r.eigenvalues):

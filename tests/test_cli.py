@@ -100,3 +100,44 @@ def test_sigint_leaves_no_output_and_keeps_existing(tmp_path):
     assert "interrupted" in err
     assert (tmp_path / "out.npy").read_bytes() == b"previous result"
     assert sorted(x.name for x in tmp_path.iterdir()) == ["big.npy", "out.npy"]
+
+
+@pytest.mark.parametrize("name", ["simple.las", "simple.laz"])
+def test_truncated_real_files_exit_2(tmp_path, name):
+    data = shared_file(f"scans/{name}").read_bytes()
+    bad = tmp_path / name
+    bad.write_bytes(data[: len(data) // 2])
+    p = run("detect", bad, "-o", tmp_path / ("out" + bad.suffix))
+    assert p.returncode == 2, (p.returncode, p.stderr)
+    assert name in p.stderr and "Traceback" not in p.stderr
+    assert sorted(x.name for x in tmp_path.iterdir()) == [name]
+
+
+def test_truncated_binary_ply_and_wrong_extension(tmp_path):
+    import plyfile
+
+    pts = np.random.default_rng(0).random((500, 3)).astype("f4")
+    v = np.empty(500, dtype=[("x", "f4"), ("y", "f4"), ("z", "f4")])
+    v["x"], v["y"], v["z"] = pts.T
+    plyfile.PlyData([plyfile.PlyElement.describe(v, "vertex")]).write(tmp_path / "a.ply")
+    data = (tmp_path / "a.ply").read_bytes()
+    (tmp_path / "a.ply").write_bytes(data[: len(data) - 3000])
+    p = run("detect", tmp_path / "a.ply", "-o", tmp_path / "o.ply")
+    assert p.returncode == 2 and "a.ply" in p.stderr
+    (tmp_path / "scan.e57").write_bytes(b"x")
+    p = run("detect", tmp_path / "scan.e57", "-o", tmp_path / "o.ply")
+    assert p.returncode == 2 and "unsupported extension" in p.stderr
+    p = run("detect", tmp_path, "-o", tmp_path / "o.ply")
+    assert p.returncode == 2
+    assert not (tmp_path / "o.ply").exists()
+
+
+def test_unreadable_file(tmp_path):
+    import os
+
+    if os.geteuid() == 0:
+        pytest.skip("running as root: file permissions do not stop reads")
+    np.save(tmp_path / "a.npy", np.zeros((10, 3)))
+    (tmp_path / "a.npy").chmod(0)
+    p = run("detect", tmp_path / "a.npy", "-o", tmp_path / "o.npy")
+    assert p.returncode == 2 and "permission" in p.stderr

@@ -144,3 +144,17 @@ def test_real_scans_read(tmp_path):
         assert len(pf) > 1000 and np.isfinite(pf.xyz).all()
     res = fastfeat.detect(pf.xyz, k_max=32)
     assert 0 < res.n_features < len(pf)
+
+
+def test_existing_normals_are_kept(tmp_path, cloud):
+    n = len(cloud)
+    v = np.empty(n, dtype=[("x", "f8"), ("y", "f8"), ("z", "f8"), ("nx", "f4"), ("ny", "f4"), ("nz", "f4")])
+    v["x"], v["y"], v["z"] = cloud.T
+    v["nx"], v["ny"], v["nz"] = 0.0, 0.0, 1.0
+    plyfile.PlyData([plyfile.PlyElement.describe(v, "vertex")]).write(tmp_path / "n.ply")
+    src = read_points(tmp_path / "n.ply")
+    res = fastfeat.detect(src.xyz, k_max=16)
+    write_points(tmp_path / "o.ply", src, res.fields())
+    back = read_points(tmp_path / "o.ply")
+    np.testing.assert_array_equal(back.fields["nz"], 1.0)
+    np.testing.assert_allclose(back.fields["feature_nz"], res.normal[:, 2], rtol=1e-6)

@@ -81,7 +81,9 @@ def write_points(path, cloud: PointFile, fields: dict, *, overwrite: bool = Fals
         What :func:`read_points` returned (or ``PointFile.from_xyz``).
     fields : dict of str -> (N,) array
         New fields (e.g. ``FeatureResult.fields()``); an existing field of the
-        same name is replaced.
+        same name is replaced, except normals: where the file already has
+        ``nx``/``ny``/``nz`` they are kept and the new ones are written as
+        ``feature_nx``/``feature_ny``/``feature_nz``.
     overwrite : bool, default False
         Replace an existing output file.  The input file itself is never
         overwritten.
@@ -96,6 +98,9 @@ def write_points(path, cloud: PointFile, fields: dict, *, overwrite: bool = Fals
     if not os.path.isdir(folder):
         raise InputError(f"{path}: output folder {folder} does not exist")
     n = len(cloud)
+    # normals the file already has are the user's: ours go in beside them
+    fields = {(f"feature_{k}" if k in ("nx", "ny", "nz") and k in cloud.fields else k): v
+              for k, v in fields.items()}
     for name, arr in fields.items():
         if len(arr) != n:
             raise ValueError(f"field {name!r} has {len(arr)} values for {n} points")
