@@ -46,8 +46,8 @@ def main(argv=None):
     from fastfeat import datasets
     from fastfeat.detect import CHUNK
     from fastfeat.kernels.grow import grow
-    from fastfeat.neighbors import NeighborSearch
-    from fastfeat.spatial import morton_order
+    from fastfeat.knn import NeighborSearch
+    from fastfeat.spatial import morton_sort
     from fastfeat.threads import using_threads
 
     v, f = datasets.box_cylinder_mesh()
@@ -69,16 +69,25 @@ def main(argv=None):
         "; ".join(f"{st} {w:.2f}s cpu/wall {c / w if w else 0:.2f}" for st, (w, c) in res.timings.items()))
 
     with using_threads(args.threads):
-        perm = morton_order(pts)
+        order = morton_sort(pts)
+        perm = order.perm
         spts = np.ascontiguousarray(pts[perm])
-        search = NeighborSearch(spts)
+        search = NeighborSearch(spts, order)
 
         def knn_only():
             for start in range(0, n, CHUNK):
                 search.rows(np.arange(start, min(n, start + CHUNK)), k)
         t_knn, _ = _median(knn_only, args.repeat)
-        add("fastfeat kNN alone (chunked)", "Morton sort + pykdtree + exact rows", t_knn,
-            f"whole pipeline = {t_detect / t_knn:.2f} x kNN alone")
+        add("fastfeat kNN alone (chunked)", "Morton grid, exact rows (kd-tree fallback)", t_knn,
+            f"whole pipeline = {t_detect / t_knn:.2f} x kNN alone; "
+            f"kd-tree fallback rows {search.fallback_rows / args.repeat / n:.1%}")
+        tree_search = NeighborSearch(spts)
+
+        def knn_tree():
+            for start in range(0, n, CHUNK):
+                tree_search.rows(np.arange(start, min(n, start + CHUNK)), k)
+        t_tree, _ = _median(knn_tree, 1)
+        add("fastfeat kNN via pykdtree only", "Morton-sorted pykdtree + exact rows", t_tree)
         idx, d2, cnt = search.rows(np.arange(n), k)
         outs = (np.empty(n), np.empty(n, np.int32), np.empty(n, bool), np.empty((n, 3)), np.empty((n, 3)))
         q = np.arange(n)

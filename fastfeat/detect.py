@@ -13,10 +13,10 @@ import numpy as np
 
 from fastfeat.kernels.bilateral import bilateral
 from fastfeat.kernels.grow import grow
-from fastfeat.neighbors import NeighborSearch, table_rows
+from fastfeat.knn import NeighborSearch, table_rows
 from fastfeat.params import Parameters
 from fastfeat.result import DistanceField, FeatureResult
-from fastfeat.spatial import morton_order
+from fastfeat.spatial import morton_sort
 from fastfeat.threads import using_threads
 from fastfeat.validate import as_neighbor_table, as_points, as_values
 
@@ -54,9 +54,10 @@ def _prepare(points, params, neighbors, nn_ptr):
     pts = as_points(points, min_points=params.k_max + 1 if neighbors is None else params.k_min + 1)
     n = pts.shape[0]
     if neighbors is None:
-        perm = morton_order(pts)
+        order = morton_sort(pts)
+        perm = order.perm
         spts = np.ascontiguousarray(pts[perm], dtype=np.float64)
-        search = NeighborSearch(spts)
+        search = NeighborSearch(spts, order)
         return spts, perm, (lambda q, w: search.rows(q, w))
     cand = as_neighbor_table(neighbors, n, nn_ptr)
     spts = np.ascontiguousarray(pts, dtype=np.float64)
@@ -279,9 +280,10 @@ def bilateral_filter(points, values, *, alpha: float = 0.5, sigma_spatial: float
         if s is not None and not (np.isfinite(s) and s > 0):
             raise ValueError(f"{name} must be a positive finite number, got {s}")
     with using_threads(threads):
-        perm = morton_order(pts)
+        order = morton_sort(pts)
+        perm = order.perm
         spts = np.ascontiguousarray(pts[perm], dtype=np.float64)
-        idx, d2, cnt = NeighborSearch(spts).rows(np.arange(pts.shape[0]), max(n_neighbors, 1))
+        idx, d2, cnt = NeighborSearch(spts, order).rows(np.arange(pts.shape[0]), max(n_neighbors, 1))
         spacing = _mean_spacing(_nearest_distinct(d2))
         ss = spacing if sigma_spatial is None else float(sigma_spatial)
         sr = spacing if sigma_range is None else float(sigma_range)

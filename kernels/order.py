@@ -1,4 +1,4 @@
-"""Spatial ordering: Morton (Z-order) codes of 3-D points."""
+"""Spatial ordering: grid cells and Morton (Z-order) codes of 3-D points."""
 import numpy as np
 from numba import njit, prange
 
@@ -16,24 +16,29 @@ def _spread21(v):
 
 
 @njit(parallel=True, cache=True)
-def morton_codes(points, lo, cell):
-    """63-bit Morton codes of ``points`` on a 2**21 grid starting at ``lo``.
-
-    ``cell`` is the grid step (same units as the points); coordinates are
-    clamped into the grid.
-    """
+def grid_coords(points, lo, cell):
+    """Integer cell of every point on a 2**21 grid starting at ``lo`` with step ``cell`` (clamped)."""
     n = points.shape[0]
-    out = np.empty(n, dtype=np.uint64)
+    out = np.empty((n, 3), dtype=np.int64)
     inv = 1.0 / cell
     top = (1 << 21) - 1
     for i in prange(n):
-        code = np.uint64(0)
         for d in range(3):
             g = int((np.float64(points[i, d]) - lo[d]) * inv)
             if g < 0:
                 g = 0
             elif g > top:
                 g = top
-            code |= np.uint64(_spread21(np.uint64(g))) << np.uint64(d)
-        out[i] = code
+            out[i, d] = g
+    return out
+
+
+@njit(parallel=True, cache=True)
+def morton_codes(grid):
+    """63-bit Morton codes of integer grid cells (x in the lowest bit of each triple)."""
+    n = grid.shape[0]
+    out = np.empty(n, dtype=np.uint64)
+    for i in prange(n):
+        out[i] = (_spread21(np.uint64(grid[i, 0])) | (_spread21(np.uint64(grid[i, 1])) << np.uint64(1))
+                  | (_spread21(np.uint64(grid[i, 2])) << np.uint64(2)))
     return out

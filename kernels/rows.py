@@ -2,8 +2,8 @@
 
 A kd-tree returns each query's candidates roughly sorted.  These kernels
 recompute squared distances in float64 relative to the query point, drop the
-query point itself, and sort every row by the key ``(d2, x, y, z)`` of the
-neighbour.  Equal-distance neighbours are thus ordered by their coordinates,
+query point itself, and sort every row by the key ``(d2, x, y, z, index)`` of
+the neighbour.  Equal-distance neighbours are thus ordered by their coordinates,
 never by their index, so results do not depend on the input's point order.
 """
 import numpy as np
@@ -19,7 +19,9 @@ def _key_less(d2a, pa, d2b, pb, pts):
         xb = pts[pb, c]
         if xa != xb:
             return xa < xb
-    return False
+    # identical points: by index, only so that every path orders them alike
+    # (they contribute identically, so no result depends on it)
+    return pa < pb
 
 
 @njit(parallel=True, cache=True)

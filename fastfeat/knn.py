@@ -4,8 +4,9 @@ from __future__ import annotations
 import numpy as np
 from pykdtree.kdtree import KDTree
 
+from fastfeat.kernels.knn_grid import grid_rows
 from fastfeat.kernels.rows import prepare_rows
-from fastfeat.spatial import morton_order
+from fastfeat.spatial import MortonOrder, morton_sort
 from fastfeat.threads import using_threads
 from fastfeat.validate import as_points
 
@@ -14,23 +15,76 @@ from fastfeat.validate import as_points
 _TIE_MARGIN = 1
 
 
+# grid cells hold about this many points per neighbour asked, so that the 3x3x3
+# block around a query usually proves its row exact (measured: 0.5 to 1 is fastest)
+_CELL_FILL = 0.75
+
+
 class NeighborSearch:
     """Sorted kNN rows of a cloud, exact in float64 and independent of point order.
 
-    The tree is built once; :meth:`rows` answers any subset of query points.
     Rows exclude the query point itself and are sorted by ``(d2, x, y, z)``.
+    With the cloud's :class:`MortonOrder` (points Morton-sorted), contiguous
+    query ranges are answered on a uniform cell grid; rows the grid cannot
+    prove exact, and every other query, go to a pykdtree kd-tree (built on
+    first use).
     """
 
-    def __init__(self, points: np.ndarray, leafsize: int = 16):
+    def __init__(self, points: np.ndarray, order: MortonOrder | None = None, leafsize: int = 16):
         self.points = points
         self.n = points.shape[0]
-        self.tree = KDTree(points, leafsize=leafsize)
+        self.order = order
+        self.leafsize = leafsize
+        self._tree = None
+        self._cells = {}
+        self.fallback_rows = 0
+
+    @property
+    def tree(self):
+        if self._tree is None:
+            self._tree = KDTree(self.points, leafsize=self.leafsize)
+        return self._tree
+
+    def _cell_index(self, width):
+        if width not in self._cells:
+            codes = self.order.codes
+            target = max(4.0, _CELL_FILL * width)
+            level = 1
+            for lv in range(21, 0, -1):
+                s = np.uint64(3 * (21 - lv))
+                occupied = 1 + np.count_nonzero((codes[1:] >> s) != (codes[:-1] >> s))
+                if self.n / occupied >= target:
+                    level = lv
+                    break
+            s = np.uint64(3 * (21 - level))
+            coarse = codes >> s
+            starts = np.flatnonzero(np.r_[True, coarse[1:] != coarse[:-1]])
+            self._cells[width] = (level, coarse[starts], np.r_[starts, self.n].astype(np.int64))
+        return self._cells[width]
 
     def rows(self, query: np.ndarray, width: int):
         """Neighbour rows of ``query`` (indices into the cloud), ``width`` wide.
 
         Returns ``(idx int32 (m, width), d2 float64 (m, width), count int64 (m,))``.
         """
+        m = query.shape[0]
+        contiguous = m > 0 and query[-1] - query[0] == m - 1 and (m == 1 or np.all(np.diff(query) == 1))
+        if self.order is None or not contiguous or width + 1 > self.n:
+            return self._tree_rows(query, width)
+        level, cell_codes, cell_start = self._cell_index(width)
+        idx = np.empty((m, width), dtype=np.int32)
+        d2 = np.empty((m, width), dtype=np.float64)
+        count = np.empty(m, dtype=np.int64)
+        ok = np.empty(m, dtype=np.bool_)
+        grid_rows(self.points, self.order.grid, cell_codes, cell_start, level, self.order.lo, self.order.step,
+                  int(query[0]), int(query[0]) + m, width, idx, d2, count, ok)
+        bad = np.flatnonzero(~ok)
+        if bad.size:
+            self.fallback_rows += bad.size
+            idx[bad], d2[bad], count[bad] = self._tree_rows(query[bad], width)
+        return idx, d2, count
+
+    def _tree_rows(self, query: np.ndarray, width: int):
         m = query.shape[0]
         idx = np.empty((m, width), dtype=np.int32)
         d2 = np.empty((m, width), dtype=np.float64)
@@ -93,9 +147,10 @@ def neighbors(points, k: int, *, threads: int | None = None):
     if not 1 <= k < pts.shape[0]:
         raise ValueError(f"k must be in [1, N-1] = [1, {pts.shape[0] - 1}], got {k}")
     with using_threads(threads):
-        perm = morton_order(pts)
+        order = morton_sort(pts)
+        perm = order.perm
         spts = np.ascontiguousarray(pts[perm], dtype=np.float64)
-        idx, d2, _ = NeighborSearch(spts).rows(np.arange(pts.shape[0]), int(k))
+        idx, d2, _ = NeighborSearch(spts, order).rows(np.arange(pts.shape[0]), int(k))
     out_idx = np.empty((pts.shape[0], k), dtype=np.int64)
     out_d = np.empty((pts.shape[0], k), dtype=np.float64)
     out_idx[perm] = perm[idx]

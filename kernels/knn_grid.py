@@ -1,0 +1,281 @@
+"""Exact k-nearest neighbours of Morton-sorted points on a uniform cell grid.
+
+The points are sorted by their Morton code, so every grid cell whose size is a
+power-of-two multiple of the Morton step is a contiguous run of the array.
+Each query gathers the 3x3x3 block of cells around its own cell and keeps the
+``width`` best candidates in a bounded max-heap ordered by ``(d2, x, y, z)``
+(the same order as :mod:`kernels.rows`).  A row is exact when its last kept
+distance is strictly inside the block (no unseen point can be nearer); rows
+where that is not proven are flagged for the kd-tree.
+"""
+import numpy as np
+from numba import njit, prange
+
+from .order import _spread21
+from .rows import _key_less
+
+
+@njit(cache=True)
+def _find_cell(cell_codes, code):
+    lo = 0
+    hi = cell_codes.shape[0]
+    while lo < hi:
+        mid = (lo + hi) >> 1
+        if cell_codes[mid] < code:
+            lo = mid + 1
+        else:
+            hi = mid
+    if lo < cell_codes.shape[0] and cell_codes[lo] == code:
+        return lo
+    return -1
+
+
+@njit(cache=True)
+def _sift_down(hd, hi, size, pts, pos=0):
+    # max-heap on (d2, x, y, z) below ``pos``: the root is the largest key
+    while True:
+        left = 2 * pos + 1
+        if left >= size:
+            return
+        big = left
+        right = left + 1
+        if right < size and _key_less(hd[left], hi[left], hd[right], hi[right], pts):
+            big = right
+        if _key_less(hd[pos], hi[pos], hd[big], hi[big], pts):
+            hd[pos], hd[big] = hd[big], hd[pos]
+            hi[pos], hi[big] = hi[big], hi[pos]
+            pos = big
+        else:
+            return
+
+
+@njit(cache=True)
+def _less(da, ia, db, ib, pts):
+    # inline fast path: distances differ almost always
+    if da < db:
+        return True
+    if da > db:
+        return False
+    return _key_less(da, ia, db, ib, pts)
+
+
+@njit(cache=True)
+def _sort_pairs(bd, bi, n, pts, stack):
+    """Sort the first ``n`` (d2, index) pairs by (d2, x, y, z): quicksort + insertion sort."""
+    top = 0
+    stack[0, 0] = 0
+    stack[0, 1] = n - 1
+    top = 1
+    while top > 0:
+        top -= 1
+        lo = stack[top, 0]
+        hi = stack[top, 1]
+        while hi - lo > 16:
+            mid = (lo + hi) >> 1
+            # median of three to bd[hi]
+            if _less(bd[mid], bi[mid], bd[lo], bi[lo], pts):
+                bd[mid], bd[lo] = bd[lo], bd[mid]
+                bi[mid], bi[lo] = bi[lo], bi[mid]
+            if _less(bd[hi], bi[hi], bd[lo], bi[lo], pts):
+                bd[hi], bd[lo] = bd[lo], bd[hi]
+                bi[hi], bi[lo] = bi[lo], bi[hi]
+            if _less(bd[mid], bi[mid], bd[hi], bi[hi], pts):
+                bd[mid], bd[hi] = bd[hi], bd[mid]
+                bi[mid], bi[hi] = bi[hi], bi[mid]
+            pd = bd[hi]
+            pi = bi[hi]
+            i = lo
+            for j in range(lo, hi):
+                if _less(bd[j], bi[j], pd, pi, pts):
+                    bd[i], bd[j] = bd[j], bd[i]
+                    bi[i], bi[j] = bi[j], bi[i]
+                    i += 1
+            bd[i], bd[hi] = bd[hi], bd[i]
+            bi[i], bi[hi] = bi[hi], bi[i]
+            # recurse into the smaller side later, loop on the larger
+            if i - lo < hi - i:
+                stack[top, 0] = i + 1
+                stack[top, 1] = hi
+                top += 1
+                hi = i - 1
+            else:
+                stack[top, 0] = lo
+                stack[top, 1] = i - 1
+                top += 1
+                lo = i + 1
+        for a in range(lo + 1, hi + 1):
+            d = bd[a]
+            ix = bi[a]
+            b = a - 1
+            while b >= lo and _less(d, ix, bd[b], bi[b], pts):
+                bd[b + 1] = bd[b]
+                bi[b + 1] = bi[b]
+                b -= 1
+            bd[b + 1] = d
+            bi[b + 1] = ix
+
+
+@njit(cache=True)
+def _heapsort(hd, hi, n, pts):
+    """Sort the first ``n`` (d2, index) pairs ascending by (d2, x, y, z), in place."""
+    for i in range(n // 2 - 1, -1, -1):
+        _sift_down(hd, hi, n, pts, i)
+    while n > 1:
+        n -= 1
+        hd[0], hd[n] = hd[n], hd[0]
+        hi[0], hi[n] = hi[n], hi[0]
+        _sift_down(hd, hi, n, pts, 0)
+
+
+@njit(parallel=True, cache=True)
+def grid_rows(pts, grid, cell_codes, cell_start, level, lo, fine, start, stop, width,
+              out_idx, out_d2, out_count, out_ok):
+    """Neighbour rows of queries ``start .. stop-1`` (indices into ``pts``).
+
+    Candidates are the points of the 3x3x3 cell block around the query's cell.
+    Consecutive queries are close (Morton order), so the previous row bounds
+    this one: its ``width`` neighbours plus the previous query itself all lie
+    within ``r_prev + |q - q_prev|`` of q, hence so do q's ``width`` nearest.
+    Only candidates inside a bound are kept and sorted: first a tight guess
+    (1.05 r_prev), then that triangle bound, then all.  Any bound that keeps at
+    least ``width`` candidates is exact, and the count is checked, so a guess
+    can cost time but never correctness.
+
+    Parameters
+    ----------
+    pts : (N, 3) float64, Morton-sorted.
+    grid : (N, 3) int64
+        Each point's cell on the finest (2**21) Morton grid.
+    cell_codes, cell_start : arrays
+        Sorted Morton codes of the occupied cells at ``level`` and the start
+        of each cell's run in ``pts`` (``cell_start[-1] == N``).
+    level : int
+        Cells are ``2**(21 - level)`` fine steps wide.
+    lo : (3,) float64, fine : float
+        Grid origin and fine step.
+    width : int
+        Neighbours per row (self excluded).
+    out_idx, out_d2, out_count, out_ok :
+        Rows as in :func:`kernels.rows.prepare_rows`; ``out_ok[r]`` is False
+        where the block did not prove the row exact.
+    """
+    m = stop - start
+    shift = 21 - level
+    ncell = 1 << level
+    cw = fine * (1 << shift)
+    biggest = 0
+    for c in range(cell_codes.shape[0]):
+        biggest = max(biggest, cell_start[c + 1] - cell_start[c])
+    cap = 27 * biggest + 1
+    nblocks = 64
+    per = (m + nblocks - 1) // nblocks
+    for b in prange(nblocks):
+        bd = np.empty(cap, np.float64)
+        bi = np.empty(cap, np.int64)
+        ranges = np.empty((27, 2), np.int64)
+        stack = np.empty((64, 2), np.int64)
+        nr = 0
+        crowded = False
+        pcx = -1
+        pcy = -1
+        pcz = -1
+        prev_r = np.inf
+        qx = 0.0
+        qy = 0.0
+        qz = 0.0
+        r0 = b * per
+        r1 = min(m, r0 + per)
+        for r in range(r0, r1):
+            q = start + r
+            px = pts[q, 0]
+            py = pts[q, 1]
+            pz = pts[q, 2]
+            cx = grid[q, 0] >> shift
+            cy = grid[q, 1] >> shift
+            cz = grid[q, 2] >> shift
+            if cx != pcx or cy != pcy or cz != pcz:
+                # runs of the 3x3x3 block around the query's cell
+                nr = 0
+                for t in range(27):
+                    x = cx + t % 3 - 1
+                    y = cy + (t // 3) % 3 - 1
+                    z = cz + t // 9 - 1
+                    if x < 0 or y < 0 or z < 0 or x >= ncell or y >= ncell or z >= ncell:
+                        continue
+                    code = (_spread21(np.uint64(x)) | (_spread21(np.uint64(y)) << np.uint64(1))
+                            | (_spread21(np.uint64(z)) << np.uint64(2)))
+                    c = _find_cell(cell_codes, code)
+                    if c >= 0:
+                        ranges[nr, 0] = cell_start[c]
+                        ranges[nr, 1] = cell_start[c + 1]
+                        nr += 1
+                pcx, pcy, pcz = cx, cy, cz
+                total = 0
+                for t in range(nr):
+                    total += ranges[t, 1] - ranges[t, 0]
+                crowded = total > 32 * width + 1024
+            if crowded:
+                # a very dense block: the kd-tree is cheaper than scanning it per query
+                out_count[r] = 0
+                out_ok[r] = False
+                prev_r = np.inf
+                continue
+            # any tau with >= width candidates inside is exact; try a tight guess first,
+            # then the triangle bound, then everything
+            tau = np.inf
+            tau_safe = np.inf
+            if prev_r < np.inf:
+                ddx = px - qx
+                ddy = py - qy
+                ddz = pz - qz
+                t2 = prev_r + np.sqrt(ddx * ddx + ddy * ddy + ddz * ddz)
+                tau_safe = t2 * t2 * (1.0 + 1e-12)
+                tau = min(tau_safe, prev_r * prev_r * 1.1025)
+            size = 0
+            for attempt in range(3):
+                size = 0
+                for t in range(nr):
+                    for j in range(ranges[t, 0], ranges[t, 1]):
+                        ddx = pts[j, 0] - px
+                        ddy = pts[j, 1] - py
+                        ddz = pts[j, 2] - pz
+                        d2 = ddx * ddx + ddy * ddy + ddz * ddz
+                        if d2 <= tau and j != q:
+                            bd[size] = d2
+                            bi[size] = j
+                            size += 1
+                if size >= width or tau == np.inf:
+                    break
+                tau = tau_safe if tau < tau_safe else np.inf
+            if size > 1:
+                _sort_pairs(bd, bi, size, pts, stack)
+            keep = min(size, width)
+            for t in range(keep):
+                out_idx[r, t] = bi[t]
+                out_d2[r, t] = bd[t]
+            for t in range(keep, width):
+                out_idx[r, t] = -1
+                out_d2[r, t] = np.inf
+            out_count[r] = keep
+            # radius proven complete: distance from q to the block's faces (a face on
+            # the grid's edge has nothing beyond it)
+            cov = np.inf
+            for a in range(3):
+                ca = (cx, cy, cz)[a]
+                pa = (px, py, pz)[a]
+                low = lo[a] + (ca - 1) * cw
+                high = lo[a] + (ca + 2) * cw
+                if ca - 1 >= 0:
+                    cov = min(cov, pa - low)
+                if ca + 1 < ncell:
+                    cov = min(cov, high - pa)
+            cov = cov * (1.0 - 1e-9) - 1e-9 * cw
+            ok = keep == width and cov > 0.0 and bd[width - 1] < cov * cov
+            out_ok[r] = ok
+            if ok:
+                prev_r = np.sqrt(bd[width - 1])
+                qx = px
+                qy = py
+                qz = pz
+            else:
+                prev_r = np.inf
