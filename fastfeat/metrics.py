@@ -1,0 +1,111 @@
+"""Scores of feature masks and distance functions against ground truth.
+
+Masks are scored against "within r of a sharp edge" (precision, recall, F1,
+MCC); distance functions by RMSE against the true distance truncated at a cap
+(the largest neighbourhood radius), as DEF (Matveev et al. 2022) scores
+distance-to-feature fields.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def _as_bool(a, name):
+    arr = np.asarray(a)
+    if arr.ndim != 1:
+        raise ValueError(f"{name} must be 1-D, got shape {arr.shape}")
+    return arr.astype(bool)
+
+
+def mask_scores(mask, truth) -> dict:
+    """Confusion counts, precision, recall, F1 and Matthews correlation of a mask.
+
+    Parameters
+    ----------
+    mask, truth : (N,) bool arrays
+        Predicted and true feature points.
+
+    Returns
+    -------
+    dict
+        ``tp, fp, fn, tn, precision, recall, f1, mcc``; a ratio with a zero
+        denominator is 0 (F1 of two empty masks is 1).
+    """
+    m, t = _as_bool(mask, "mask"), _as_bool(truth, "truth")
+    if m.shape != t.shape:
+        raise ValueError(f"mask and truth differ in length: {m.size} vs {t.size}")
+    tp = int(np.count_nonzero(m & t))
+    fp = int(np.count_nonzero(m & ~t))
+    fn = int(np.count_nonzero(~m & t))
+    tn = int(m.size - tp - fp - fn)
+    precision = tp / (tp + fp) if tp + fp else 0.0
+    recall = tp / (tp + fn) if tp + fn else 0.0
+    f1 = 2 * tp / (2 * tp + fp + fn) if (2 * tp + fp + fn) else 1.0
+    den = math.sqrt(float(tp + fp) * (tp + fn) * (tn + fp) * (tn + fn))
+    mcc = (tp * tn - fp * fn) / den if den else 0.0
+    return {"tp": tp, "fp": fp, "fn": fn, "tn": tn, "precision": precision, "recall": recall,
+            "f1": f1, "mcc": mcc}
+
+
+def f1_score(mask, truth) -> float:
+    """F1 of a mask against the truth (see :func:`mask_scores`)."""
+    return mask_scores(mask, truth)["f1"]
+
+
+def best_threshold(values, truth, thresholds=None) -> tuple[float, float]:
+    """Best F1 over thresholds of ``values <= threshold``.
+
+    Parameters
+    ----------
+    values : (N,) float array
+        A distance function (NaN never flagged).
+    truth : (N,) bool array
+    thresholds : array_like, optional
+        Candidates; default: 200 quantiles of the finite values.
+
+    Returns
+    -------
+    (f1, threshold)
+    """
+    v = np.asarray(values, dtype=np.float64)
+    t = _as_bool(truth, "truth")
+    finite = np.isfinite(v)
+    if thresholds is None:
+        thresholds = np.unique(np.quantile(v[finite], np.linspace(0, 1, 201))) if finite.any() else [0.0]
+    # sweep: sort once, count positives below each threshold
+    order = np.argsort(np.where(finite, v, np.inf), kind="stable")
+    vs = np.where(finite, v, np.inf)[order]
+    ts = t[order]
+    cum_tp = np.concatenate([[0], np.cumsum(ts)])
+    total_t = int(t.sum())
+    best = (-1.0, float(thresholds[0]))
+    for th in thresholds:
+        k = int(np.searchsorted(vs, th, side="right"))
+        tp = int(cum_tp[k])
+        f1 = 2 * tp / (k + total_t) if (k + total_t) else 1.0
+        if f1 > best[0]:
+            best = (f1, float(th))
+    return best
+
+
+def distance_rmse(estimate, truth_distance, cap: float) -> float:
+    """RMSE of a distance function against the true distance, both truncated at ``cap``.
+
+    Only points whose true distance is at most ``cap`` count (farther points
+    cannot be resolved by a neighbourhood of radius ``cap``).  Negative
+    estimates (the paper's -max replacement) count as 0.
+
+    Parameters
+    ----------
+    estimate, truth_distance : (N,) float arrays (same units)
+    cap : float
+        Truncation radius, e.g. the largest neighbourhood radius.
+    """
+    e = np.clip(np.asarray(estimate, dtype=np.float64), 0.0, cap)
+    d = np.asarray(truth_distance, dtype=np.float64)
+    sel = (d <= cap) & np.isfinite(e)
+    if not sel.any():
+        return 0.0
+    return float(np.sqrt(np.mean((e[sel] - np.minimum(d[sel], cap)) ** 2)))
