@@ -10,7 +10,7 @@ The public API is a handful of plain functions over numpy arrays::
     res = fastfeat.detect(points)          # FeatureResult
     res.is_feature, res.distance, res.filtered, res.k_stop, res.normal
 """
-from fastfeat.detect import bilateral_filter, detect, distance_field, extract_features, resolve_threshold
+from fastfeat.pipeline import bilateral_filter, detect, distance_field, extract_features, resolve_threshold
 from fastfeat.knn import neighbors
 from fastfeat.params import Parameters
 from fastfeat.result import DistanceField, FeatureResult

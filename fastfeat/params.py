@@ -12,7 +12,7 @@ import math
 import numbers
 from dataclasses import dataclass, field
 
-METHODS = ("paper",)
+METHODS = ("paper", "robust")
 RATIOS = ("a/c", "a/(a+b+c)")
 CENTERS = ("point", "mean")
 THRESHOLD_UNITS = ("spacing", "relative", "absolute")
@@ -31,7 +31,10 @@ class Parameters:
     mean nearest-neighbour spacings (the paper's spatial sigma) unless stated.
     """
 
-    method: str = _p("paper", "detector: 'paper' is Sec. 3 of the paper exactly", choices=METHODS)
+    method: str = _p("paper", "detector: 'paper' is Sec. 3 of the paper exactly; 'robust' estimates the noise, "
+                              "centres the covariance on the mean, subtracts what noise explains from a before the "
+                              "ratio test, and raises Th by 2 noise sigmas", "Sec. 5 (future work)",
+                     choices=METHODS)
     # k_min 4..10 score the same on clean Poisson-disk samples (F1 0.94 fandisk, 0.97 cube);
     # 8 keeps the first neighbourhood large enough that sampling noise rarely fires it
     k_min: int = _p(8, "smallest neighbourhood size tested (neighbours, excluding the point); "
@@ -47,6 +50,9 @@ class Parameters:
                      "Eq. 1", choices=CENTERS)
     derivative_weight: float = _p(0.0, "alpha of the criterion f + alpha*f' (f' per neighbour, backward difference); "
                                        "0 = off", "Sec. 3, Fig. 1")
+    # z = 1 scored best of 0, 0.5, 1, 2, 3 on fandisk at 0.2-0.6 spacings of noise
+    noise_z: float = _p(1.0, "method 'robust': standard deviations of slack in the noise test "
+                             "(a is reduced by k*s^2*(1 + z*sqrt(2/k)) before the ratio)", "Sec. 5, statistical tests")
     replace_zeros: bool = _p(True, "replace h = 0 by -max(h) before filtering", "Sec. 3")
     # alpha 0.5 beat 1.0 by 0.003-0.01 F1 on every model (benchmarks/tune_defaults.py)
     filter_alpha: float = _p(0.5, "bilateral blend alpha between h (0) and its weighted mean (1)", "Sec. 3, h'_j")
@@ -74,6 +80,7 @@ class Parameters:
         _check_int("filter_iterations", self.filter_iterations, 0)
         _check_real("ratio_threshold", self.ratio_threshold, 0.0, 1.0, low_open=True)
         _check_real("derivative_weight", self.derivative_weight, 0.0, math.inf)
+        _check_real("noise_z", self.noise_z, 0.0, math.inf)
         _check_real("filter_alpha", self.filter_alpha, 0.0, 1.0)
         _check_real("filter_sigma_spatial", self.filter_sigma_spatial, 0.0, math.inf, low_open=True)
         _check_real("filter_sigma_range", self.filter_sigma_range, 0.0, math.inf, low_open=True)

@@ -68,6 +68,9 @@ class FeatureResult:
         max(h), the value used for the −max replacement and relative thresholds.
     threshold : float
         The absolute threshold Th applied to ``filtered`` (input units).
+    noise_sigma : float
+        Estimated noise standard deviation along the normal (input units;
+        method 'robust' only, else 0).
     timings : dict
         ``{stage: (wall seconds, cpu seconds)}``.
     """
@@ -82,6 +85,7 @@ class FeatureResult:
     spacing: float
     max_distance: float
     threshold: float
+    noise_sigma: float = 0.0
     timings: dict = field(default_factory=dict, compare=False)
 
     @property

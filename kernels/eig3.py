@@ -9,6 +9,7 @@ import math
 from numba import njit
 
 _TWO_PI_3 = 2.0 * math.pi / 3.0
+_BIG = 2.0 ** 600
 
 
 @njit(cache=True)
@@ -75,6 +76,10 @@ def eigvalsh3(m00, m01, m02, m11, m12, m22):
         if scale == 0.0:
             return 0.0, 0.0, 0.0
         return math.nan, math.nan, math.nan
+    if scale < 1e-290:
+        # 1/scale would overflow: rescale by an exact power of two first
+        a, b, c = eigvalsh3(m00 * _BIG, m01 * _BIG, m02 * _BIG, m11 * _BIG, m12 * _BIG, m22 * _BIG)
+        return a / _BIG, b / _BIG, c / _BIG
     inv = 1.0 / scale
     a00 = m00 * inv
     a01 = m01 * inv
@@ -188,6 +193,9 @@ def smallest_eigvec3(m00, m01, m02, m11, m12, m22, lam):
     scale = max(abs(m00), abs(m01), abs(m02), abs(m11), abs(m12), abs(m22))
     if not (scale > 0.0) or not math.isfinite(scale):
         return 0.0, 0.0, 1.0
+    if scale < 1e-290:
+        return smallest_eigvec3(m00 * _BIG, m01 * _BIG, m02 * _BIG, m11 * _BIG, m12 * _BIG, m22 * _BIG,
+                                lam * _BIG)
     inv = 1.0 / scale
     l = lam * inv
     x, y, z = _nullvec(m00 * inv - l, m01 * inv, m02 * inv, m11 * inv - l, m12 * inv, m22 * inv - l)
@@ -197,41 +205,44 @@ def smallest_eigvec3(m00, m01, m02, m11, m12, m22, lam):
 
 
 @njit(cache=True)
-def ratio_from_eigvals(a, b, c, kind):
+def ratio_from_eigvals(a, b, c, kind, offset=0.0):
     """Flatness ratio of eigenvalues ``a <= b <= c``.
 
-    ``kind`` 0: ``a / c`` (the paper); 1: ``a / (a + b + c)`` (Pauly et al.).
-    A zero denominator (no spread at all) gives 0: such a neighbourhood is
-    treated as flat.  Negative rounding noise in ``a`` is clipped to 0.
+    ``kind`` 0: ``(a - offset) / c`` (the paper, offset 0); 1:
+    ``(a - offset) / (a + b + c)`` (Pauly et al.).  A zero denominator (no
+    spread at all) gives 0: such a neighbourhood is treated as flat.  The
+    numerator is clipped at 0 (rounding noise, or a below the noise offset).
     """
-    if a < 0.0:
-        a = 0.0
-    if kind == 0:
-        den = c
-    else:
-        den = a + b + c
+    den = c if kind == 0 else a + b + c
     if den <= 0.0:
         return 0.0
-    return a / den
+    num = a - offset
+    if num <= 0.0:
+        return 0.0
+    return num / den
 
 
 @njit(cache=True)
-def ratio_at_most(m00, m01, m02, m11, m12, m22, threshold, kind):
+def ratio_at_most(m00, m01, m02, m11, m12, m22, threshold, kind, offset=0.0):
     """Cheap proof that the flatness ratio is at most ``threshold``.
 
-    Returns True only when the matrix invariants (trace, sum of principal
-    minors, determinant) prove ``ratio <= threshold``; False means "unknown,
-    solve".  With ``m2/det = 1/a + 1/b + 1/c <= 3/a`` the smallest eigenvalue
-    obeys ``a <= A = 3 det / m2``; with ``c >= (tr - a) / 2``,
-    ``a/c <= 2A / (tr - A)``; and ``a/(a+b+c) <= A / tr``.  A relative margin
-    of 1e-9 covers rounding, so the answer never contradicts a full solve.
+    The ratio is ``(a - offset) / c`` (kind 0) or ``(a - offset) / (a+b+c)``
+    (kind 1), ``offset >= 0`` being the part of ``a`` that noise explains (0
+    for the paper).  Returns True only when the matrix invariants (trace, sum
+    of principal minors, determinant) prove ``ratio <= threshold``; False
+    means "unknown, solve".  With ``m2/det = 1/a + 1/b + 1/c <= 3/a`` the
+    smallest eigenvalue obeys ``a <= A = 3 det / m2``; with
+    ``c >= (tr - A) / 2``, ``(a - o)/c <= 2(A - o) / (tr - A)``; and
+    ``(a - o)/(a+b+c) <= (A - o) / tr``.  A relative margin of 1e-9 covers
+    rounding, so the answer never contradicts a full solve.
     """
     tr = m00 + m11 + m22
     m2 = (m00 * m11 - m01 * m01) + (m00 * m22 - m02 * m02) + (m11 * m22 - m12 * m12)
+    if m2 <= 0.0:
+        return True  # rank <= 1 (to rounding): a = 0
     det = (m00 * (m11 * m22 - m12 * m12)
            - m01 * (m01 * m22 - m12 * m02)
            + m02 * (m01 * m12 - m11 * m02))
-    rhs = threshold * tr * m2 * (1.0 - 1e-9)
     if kind == 0:
-        return 3.0 * det * (2.0 + threshold) <= rhs
-    return 3.0 * det <= rhs
+        return 3.0 * det * (2.0 + threshold) <= (threshold * tr + 2.0 * offset) * m2 * (1.0 - 1e-9)
+    return 3.0 * det <= (threshold * tr + offset) * m2 * (1.0 - 1e-9)

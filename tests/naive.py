@@ -31,15 +31,14 @@ def tested_sizes(k_min, k_max, k_step):
     return ks
 
 
-def ratio(evals, kind):
+def ratio(evals, kind, offset=0.0):
     a, b, c = evals
-    a = max(a, 0.0)
     den = c if kind == "a/c" else a + b + c
-    return 0.0 if den <= 0 else a / den
+    return 0.0 if den <= 0 else max(a - offset, 0.0) / den
 
 
 def distance_field(points, k_min=8, k_max=64, k_step=1, ratio_threshold=0.1, ratio_kind="a/c",
-                   center="point", derivative_weight=0.0, table=None):
+                   center="point", derivative_weight=0.0, table=None, noise_var=0.0, noise_z=0.0):
     """Per point: (h, radius, k_stop, fired) from eigvalsh at every tested k."""
     p = np.asarray(points, dtype=np.float64)
     n = p.shape[0]
@@ -56,7 +55,8 @@ def distance_field(points, k_min=8, k_max=64, k_step=1, ratio_threshold=0.1, rat
             d = p[idx[i, :k]] - p[i]
             if center == "mean":
                 d = d - d.mean(axis=0)
-            f = ratio(np.linalg.eigvalsh(d.T @ d), ratio_kind)
+            offset = k * noise_var * (1 + noise_z * np.sqrt(2 / k)) if noise_var else 0.0
+            f = ratio(np.linalg.eigvalsh(d.T @ d), ratio_kind, offset)
             score = f
             if derivative_weight and k_prev is not None:
                 score = f + derivative_weight * (f - f_prev) / (k - k_prev)

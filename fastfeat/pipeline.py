@@ -6,6 +6,7 @@ output is returned in the caller's point order.
 """
 from __future__ import annotations
 
+import dataclasses
 import time
 from contextlib import contextmanager
 
@@ -77,7 +78,7 @@ def _prepare(points, params, neighbors, nn_ptr):
     return spts, None, rows
 
 
-def _grow_all(spts, rows, params, timer, progress=None):
+def _grow_all(spts, rows, params, timer, progress=None, noise_var=0.0):
     n = spts.shape[0]
     nf = params.filter_neighbors
     width = max(params.k_max, nf, 1)
@@ -90,7 +91,8 @@ def _grow_all(spts, rows, params, timer, progress=None):
             sl = slice(start, start + q.size)
             grow(spts, q, idx, d2, cnt, params.k_min, params.k_max, params.k_step,
                  float(params.ratio_threshold), _RATIO_KIND[params.ratio], params.center == "mean",
-                 float(params.derivative_weight), g.radius[sl], g.k_stop[sl], g.fired[sl],
+                 float(params.derivative_weight), noise_var, float(params.noise_z),
+                 g.radius[sl], g.k_stop[sl], g.fired[sl],
                  g.normal[sl], g.eig[sl])
             g.nn_dist[sl] = _nearest_distinct(d2)
             g.f_idx[sl] = idx[:, :nf]
@@ -117,6 +119,41 @@ def _check_extent(spacing):
     if not spacing > 0.0:
         raise ValueError("points: all points coincide (no two distinct positions within any "
                          "neighbourhood); there is no surface to analyse")
+
+
+NOISE_K = 24  # neighbourhood size of the noise estimate
+_NOISE_BLOCKS = 32  # contiguous (Morton-local) blocks of queries sampled for it
+_NOISE_BLOCK = 1024
+
+
+_ROBUST_TH_SIGMAS = 2.0  # best thresholds rose ~2 noise sigmas per sigma of noise (fandisk, 0-0.6)
+
+
+def _effective(params):
+    """The parameters the growth actually uses: 'robust' always centres on the mean
+    (about the point, the point's own noise would inflate a)."""
+    if params.method == "robust" and params.center != "mean":
+        return dataclasses.replace(params, center="mean")
+    return params
+
+
+def _noise_variance(spts, rows, params):
+    """Per-neighbour noise variance: median over sampled points of a/k, k = 24, about the mean.
+
+    On a sampled surface a/k is the variance of the points along the normal
+    (curvature adds little at this size); the median ignores the minority of
+    points near features.  Sampled in Morton-contiguous blocks spread over
+    the cloud, so the cell-grid kNN answers it.
+    """
+    n = spts.shape[0]
+    k = min(NOISE_K, params.k_max)
+    starts = np.unique(np.linspace(0, max(0, n - _NOISE_BLOCK), _NOISE_BLOCKS).astype(np.int64))
+    q = np.unique(np.concatenate([np.arange(s, min(n, s + _NOISE_BLOCK)) for s in starts]))
+    idx, d2, cnt = rows(q, k)
+    m = q.size
+    out = (np.empty(m), np.empty(m, np.int32), np.empty(m, np.bool_), np.empty((m, 3)), np.empty((m, 3)))
+    grow(spts, q, idx, d2, cnt, k, k, 1, 2.0, 0, True, 0.0, 0.0, 0.0, *out)
+    return float(np.median(np.maximum(out[4][:, 0], 0.0)) / k)
 
 
 def _mean_spacing(nn_dist):
@@ -225,7 +262,8 @@ def distance_field(points, *, neighbors=None, nn_ptr=None, params: Parameters | 
     points, keep = _finite_rows(points, nonfinite, neighbors)
     with using_threads(threads):
         spts, perm, rows = _prepare(points, params, neighbors, nn_ptr)
-        g = _grow_all(spts, rows, params, _Timer(), progress)
+        noise_var = _noise_variance(spts, rows, params) if params.method == "robust" else 0.0
+        g = _grow_all(spts, rows, _effective(params), _Timer(), progress, noise_var)
     h = _raw_distance(g, params)
     spacing = _mean_spacing(g.nn_dist)
     _check_extent(spacing)
@@ -358,7 +396,9 @@ def detect(points, *, neighbors=None, nn_ptr=None, params: Parameters | None = N
     with using_threads(threads):
         with timer.stage("order"):
             spts, perm, rows = _prepare(points, params, neighbors, nn_ptr)
-        g = _grow_all(spts, rows, params, timer, progress)
+        with timer.stage("noise"):
+            noise_var = _noise_variance(spts, rows, params) if params.method == "robust" else 0.0
+        g = _grow_all(spts, rows, _effective(params), timer, progress, noise_var)
         with timer.stage("filter"):
             h = _raw_distance(g, params)
             spacing = _mean_spacing(g.nn_dist)
@@ -376,6 +416,8 @@ def detect(points, *, neighbors=None, nn_ptr=None, params: Parameters | None = N
                 filtered = vals
         with timer.stage("extract"):
             th = resolve_threshold(params, spacing, max_h)
+            if params.method == "robust":
+                th += _ROBUST_TH_SIGMAS * np.sqrt(noise_var)
             is_feature = extract_features(filtered, th)
             h, filtered, is_feature, k_stop, normal, eig = _unpermute(
                 perm, h, filtered, is_feature, g.k_stop, g.normal, g.eig)
@@ -384,4 +426,4 @@ def detect(points, *, neighbors=None, nn_ptr=None, params: Parameters | None = N
                 k_stop, is_feature = _expand(k_stop, keep, -1), _expand(is_feature, keep, False)
     return FeatureResult(distance=h, filtered=filtered, is_feature=is_feature, k_stop=k_stop, normal=normal,
                          eigenvalues=eig, params=params, spacing=spacing, max_distance=max_h, threshold=th,
-                         timings=dict(timer))
+                         noise_sigma=float(np.sqrt(noise_var)), timings=dict(timer))

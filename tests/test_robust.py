@@ -1,0 +1,39 @@
+"""method='robust': the noise estimate, the noise-aware test against the naive reference, and its gain."""
+import numpy as np
+import pytest
+
+import fastfeat
+import naive
+from fastfeat import datasets
+from fastfeat.metrics import f1_score
+
+
+@pytest.mark.parametrize("noise", [0.2, 0.4, 0.6])
+def test_noise_estimate(noise):
+    v, f = datasets.cube_mesh()
+    s = datasets.sample_mesh(v, f, 30000, seed=2, noise=noise)
+    r = fastfeat.detect(s.points, method="robust")
+    assert r.noise_sigma / s.spacing == pytest.approx(noise, rel=0.15)
+
+
+def test_noise_aware_test_matches_naive():
+    v, f = datasets.box_cylinder_mesh()
+    pts = datasets.sample_mesh(v, f, 900, seed=3, noise=0.3).points
+    r = fastfeat.detect(pts, method="robust", k_max=40)
+    assert r.noise_sigma > 0
+    h, _, k_stop, _ = naive.distance_field(pts, k_max=40, center="mean", noise_var=r.noise_sigma ** 2,
+                                           noise_z=r.params.noise_z)
+    np.testing.assert_array_equal(r.k_stop, k_stop)
+    np.testing.assert_allclose(r.distance, h, rtol=1e-12)
+
+
+def test_robust_survives_noise(fandisk_sample):
+    v, f = datasets.load_mesh(__import__("conftest").shared_file("fandisk.off"))
+    s = datasets.sample_mesh(v, f, 40000, seed=5, noise=0.4)
+    truth = s.edge_distance <= 2 * s.spacing
+    paper = f1_score(fastfeat.detect(s.points).is_feature, truth)
+    robust = f1_score(fastfeat.detect(s.points, method="robust").is_feature, truth)
+    assert robust >= 0.7 and robust >= paper + 0.3, (paper, robust)
+    clean = f1_score(fastfeat.detect(fandisk_sample.points, method="robust").is_feature,
+                     fandisk_sample.edge_distance <= 2 * fandisk_sample.spacing)
+    assert clean >= 0.88, clean
