@@ -14,12 +14,17 @@ import tempfile
 
 import numpy as np
 
+# VmHWM, not ru_maxrss: on Linux ru_maxrss survives exec and would include the parent's peak
 CHILD = """
-import resource, sys, time, numpy as np, fastfeat
+import sys, time, numpy as np, fastfeat
+def hwm():
+    for line in open("/proc/self/status"):
+        if line.startswith("VmHWM"):
+            return int(line.split()[1]) / 1024
 pts = np.load(sys.argv[1]); t = time.perf_counter()
 res = fastfeat.detect(pts, k_max=int(sys.argv[2]), threads=2)
 print(f"{len(pts):,} points: detect {time.perf_counter() - t:.2f} s, "
-      f"peak RSS {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB (input {pts.nbytes / 2**20:.0f} MB)")
+      f"peak RSS {hwm():.0f} MB (input {pts.nbytes / 2**20:.0f} MB)")
 """
 
 
