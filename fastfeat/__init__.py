@@ -10,7 +10,8 @@ The public API is a handful of plain functions over numpy arrays::
     res = fastfeat.detect(points)          # FeatureResult
     res.is_feature, res.distance, res.filtered, res.k_stop, res.normal
 """
-from fastfeat.pipeline import bilateral_filter, detect, distance_field, extract_features, resolve_threshold
+from fastfeat.pipeline import (bilateral_filter, detect, distance_field, extract_features, resolve_threshold,
+                               surface_variation)
 from fastfeat.knn import neighbors
 from fastfeat.params import Parameters
 from fastfeat.result import DistanceField, FeatureResult
@@ -19,5 +20,5 @@ __version__ = "0.1.0"
 
 __all__ = [
     "detect", "distance_field", "bilateral_filter", "extract_features", "resolve_threshold",
-    "neighbors", "Parameters", "FeatureResult", "DistanceField", "__version__",
+    "neighbors", "surface_variation", "Parameters", "FeatureResult", "DistanceField", "__version__",
 ]

@@ -274,6 +274,48 @@ def distance_field(points, *, neighbors=None, nn_ptr=None, params: Parameters | 
     return DistanceField(h, radius, k_stop, fired, normal, eig, spacing)
 
 
+def surface_variation(points, scales=(8, 16, 24, 32, 40, 48, 56, 64), *, threads: int | None = None) -> np.ndarray:
+    """Pauly et al.'s surface variation a/(a+b+c) about the mean, at several neighbourhood sizes.
+
+    Parameters
+    ----------
+    points : array_like, shape (N, 3)
+        Coordinates.
+    scales : sequence of int, default 8, 16, ..., 64
+        Neighbourhood sizes k (neighbours besides the point), each in [3, N-1].
+    threads : int, optional
+        Threads (default: Numba's setting).
+
+    Returns
+    -------
+    (N, len(scales)) float64 ndarray
+        Surface variation in [0, 1/3] per point and scale, in the caller's order.
+    """
+    pts = as_points(points, min_points=4)
+    ks = [int(k) for k in scales]
+    if not ks or min(ks) < 3 or max(ks) >= pts.shape[0]:
+        raise ValueError(f"scales must be integers in [3, N-1] = [3, {pts.shape[0] - 1}], got {list(scales)}")
+    n = pts.shape[0]
+    out = np.empty((n, len(ks)))
+    with using_threads(threads):
+        order = morton_sort(pts)
+        spts = np.ascontiguousarray(pts[order.perm], dtype=np.float64)
+        search = NeighborSearch(spts, order)
+        res = (np.empty(0), np.empty(0, np.int32), np.empty(0, np.bool_), np.empty((0, 3)), np.empty((0, 3)))
+        for start in range(0, n, CHUNK):
+            q = np.arange(start, min(n, start + CHUNK))
+            idx, d2, cnt = search.rows(q, max(ks))
+            m = q.size
+            res = (np.empty(m), np.empty(m, np.int32), np.empty(m, np.bool_), np.empty((m, 3)), np.empty((m, 3)))
+            for j, k in enumerate(ks):
+                # threshold 2 never fires: the kernel just reports the eigenvalues at size k
+                grow(spts, q, idx, d2, cnt, k, k, 1, 2.0, 1, True, 0.0, 0.0, 0.0, *res)
+                e = res[4]
+                tot = e.sum(axis=1)
+                out[start:start + m, j] = np.where(tot > 0, np.maximum(e[:, 0], 0) / np.where(tot > 0, tot, 1), 0.0)
+    return _unpermute(order.perm, out)[0]
+
+
 def bilateral_filter(points, values, *, alpha: float = 0.5, sigma_spatial: float | None = None,
                      sigma_range: float | None = None, n_neighbors: int = 16, iterations: int = 1,
                      threads: int | None = None) -> np.ndarray:

@@ -77,3 +77,14 @@ def test_normals_are_smallest_eigenvectors():
         if w[1] - w[0] > 1e-6 * w[2]:
             assert abs(abs(v[:, 0] @ df.normal[i]) - 1) < 1e-6
         np.testing.assert_allclose(df.eigenvalues[i], w, rtol=1e-9, atol=1e-12 * w[2])
+
+
+def test_surface_variation_matches_eigvalsh():
+    pts = CLOUDS["box_cylinder_noisy"]
+    sv = fastfeat.surface_variation(pts, scales=(5, 12, 30))
+    idx, _ = naive.knn(pts, 30)
+    for i in range(0, len(pts), 23):
+        for j, k in enumerate((5, 12, 30)):
+            d = pts[idx[i, :k]] - pts[idx[i, :k]].mean(axis=0)
+            w = np.linalg.eigvalsh(d.T @ d)
+            assert sv[i, j] == pytest.approx(max(w[0], 0) / w.sum(), rel=1e-9, abs=1e-12)

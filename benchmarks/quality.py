@@ -1,0 +1,98 @@
+"""Feature-detection quality against ground truth, one table for all models and noise levels.
+
+    python benchmarks/quality.py [--points 50000] [--band 2] [--models fandisk,block,...]
+
+For every model of ../shared/data (Poisson-disk samples, noise along the normal in
+mean spacings) and four detectors — the paper's method at default parameters,
+method='robust', Pauly et al.'s multi-scale surface variation (mean over
+k = 8..64) and a single-scale surface variation (k = 16), the last two from
+fastfeat.surface_variation — it prints F1 at default parameters (baselines:
+threshold 0.05), F1 at the best threshold, and for the two distance functions
+the RMSE against the true edge distance (truncated at the largest neighbourhood
+radius, in mean spacings). Then median and pooled F1 over models.
+Truth: "within --band mean spacings of a sharp edge (dihedral > 30 deg)".
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+
+import numpy as np
+
+import fastfeat
+from fastfeat import datasets
+from fastfeat.metrics import best_threshold, distance_rmse, mask_scores
+
+DATA = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "shared", "data")
+MODELS = ["fandisk", "block", "casting", "joint", "sharp_sphere", "bumpy-cube"]
+NOISE = [0.0, 0.1, 0.2, 0.4, 0.6]
+BASELINE_T = 0.05
+
+
+def evaluate(sample, band):
+    truth = sample.edge_distance <= band * sample.spacing
+    out = {}
+    for method in ("paper", "robust"):
+        r = fastfeat.detect(sample.points, method=method)
+        f1b, _ = best_threshold(r.filtered, truth)
+        cap = r.max_distance
+        rmse = distance_rmse(np.where(r.distance <= 0, 0, r.distance), sample.edge_distance, cap) / sample.spacing
+        out[method] = (mask_scores(r.is_feature, truth), f1b, rmse)
+    sv = fastfeat.surface_variation(sample.points)
+    for name, score in (("pauly_multiscale", sv.mean(axis=1)), ("single_scale_k16", sv[:, 1])):
+        f1b, _ = best_threshold(-score, truth)  # larger variation = more feature-like
+        out[name] = (mask_scores(score >= BASELINE_T, truth), f1b, float("nan"))
+    return out
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--points", type=int, default=50_000)
+    ap.add_argument("--band", type=float, default=2.0)
+    ap.add_argument("--models", default=",".join(MODELS))
+    ap.add_argument("--noise", default=",".join(map(str, NOISE)))
+    args = ap.parse_args()
+    models = [m for m in args.models.split(",") if m]
+    noises = [float(x) for x in args.noise.split(",")]
+    rows = []
+    for model in models:
+        path = os.path.join(DATA, model + ".off")
+        if not os.path.exists(path):
+            print(f"skipped {model}: {path} not found")
+            continue
+        v, f = datasets.load_mesh(path)
+        if len(datasets.sharp_edges(v, f)) == 0:
+            print(f"skipped {model}: no edge has a dihedral angle above 30 degrees (its creases are "
+                  "tessellated into many shallow edges), so the truth is empty")
+            continue
+        for noise in noises:
+            s = datasets.sample_mesh(v, f, args.points, seed=1, noise=noise)
+            for method, (sc, f1b, rmse) in evaluate(s, args.band).items():
+                rows.append((model, noise, method, sc, f1b, rmse))
+                print(f"{model:>12} noise {noise:<4} {method:<17} F1 {sc['f1']:.3f}  best {f1b:.3f}  "
+                      f"RMSE {rmse:.2f}", flush=True)
+    methods = list(dict.fromkeys(r[2] for r in rows))
+    print(f"\nmedian F1 at default parameters / at best threshold, pooled F1 (default), over "
+          f"{len(models)} models; truth = within {args.band} spacings")
+    print("| method | " + " | ".join(f"noise {n}" for n in noises) + " |")
+    print("|---|" + "---|" * len(noises))
+    for m in methods:
+        cells = []
+        for n in noises:
+            sel = [r for r in rows if r[2] == m and r[1] == n]
+            if not sel:
+                cells.append("-")
+                continue
+            med = statistics.median(r[3]["f1"] for r in sel)
+            medb = statistics.median(r[4] for r in sel)
+            tp = sum(r[3]["tp"] for r in sel)
+            fp = sum(r[3]["fp"] for r in sel)
+            fn = sum(r[3]["fn"] for r in sel)
+            pooled = 2 * tp / max(2 * tp + fp + fn, 1)
+            cells.append(f"{med:.3f} / {medb:.3f} / {pooled:.3f}")
+        print(f"| {m} | " + " | ".join(cells) + " |")
+
+
+if __name__ == "__main__":
+    main()
