@@ -127,18 +127,32 @@ _NOISE_BLOCK = 1024
 
 
 _ROBUST_TH_SIGMAS = 2.0  # best thresholds rose ~2 noise sigmas per sigma of noise (fandisk, 0-0.6)
+# below this noise (in mean spacings) 'robust' is the paper's method: on clean data the paper
+# scored higher (fandisk 0.939 vs 0.904), from 0.1 spacings of noise on the robust test does
+_ROBUST_MIN_NOISE = 0.05
 
 
-def _effective(params):
-    """The parameters the growth actually uses: 'robust' always centres on the mean
+def _robust_noise(spts, rows, params):
+    """Noise variance the growth subtracts (0 = the paper's test) and the estimated sigma."""
+    if params.method != "robust":
+        return 0.0, 0.0
+    nv, spacing = _noise_variance(spts, rows, params)
+    sigma = float(np.sqrt(nv))
+    return (nv if sigma >= _ROBUST_MIN_NOISE * spacing else 0.0), sigma
+
+
+def _effective(params, noise_var):
+    """The parameters the growth actually uses: the noise-aware test centres on the mean
     (about the point, the point's own noise would inflate a)."""
-    if params.method == "robust" and params.center != "mean":
+    if noise_var > 0.0 and params.center != "mean":
         return dataclasses.replace(params, center="mean")
     return params
 
 
 def _noise_variance(spts, rows, params):
-    """Per-neighbour noise variance: median over sampled points of a/k, k = 24, about the mean.
+    """(noise variance per neighbour, mean spacing) from sampled points.
+
+    The variance is the median over the samples of a/k, k = 24, about the mean.
 
     On a sampled surface a/k is the variance of the points along the normal
     (curvature adds little at this size); the median ignores the minority of
@@ -153,7 +167,7 @@ def _noise_variance(spts, rows, params):
     m = q.size
     out = (np.empty(m), np.empty(m, np.int32), np.empty(m, np.bool_), np.empty((m, 3)), np.empty((m, 3)))
     grow(spts, q, idx, d2, cnt, k, k, 1, 2.0, 0, True, 0.0, 0.0, 0.0, *out)
-    return float(np.median(np.maximum(out[4][:, 0], 0.0)) / k)
+    return float(np.median(np.maximum(out[4][:, 0], 0.0)) / k), _mean_spacing(_nearest_distinct(d2))
 
 
 def _mean_spacing(nn_dist):
@@ -262,8 +276,8 @@ def distance_field(points, *, neighbors=None, nn_ptr=None, params: Parameters | 
     points, keep = _finite_rows(points, nonfinite, neighbors)
     with using_threads(threads):
         spts, perm, rows = _prepare(points, params, neighbors, nn_ptr)
-        noise_var = _noise_variance(spts, rows, params) if params.method == "robust" else 0.0
-        g = _grow_all(spts, rows, _effective(params), _Timer(), progress, noise_var)
+        noise_var, _ = _robust_noise(spts, rows, params)
+        g = _grow_all(spts, rows, _effective(params, noise_var), _Timer(), progress, noise_var)
     h = _raw_distance(g, params)
     spacing = _mean_spacing(g.nn_dist)
     _check_extent(spacing)
@@ -439,8 +453,8 @@ def detect(points, *, neighbors=None, nn_ptr=None, params: Parameters | None = N
         with timer.stage("order"):
             spts, perm, rows = _prepare(points, params, neighbors, nn_ptr)
         with timer.stage("noise"):
-            noise_var = _noise_variance(spts, rows, params) if params.method == "robust" else 0.0
-        g = _grow_all(spts, rows, _effective(params), timer, progress, noise_var)
+            noise_var, noise_sigma = _robust_noise(spts, rows, params)
+        g = _grow_all(spts, rows, _effective(params, noise_var), timer, progress, noise_var)
         with timer.stage("filter"):
             h = _raw_distance(g, params)
             spacing = _mean_spacing(g.nn_dist)
@@ -458,8 +472,7 @@ def detect(points, *, neighbors=None, nn_ptr=None, params: Parameters | None = N
                 filtered = vals
         with timer.stage("extract"):
             th = resolve_threshold(params, spacing, max_h)
-            if params.method == "robust":
-                th += _ROBUST_TH_SIGMAS * np.sqrt(noise_var)
+            th += _ROBUST_TH_SIGMAS * np.sqrt(noise_var)
             is_feature = extract_features(filtered, th)
             h, filtered, is_feature, k_stop, normal, eig = _unpermute(
                 perm, h, filtered, is_feature, g.k_stop, g.normal, g.eig)
@@ -468,4 +481,4 @@ def detect(points, *, neighbors=None, nn_ptr=None, params: Parameters | None = N
                 k_stop, is_feature = _expand(k_stop, keep, -1), _expand(is_feature, keep, False)
     return FeatureResult(distance=h, filtered=filtered, is_feature=is_feature, k_stop=k_stop, normal=normal,
                          eigenvalues=eig, params=params, spacing=spacing, max_distance=max_h, threshold=th,
-                         noise_sigma=float(np.sqrt(noise_var)), timings=dict(timer))
+                         noise_sigma=noise_sigma, timings=dict(timer))

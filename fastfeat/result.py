@@ -70,7 +70,8 @@ class FeatureResult:
         The absolute threshold Th applied to ``filtered`` (input units).
     noise_sigma : float
         Estimated noise standard deviation along the normal (input units;
-        method 'robust' only, else 0).
+        method 'robust' only, else 0).  Below 0.05 mean spacings the robust
+        method runs the paper's test unchanged.
     timings : dict
         ``{stage: (wall seconds, cpu seconds)}``.
     """
