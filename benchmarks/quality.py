@@ -73,8 +73,9 @@ def main():
                 print(f"{model:>12} noise {noise:<4} {method:<17} F1 {sc['f1']:.3f}  best {f1b:.3f}  "
                       f"RMSE {rmse:.2f}", flush=True)
     methods = list(dict.fromkeys(r[2] for r in rows))
-    print(f"\nmedian F1 at default parameters / at best threshold, pooled F1 (default), over "
-          f"{len(models)} models; truth = within {args.band} spacings")
+    evaluated = len(dict.fromkeys(r[0] for r in rows))
+    print(f"\nmedian F1 at default parameters / median at the best threshold / pooled F1 (default), over "
+          f"{evaluated} models; truth = within {args.band} spacings")
     print("| method | " + " | ".join(f"noise {n}" for n in noises) + " |")
     print("|---|" + "---|" * len(noises))
     for m in methods:
