@@ -109,6 +109,13 @@ class NeighborSearch:
         return idx, d2, count
 
 
+def sorted_search(pts: np.ndarray):
+    """Morton-sort a validated cloud: ``(float64 sorted copy, permutation, NeighborSearch)``."""
+    order = morton_sort(pts)
+    spts = np.ascontiguousarray(pts[order.perm], dtype=np.float64)
+    return spts, order.perm, NeighborSearch(spts, order)
+
+
 def table_rows(points: np.ndarray, cand: np.ndarray, width: int):
     """Sort user-supplied candidate rows like :meth:`NeighborSearch.rows` (no re-query)."""
     n = points.shape[0]
@@ -147,10 +154,8 @@ def neighbors(points, k: int, *, threads: int | None = None):
     if not 1 <= k < pts.shape[0]:
         raise ValueError(f"k must be in [1, N-1] = [1, {pts.shape[0] - 1}], got {k}")
     with using_threads(threads):
-        order = morton_sort(pts)
-        perm = order.perm
-        spts = np.ascontiguousarray(pts[perm], dtype=np.float64)
-        idx, d2, _ = NeighborSearch(spts, order).rows(np.arange(pts.shape[0]), int(k))
+        _, perm, search = sorted_search(pts)
+        idx, d2, _ = search.rows(np.arange(pts.shape[0]), int(k))
     out_idx = np.empty((pts.shape[0], k), dtype=np.int64)
     out_d = np.empty((pts.shape[0], k), dtype=np.float64)
     out_idx[perm] = perm[idx]

@@ -14,10 +14,9 @@ import numpy as np
 
 from fastfeat.kernels.bilateral import bilateral
 from fastfeat.kernels.grow import grow
-from fastfeat.knn import NeighborSearch, table_rows
+from fastfeat.knn import sorted_search, table_rows
 from fastfeat.params import Parameters
 from fastfeat.result import DistanceField, FeatureResult
-from fastfeat.spatial import morton_sort
 from fastfeat.threads import using_threads
 from fastfeat.validate import as_neighbor_table, as_points, as_values
 
@@ -55,11 +54,8 @@ def _prepare(points, params, neighbors, nn_ptr):
     pts = as_points(points, min_points=params.k_max + 1 if neighbors is None else params.k_min + 1)
     n = pts.shape[0]
     if neighbors is None:
-        order = morton_sort(pts)
-        perm = order.perm
-        spts = np.ascontiguousarray(pts[perm], dtype=np.float64)
-        search = NeighborSearch(spts, order)
-        return spts, perm, (lambda q, w: search.rows(q, w))
+        spts, perm, search = sorted_search(pts)
+        return spts, perm, search.rows
     cand = as_neighbor_table(neighbors, n, nn_ptr)
     spts = np.ascontiguousarray(pts, dtype=np.float64)
     cache = {}
@@ -164,10 +160,20 @@ def _noise_variance(spts, rows, params):
     starts = np.unique(np.linspace(0, max(0, n - _NOISE_BLOCK), _NOISE_BLOCKS).astype(np.int64))
     q = np.unique(np.concatenate([np.arange(s, min(n, s + _NOISE_BLOCK)) for s in starts]))
     idx, d2, cnt = rows(q, k)
+    a = _eigenvalues_at(spts, q, idx, d2, cnt, k)[:, 0]
+    return float(np.median(np.maximum(a, 0.0)) / k), _mean_spacing(_nearest_distinct(d2))
+
+
+def _eigenvalues_at(spts, q, idx, d2, cnt, k):
+    """Eigenvalues (m, 3) of each row's first ``k`` neighbours about their mean.
+
+    The grow kernel with k_min = k_max = k and a threshold of 2 (a ratio never
+    exceeds 1, so it never fires) reports exactly that.
+    """
     m = q.size
     out = (np.empty(m), np.empty(m, np.int32), np.empty(m, np.bool_), np.empty((m, 3)), np.empty((m, 3)))
     grow(spts, q, idx, d2, cnt, k, k, 1, 2.0, 0, True, 0.0, 0.0, 0.0, *out)
-    return float(np.median(np.maximum(out[4][:, 0], 0.0)) / k), _mean_spacing(_nearest_distinct(d2))
+    return out[4]
 
 
 def _mean_spacing(nn_dist):
@@ -312,22 +318,15 @@ def surface_variation(points, scales=(8, 16, 24, 32, 40, 48, 56, 64), *, threads
     n = pts.shape[0]
     out = np.empty((n, len(ks)))
     with using_threads(threads):
-        order = morton_sort(pts)
-        spts = np.ascontiguousarray(pts[order.perm], dtype=np.float64)
-        search = NeighborSearch(spts, order)
-        res = (np.empty(0), np.empty(0, np.int32), np.empty(0, np.bool_), np.empty((0, 3)), np.empty((0, 3)))
+        spts, perm, search = sorted_search(pts)
         for start in range(0, n, CHUNK):
             q = np.arange(start, min(n, start + CHUNK))
             idx, d2, cnt = search.rows(q, max(ks))
-            m = q.size
-            res = (np.empty(m), np.empty(m, np.int32), np.empty(m, np.bool_), np.empty((m, 3)), np.empty((m, 3)))
             for j, k in enumerate(ks):
-                # threshold 2 never fires: the kernel just reports the eigenvalues at size k
-                grow(spts, q, idx, d2, cnt, k, k, 1, 2.0, 1, True, 0.0, 0.0, 0.0, *res)
-                e = res[4]
+                e = _eigenvalues_at(spts, q, idx, d2, cnt, k)
                 tot = e.sum(axis=1)
-                out[start:start + m, j] = np.where(tot > 0, np.maximum(e[:, 0], 0) / np.where(tot > 0, tot, 1), 0.0)
-    return _unpermute(order.perm, out)[0]
+                out[q, j] = np.where(tot > 0, np.maximum(e[:, 0], 0) / np.where(tot > 0, tot, 1), 0.0)
+    return _unpermute(perm, out)[0]
 
 
 def bilateral_filter(points, values, *, alpha: float = 0.5, sigma_spatial: float | None = None,
@@ -374,10 +373,8 @@ def bilateral_filter(points, values, *, alpha: float = 0.5, sigma_spatial: float
         if s is not None and not (np.isfinite(s) and s > 0):
             raise ValueError(f"{name} must be a positive finite number, got {s}")
     with using_threads(threads):
-        order = morton_sort(pts)
-        perm = order.perm
-        spts = np.ascontiguousarray(pts[perm], dtype=np.float64)
-        idx, d2, cnt = NeighborSearch(spts, order).rows(np.arange(pts.shape[0]), max(n_neighbors, 1))
+        spts, perm, search = sorted_search(pts)
+        idx, d2, cnt = search.rows(np.arange(pts.shape[0]), max(n_neighbors, 1))
         spacing = _mean_spacing(_nearest_distinct(d2))
         ss = spacing if sigma_spatial is None else float(sigma_spatial)
         sr = spacing if sigma_range is None else float(sigma_range)

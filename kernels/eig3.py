@@ -60,6 +60,17 @@ def _quad(a00, a01, a02, a11, a12, a22, ux, uy, uz, vx, vy, vz):
 
 
 @njit(cache=True)
+def _orthogonal(ux, uy, uz):
+    """A (non-normalised) vector orthogonal to u: u crossed with its least aligned axis."""
+    ax, ay, az = abs(ux), abs(uy), abs(uz)
+    if ax <= ay and ax <= az:
+        return 0.0, -uz, uy
+    if ay <= az:
+        return uz, 0.0, -ux
+    return -uy, ux, 0.0
+
+
+@njit(cache=True)
 def eigvalsh3(m00, m01, m02, m11, m12, m22):
     """Eigenvalues ``a <= b <= c`` of a symmetric 3x3 matrix, in closed form.
 
@@ -93,13 +104,7 @@ def eigvalsh3(m00, m01, m02, m11, m12, m22):
     lam = c if (c - b) >= (b - a) else a
     vx, vy, vz = _nullvec(a00 - lam, a01, a02, a11 - lam, a12, a22 - lam)
     # orthonormal basis (u, w) of the plane orthogonal to v
-    ax, ay, az = abs(vx), abs(vy), abs(vz)
-    if ax <= ay and ax <= az:
-        ux, uy, uz = 0.0, -vz, vy
-    elif ay <= az:
-        ux, uy, uz = vz, 0.0, -vx
-    else:
-        ux, uy, uz = -vy, vx, 0.0
+    ux, uy, uz = _orthogonal(vx, vy, vz)
     s = 1.0 / math.sqrt(ux * ux + uy * uy + uz * uz)
     ux *= s
     uy *= s
@@ -169,13 +174,7 @@ def _nullvec(r00, r01, r02, r11, r12, r22):
             ux, uy, uz = r01, r11, r12
         else:
             ux, uy, uz = r02, r12, r22
-        ax, ay, az = abs(ux), abs(uy), abs(uz)
-        if ax <= ay and ax <= az:
-            x, y, z = 0.0, -uz, uy
-        elif ay <= az:
-            x, y, z = uz, 0.0, -ux
-        else:
-            x, y, z = -uy, ux, 0.0
+        x, y, z = _orthogonal(ux, uy, uz)
         nn = x * x + y * y + z * z
     s = 1.0 / math.sqrt(nn)
     return x * s, y * s, z * s

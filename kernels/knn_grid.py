@@ -2,8 +2,8 @@
 
 The points are sorted by their Morton code, so every grid cell whose size is a
 power-of-two multiple of the Morton step is a contiguous run of the array.
-Each query gathers the 3x3x3 block of cells around its own cell and keeps the
-``width`` best candidates in a bounded max-heap ordered by ``(d2, x, y, z)``
+Each query gathers the 3x3x3 block of cells around its own cell, keeps the
+candidates inside a distance bound and sorts them by ``(d2, x, y, z, index)``
 (the same order as :mod:`kernels.rows`).  A row is exact when its last kept
 distance is strictly inside the block (no unseen point can be nearer); rows
 where that is not proven are flagged for the kd-tree.
@@ -28,25 +28,6 @@ def _find_cell(cell_codes, code):
     if lo < cell_codes.shape[0] and cell_codes[lo] == code:
         return lo
     return -1
-
-
-@njit(cache=True)
-def _sift_down(hd, hi, size, pts, pos=0):
-    # max-heap on (d2, x, y, z) below ``pos``: the root is the largest key
-    while True:
-        left = 2 * pos + 1
-        if left >= size:
-            return
-        big = left
-        right = left + 1
-        if right < size and _key_less(hd[left], hi[left], hd[right], hi[right], pts):
-            big = right
-        if _key_less(hd[pos], hi[pos], hd[big], hi[big], pts):
-            hd[pos], hd[big] = hd[big], hd[pos]
-            hi[pos], hi[big] = hi[big], hi[pos]
-            pos = big
-        else:
-            return
 
 
 @njit(cache=True)
@@ -113,18 +94,6 @@ def _sort_pairs(bd, bi, n, pts, stack):
                 b -= 1
             bd[b + 1] = d
             bi[b + 1] = ix
-
-
-@njit(cache=True)
-def _heapsort(hd, hi, n, pts):
-    """Sort the first ``n`` (d2, index) pairs ascending by (d2, x, y, z), in place."""
-    for i in range(n // 2 - 1, -1, -1):
-        _sift_down(hd, hi, n, pts, i)
-    while n > 1:
-        n -= 1
-        hd[0], hd[n] = hd[n], hd[0]
-        hi[0], hi[n] = hi[n], hi[0]
-        _sift_down(hd, hi, n, pts, 0)
 
 
 @njit(parallel=True, cache=True)
