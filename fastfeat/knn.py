@@ -24,8 +24,8 @@ class NeighborSearch:
     """Sorted kNN rows of a cloud, exact in float64 and independent of point order.
 
     Rows exclude the query point itself and are sorted by ``(d2, x, y, z)``.
-    With the cloud's :class:`MortonOrder` (points Morton-sorted), contiguous
-    query ranges are answered on a uniform cell grid; rows the grid cannot
+    With the cloud's :class:`MortonOrder` (points Morton-sorted), queries
+    are answered on a uniform cell grid (fastest in ascending order); rows the grid cannot
     prove exact, and every other query, go to a pykdtree kd-tree (built on
     first use).
     """
@@ -68,8 +68,7 @@ class NeighborSearch:
         Returns ``(idx int32 (m, width), d2 float64 (m, width), count int64 (m,))``.
         """
         m = query.shape[0]
-        contiguous = m > 0 and query[-1] - query[0] == m - 1 and (m == 1 or np.all(np.diff(query) == 1))
-        if self.order is None or not contiguous or width + 1 > self.n:
+        if self.order is None or m == 0 or width + 1 > self.n:
             return self._tree_rows(query, width)
         level, cell_codes, cell_start = self._cell_index(width)
         idx = np.empty((m, width), dtype=np.int32)
@@ -77,7 +76,7 @@ class NeighborSearch:
         count = np.empty(m, dtype=np.int64)
         ok = np.empty(m, dtype=np.bool_)
         grid_rows(self.points, self.order.grid, cell_codes, cell_start, level, self.order.lo, self.order.step,
-                  int(query[0]), int(query[0]) + m, width, idx, d2, count, ok)
+                  np.ascontiguousarray(query, dtype=np.int64), width, idx, d2, count, ok)
         bad = np.flatnonzero(~ok)
         if bad.size:
             self.fallback_rows += bad.size

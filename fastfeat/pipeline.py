@@ -7,6 +7,7 @@ output is returned in the caller's point order.
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from contextlib import contextmanager
 
@@ -16,6 +17,7 @@ from fastfeat.kernels.bilateral import bilateral
 from fastfeat.kernels.grow import grow
 from fastfeat.knn import sorted_search, table_rows
 from fastfeat.params import Parameters
+from fastfeat.spatial import coordinate_sample
 from fastfeat.result import DistanceField, FeatureResult
 from fastfeat.threads import using_threads
 from fastfeat.validate import as_neighbor_table, as_points, as_values
@@ -118,8 +120,7 @@ def _check_extent(spacing):
 
 
 NOISE_K = 24  # neighbourhood size of the noise estimate
-_NOISE_BLOCKS = 32  # contiguous (Morton-local) blocks of queries sampled for it
-_NOISE_BLOCK = 1024
+NOISE_SAMPLES = 32768  # expected number of points sampled for it
 
 
 _ROBUST_TH_SIGMAS = 2.0  # best thresholds rose ~2 noise sigmas per sigma of noise (fandisk, 0-0.6)
@@ -146,22 +147,36 @@ def _effective(params, noise_var):
 
 
 def _noise_variance(spts, rows, params):
-    """(noise variance per neighbour, mean spacing) from sampled points.
+    """(noise variance per neighbour, mean spacing of the sample) from sampled points.
 
     The variance is the median over the samples of a/k, k = 24, about the mean.
 
     On a sampled surface a/k is the variance of the points along the normal
     (curvature adds little at this size); the median ignores the minority of
-    points near features.  Sampled in Morton-contiguous blocks spread over
-    the cloud, so the cell-grid kNN answers it.
+    points near features.  The sample is picked by a hash of each point's
+    coordinates (:func:`fastfeat.spatial.coordinate_sample`), so tiled and
+    in-memory runs pick the same points.
     """
-    n = spts.shape[0]
+    q = noise_sample(spts)
     k = min(NOISE_K, params.k_max)
-    starts = np.unique(np.linspace(0, max(0, n - _NOISE_BLOCK), _NOISE_BLOCKS).astype(np.int64))
-    q = np.unique(np.concatenate([np.arange(s, min(n, s + _NOISE_BLOCK)) for s in starts]))
     idx, d2, cnt = rows(q, k)
-    a = _eigenvalues_at(spts, q, idx, d2, cnt, k)[:, 0]
-    return float(np.median(np.maximum(a, 0.0)) / k), _mean_spacing(_nearest_distinct(d2))
+    return noise_statistic(noise_values(spts, q, idx, d2, cnt, k)), _mean_spacing(_nearest_distinct(d2))
+
+
+def noise_sample(points, total=None):
+    """Indices of the points the noise estimate uses (``total``: the whole cloud's size)."""
+    n = points.shape[0] if total is None else total
+    return np.flatnonzero(coordinate_sample(points, NOISE_SAMPLES / max(n, 1))).astype(np.int64)
+
+
+def noise_values(spts, q, idx, d2, cnt, k):
+    """Per sampled point a/k at size ``k`` about the mean (clipped at 0)."""
+    return np.maximum(_eigenvalues_at(spts, q, idx, d2, cnt, k)[:, 0], 0.0) / k
+
+
+def noise_statistic(values):
+    """Noise variance from the pooled per-sample values: their median (0 if none)."""
+    return float(np.median(values)) if values.size else 0.0
 
 
 def _eigenvalues_at(spts, q, idx, d2, cnt, k):
@@ -177,8 +192,8 @@ def _eigenvalues_at(spts, q, idx, d2, cnt, k):
 
 
 def _mean_spacing(nn_dist):
-    # summed in sorted order so the value does not depend on the point order
-    return float(np.sort(nn_dist).sum() / nn_dist.size)
+    # fsum is exactly rounded, so the value depends neither on the point order nor on tiling
+    return math.fsum(nn_dist.tolist()) / nn_dist.size if nn_dist.size else 0.0
 
 
 def _raw_distance(g, params):

@@ -57,3 +57,37 @@ def morton_sort(points: np.ndarray) -> MortonOrder:
 def morton_order(points: np.ndarray) -> np.ndarray:
     """Permutation that Morton-sorts ``points`` (see :func:`morton_sort`)."""
     return morton_sort(points).perm
+
+
+def _splitmix(x: np.ndarray) -> np.ndarray:
+    x = x + np.uint64(0x9E3779B97F4A7C15)
+    x = (x ^ (x >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    x = (x ^ (x >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    return x ^ (x >> np.uint64(31))
+
+
+def coordinate_sample(points: np.ndarray, fraction: float) -> np.ndarray:
+    """Mask of a pseudo-random ``fraction`` of the points chosen from their coordinates alone.
+
+    The choice hashes the float64 bits of (x, y, z), so it does not depend on
+    point order, chunking or tiling: the same point is picked wherever it is
+    processed.  Exact duplicates are picked together.
+
+    Parameters
+    ----------
+    points : (N, 3) float array
+    fraction : float
+        Expected fraction picked, in [0, 1].
+
+    Returns
+    -------
+    (N,) bool ndarray
+    """
+    if fraction >= 1.0:
+        return np.ones(points.shape[0], dtype=bool)
+    bits = np.ascontiguousarray(np.asarray(points, dtype=np.float64) + 0.0).view(np.uint64)
+    with np.errstate(over="ignore"):
+        h = _splitmix(bits[:, 0])
+        h = _splitmix(h ^ bits[:, 1])
+        h = _splitmix(h ^ bits[:, 2])
+    return h < np.uint64(int(fraction * 2.0 ** 64) if fraction > 0 else 0)

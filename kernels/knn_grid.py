@@ -97,12 +97,12 @@ def _sort_pairs(bd, bi, n, pts, stack):
 
 
 @njit(parallel=True, cache=True)
-def grid_rows(pts, grid, cell_codes, cell_start, level, lo, fine, start, stop, width,
+def grid_rows(pts, grid, cell_codes, cell_start, level, lo, fine, queries, width,
               out_idx, out_d2, out_count, out_ok):
-    """Neighbour rows of queries ``start .. stop-1`` (indices into ``pts``).
+    """Neighbour rows of ``queries`` (indices into ``pts``, best ascending).
 
     Candidates are the points of the 3x3x3 cell block around the query's cell.
-    Consecutive queries are close (Morton order), so the previous row bounds
+    Consecutive queries are usually close (Morton order), so the previous row bounds
     this one: its ``width`` neighbours plus the previous query itself all lie
     within ``r_prev + |q - q_prev|`` of q, hence so do q's ``width`` nearest.
     Only candidates inside a bound are kept and sorted: first a tight guess
@@ -122,13 +122,15 @@ def grid_rows(pts, grid, cell_codes, cell_start, level, lo, fine, start, stop, w
         Cells are ``2**(21 - level)`` fine steps wide.
     lo : (3,) float64, fine : float
         Grid origin and fine step.
+    queries : (m,) int64
+        Query indices.
     width : int
         Neighbours per row (self excluded).
     out_idx, out_d2, out_count, out_ok :
         Rows as in :func:`kernels.rows.prepare_rows`; ``out_ok[r]`` is False
         where the block did not prove the row exact.
     """
-    m = stop - start
+    m = queries.shape[0]
     shift = 21 - level
     ncell = 1 << level
     cw = fine * (1 << shift)
@@ -155,7 +157,7 @@ def grid_rows(pts, grid, cell_codes, cell_start, level, lo, fine, start, stop, w
         r0 = b * per
         r1 = min(m, r0 + per)
         for r in range(r0, r1):
-            q = start + r
+            q = queries[r]
             px = pts[q, 0]
             py = pts[q, 1]
             pz = pts[q, 2]
