@@ -49,6 +49,7 @@ class _Grown:
         self.nn_dist = np.empty(n, np.float64)
         self.f_idx = np.empty((n, n_filter), np.int32)
         self.f_cnt = np.empty(n, np.int64)
+        self.reach2 = np.empty(n, np.float64)  # squared distance of the row's last neighbour (inf if short)
 
 
 def _prepare(points, params, neighbors, nn_ptr):
@@ -95,6 +96,7 @@ def _grow_all(spts, rows, params, timer, progress=None, noise_var=0.0):
             g.nn_dist[sl] = _nearest_distinct(d2)
             g.f_idx[sl] = idx[:, :nf]
             g.f_cnt[sl] = np.minimum(cnt, nf)
+            g.reach2[sl] = np.where(cnt >= width, d2[:, width - 1], np.inf)
         if progress is not None:
             progress("grow", start + q.size, n)
     return g

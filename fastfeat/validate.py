@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 
-def as_points(points, name: str = "points", min_points: int = 1) -> np.ndarray:
+def as_points(points, name: str = "points", min_points: int = 1, finite: bool = True) -> np.ndarray:
     """Check an (N, 3) real array of coordinates and return it without copying.
 
     Parameters
@@ -15,6 +15,8 @@ def as_points(points, name: str = "points", min_points: int = 1) -> np.ndarray:
         Argument name used in error messages.
     min_points : int, default 1
         Fewest points accepted.
+    finite : bool, default True
+        Reject NaN/inf coordinates (False leaves them to the caller's policy).
 
     Returns
     -------
@@ -40,7 +42,7 @@ def as_points(points, name: str = "points", min_points: int = 1) -> np.ndarray:
         raise ValueError(f"{name} has {arr.shape[0]} points; at least {min_points} are needed")
     if arr.dtype not in (np.float32, np.float64):
         arr = arr.astype(np.float64)
-    bad = ~np.isfinite(arr).all(axis=1)
+    bad = ~np.isfinite(arr).all(axis=1) if finite else np.zeros(0, bool)
     if bad.any():
         first = int(np.flatnonzero(bad)[0])
         raise ValueError(f"{name} has {int(bad.sum())} point(s) with NaN or infinite coordinates "

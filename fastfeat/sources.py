@@ -1,0 +1,105 @@
+"""Point sources read in chunks, for clouds larger than memory.
+
+A source yields its coordinates as ``(start, xyz)`` chunks in the file's
+point order, any number of times (each pass re-reads the file).  LAS/LAZ are
+streamed with laspy's chunk iterator, binary PLY through a memory map of its
+vertex element; other formats and in-memory arrays are held whole.
+"""
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from fastfeat.io import InputError, read_points
+from fastfeat.validate import as_points
+
+STREAMED = (".las", ".laz", ".ply")
+
+
+class ArraySource:
+    """An (N, 3) array (validated, kept as float64 without copying when possible)."""
+
+    def __init__(self, points, name: str = "points"):
+        self.points = np.ascontiguousarray(as_points(points, min_points=1, finite=False), dtype=np.float64)
+        self.count = int(self.points.shape[0])
+        self.name = name
+        self.path = None
+
+    def chunks(self, size: int):
+        for start in range(0, self.count, size):
+            yield start, self.points[start:start + size]
+
+
+class LasSource:
+    """A LAS/LAZ file streamed with laspy (coordinates with scale and offset applied)."""
+
+    def __init__(self, path):
+        import laspy
+
+        self.path = os.fspath(path)
+        self.name = self.path
+        try:
+            with laspy.open(self.path) as reader:
+                self.count = int(reader.header.point_count)
+        except Exception as exc:
+            raise InputError(f"{self.path}: cannot read as LAS/LAZ file: {exc}") from exc
+
+    def chunks(self, size: int):
+        import laspy
+
+        start = 0
+        with laspy.open(self.path) as reader:
+            for pts in reader.chunk_iterator(size):
+                xyz = np.column_stack([np.asarray(pts.x, np.float64), np.asarray(pts.y, np.float64),
+                                       np.asarray(pts.z, np.float64)])
+                yield start, xyz
+                start += xyz.shape[0]
+        if start != self.count:
+            raise InputError(f"{self.path}: header says {self.count} points, file holds {start}")
+
+
+class PlySource:
+    """A PLY file; binary vertex data is memory-mapped and read a chunk at a time."""
+
+    def __init__(self, path):
+        from plyfile import PlyData
+
+        self.path = os.fspath(path)
+        self.name = self.path
+        try:
+            self._ply = PlyData.read(self.path, mmap=True)
+            v = self._ply["vertex"].data
+        except Exception as exc:
+            raise InputError(f"{self.path}: cannot read as PLY file: {exc}") from exc
+        for c in "xyz":
+            if c not in v.dtype.names:
+                raise InputError(f"{self.path}: PLY vertex element has no '{c}' property")
+        self.count = int(v.shape[0])
+
+    def chunks(self, size: int):
+        v = self._ply["vertex"].data
+        for start in range(0, self.count, size):
+            part = v[start:start + size]
+            yield start, np.column_stack([part["x"], part["y"], part["z"]]).astype(np.float64)
+
+
+def open_source(source):
+    """A chunked source for an array, a path (LAS/LAZ/PLY streamed, others read whole) or a source."""
+    if hasattr(source, "chunks") and hasattr(source, "count"):
+        return source
+    if isinstance(source, (str, os.PathLike)):
+        path = os.fspath(source)
+        if not os.path.exists(path):
+            raise InputError(f"{path}: no such file")
+        ext = os.path.splitext(path)[1].lower()
+        if ext in (".las", ".laz"):
+            return LasSource(path)
+        if ext == ".ply":
+            src = PlySource(path)
+            return src
+        cloud = read_points(path)
+        out = ArraySource(cloud.xyz, name=path)
+        out.path = path
+        return out
+    return ArraySource(source)

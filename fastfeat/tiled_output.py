@@ -1,0 +1,127 @@
+"""Writing a tiled run's result beside the source's own fields, chunk by chunk, in point order.
+
+LAS/LAZ are streamed through laspy (header, VLRs, EVLRs and CRS kept, the
+result fields added as extra bytes); binary PLY is streamed too (other
+elements such as faces are copied).  Other formats are written whole with
+:func:`fastfeat.io.write_points`.  Always to a temporary file, then renamed.
+"""
+from __future__ import annotations
+
+import copy
+import os
+
+import numpy as np
+
+from fastfeat.io import PointFile, read_points, write_points
+from fastfeat.io.base import atomic_output
+
+_LAS_TYPES = {"b": "u1", "i": "i4", "u": "u4", "f": "f8"}
+
+
+def result_fields(arrays: dict) -> dict:
+    """The per-point result fields under their file names (as :meth:`FeatureResult.fields`)."""
+    return {"feature_distance": arrays["distance"], "feature_distance_filtered": arrays["filtered"],
+            "is_feature": arrays["is_feature"], "k_stop": arrays["k_stop"],
+            "nx": arrays["normal"][:, 0], "ny": arrays["normal"][:, 1], "nz": arrays["normal"][:, 2]}
+
+
+def _rename_normals(fields: dict, existing) -> dict:
+    return {(f"feature_{k}" if k in ("nx", "ny", "nz") and k in existing else k): v for k, v in fields.items()}
+
+
+def write_streamed(src, output, sink, bucket: int) -> int:
+    """Write ``src`` plus the sink's fields to ``output``; return the number of features."""
+    ext = os.path.splitext(os.fspath(output))[1].lower()
+    in_ext = os.path.splitext(src.path or "")[1].lower()
+    if ext in (".las", ".laz") and in_ext in (".las", ".laz"):
+        return _write_las(src, output, sink, bucket)
+    if ext == ".ply" and in_ext == ".ply":
+        return _write_ply(src, output, sink, bucket)
+    # different formats or non-streamed ones: whole file (the points are in memory anyway)
+    cloud = read_points(src.path) if src.path else PointFile.from_xyz(src.points)
+    parts = [arr for _, arr in sink.chunks(bucket)]
+    arrays = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+    write_points(output, cloud, result_fields(arrays), overwrite=True)
+    return int(arrays["is_feature"].sum())
+
+
+def _write_las(src, output, sink, bucket):
+    import laspy
+
+    features = 0
+    with laspy.open(src.path) as reader, atomic_output(output) as tmp:
+        header = copy.deepcopy(reader.header)
+        existing = set(header.point_format.dimension_names)
+        sample = {"feature_distance": np.float64, "feature_distance_filtered": np.float64, "is_feature": np.bool_,
+                  "k_stop": np.int32, "nx": np.float64, "ny": np.float64, "nz": np.float64}
+        names = _rename_normals(sample, existing)
+        new = [laspy.ExtraBytesParams(name=n, type="f4" if n.endswith(("nx", "ny", "nz")) else
+                                      _LAS_TYPES[np.dtype(t).kind]) for n, t in names.items() if n not in existing]
+        if new:
+            header.add_extra_dims(new)
+        evlrs = reader.evlrs if reader.evlrs is not None else reader.read_evlrs()
+        with laspy.open(tmp, mode="w", header=header, do_compress=str(output).lower().endswith(".laz")) as writer:
+            chunks = sink.chunks(bucket)
+            for pts in reader.chunk_iterator(bucket):
+                start, arrays = next(chunks)
+                rec = laspy.ScaleAwarePointRecord.zeros(len(pts), header=header)
+                for dim in pts.point_format.dimension_names:
+                    rec[dim] = pts[dim]
+                for name, arr in _rename_normals(result_fields(arrays), existing).items():
+                    rec[name] = np.asarray(arr).astype(rec[name].dtype)
+                writer.write_points(rec)
+                features += int(arrays["is_feature"].sum())
+            if evlrs:
+                writer.write_evlrs(evlrs)
+    return features
+
+
+def _write_ply(src, output, sink, bucket):
+    from plyfile import PlyData
+
+    ply = PlyData.read(src.path, mmap=True)
+    vertex = ply["vertex"]
+    base = vertex.data
+    existing = set(base.dtype.names)
+    types = {"feature_distance": "f8", "feature_distance_filtered": "f8", "is_feature": "u1", "k_stop": "i4",
+             "nx": "f4", "ny": "f4", "nz": "f4"}
+    types = _rename_normals(types, existing)
+    dtype = [(n, base.dtype[n].newbyteorder("<")) for n in base.dtype.names]
+    dtype += [(n, np.dtype(t).newbyteorder("<")) for n, t in types.items() if n not in existing]
+    out_dtype = np.dtype(dtype)
+    features = 0
+    with atomic_output(output) as tmp, open(tmp, "wb") as fh:
+        lines = ["ply", "format binary_little_endian 1.0"]
+        lines += [f"comment {c}" for c in ply.comments] + [f"obj_info {c}" for c in ply.obj_info]
+        for el in ply.elements:
+            if el.name == "vertex":
+                lines.append(f"element vertex {el.count}")
+                for n in out_dtype.names:
+                    lines.append(f"property {_ply_type(out_dtype[n])} {n}")
+            else:
+                lines += str(el.header).splitlines()
+        lines.append("end_header")
+        fh.write(("\n".join(lines) + "\n").encode("ascii"))
+        chunks = sink.chunks(bucket)
+        for start in range(0, len(base), bucket):
+            part = base[start:start + bucket]
+            _, arrays = next(chunks)
+            rec = np.empty(len(part), dtype=out_dtype)
+            for n in base.dtype.names:
+                rec[n] = part[n]
+            for name, arr in _rename_normals(result_fields(arrays), existing).items():
+                rec[name] = arr
+            fh.write(rec.tobytes())
+            features += int(arrays["is_feature"].sum())
+        for el in ply.elements:
+            if el.name != "vertex":
+                el._write(fh, False, "<")
+    return features
+
+
+_PLY_NAMES = {"i1": "char", "u1": "uchar", "i2": "short", "u2": "ushort", "i4": "int", "u4": "uint",
+              "f4": "float", "f8": "double"}
+
+
+def _ply_type(dt):
+    return _PLY_NAMES[f"{dt.kind}{dt.itemsize}"]
