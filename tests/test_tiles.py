@@ -1,0 +1,199 @@
+"""Tiled (out-of-core) and Dask runs give exactly the in-memory result."""
+import os
+
+import numpy as np
+import pytest
+
+import fastfeat
+import fastfeat.datasets as ds
+from fastfeat.io import InputError, read_points
+from fastfeat.tiles import detect_tiled, parse_memory, plan_tiles, scan, tile_points_for
+from fastfeat.sources import ArraySource
+
+FIELDS = ("distance", "filtered", "is_feature", "k_stop", "normal", "eigenvalues")
+
+
+def assert_same(a, b):
+    for k in FIELDS:
+        x, y = getattr(a, k), getattr(b, k)
+        assert np.array_equal(x, y, equal_nan=x.dtype.kind == "f"), f"{k}: {np.sum(x != y)} points differ"
+    assert a.spacing == b.spacing and a.max_distance == b.max_distance and a.threshold == b.threshold
+
+
+@pytest.fixture(scope="module")
+def million():
+    v, f = ds.box_cylinder_mesh()
+    pts = ds.sample_mesh(v, f, 1_000_000, seed=5, sampling="uniform").points
+    return pts[np.random.default_rng(1).permutation(len(pts))]
+
+
+def test_million_points_in_eight_or_more_tiles_equal_in_memory(million):
+    ref = fastfeat.detect(million)
+    run = detect_tiled(million, tile_points=120_000)
+    assert run.tiles >= 8
+    assert run.loaded > len(million)  # the halos really were loaded
+    assert_same(ref, run.result)
+
+
+def _noisy_with_outliers(n, seed):
+    v, f = ds.box_cylinder_mesh()
+    s = ds.sample_mesh(v, f, n, seed=seed, noise=0.3, outliers=0.002)
+    rng = np.random.default_rng(seed)
+    far = rng.uniform(-3, 3, size=(20, 3)) * [1, 1, 0.2] + [0, 0, 2.5]  # isolated points far above
+    dense = rng.normal(size=(3000, 3)) * 0.01 + [0.3, 0.1, 0.6]  # a 1000x denser clump
+    return np.vstack([s.points, far, dense])[rng.permutation(n + 3020)]
+
+
+@pytest.mark.parametrize("method", ["paper", "robust"])
+def test_outliers_and_density_contrast_fetch_balls_and_stay_exact(method):
+    pts = _noisy_with_outliers(60_000, 2)
+    ref = fastfeat.detect(pts, method=method, filter_iterations=2)
+    run = detect_tiled(pts, tile_points=6_000, method=method, filter_iterations=2)
+    assert run.rounds["grow"] >= 2  # the isolated points needed more than the halo
+    assert_same(ref, run.result)
+    assert ref.noise_sigma == run.result.noise_sigma
+
+
+def test_point_order_does_not_change_tiled_result():
+    pts = _noisy_with_outliers(30_000, 3)
+    perm = np.random.default_rng(0).permutation(len(pts))
+    a = detect_tiled(pts, tile_points=4_000).result
+    b = detect_tiled(pts[perm], tile_points=3_000).result
+    assert np.array_equal(a.filtered[perm], b.filtered)
+    assert np.array_equal(a.k_stop[perm], b.k_stop)
+
+
+def _write_las(path, pts, offset):
+    import laspy
+
+    h = laspy.LasHeader(point_format=6, version="1.4")
+    h.offsets = offset
+    h.scales = [0.001] * 3
+    las = laspy.LasData(h)
+    las.x, las.y, las.z = pts[:, 0], pts[:, 1], pts[:, 2]
+    las.intensity = (np.arange(len(pts)) % 65535).astype(np.uint16)
+    las.classification = (np.arange(len(pts)) % 7).astype(np.uint8)
+    las.write(path)
+
+
+@pytest.mark.parametrize("ext", [".laz", ".las"])
+def test_laz_file_streamed_in_tiles_equals_in_memory_and_keeps_fields(tmp_path, ext):
+    v, f = ds.box_cylinder_mesh()
+    pts = ds.sample_mesh(v, f, 150_000, seed=4).points * 100 + [500000, 4000000, 100]
+    pts = pts[np.random.default_rng(2).permutation(len(pts))]
+    src = tmp_path / f"in{ext}"
+    _write_las(src, pts, [500000, 4000000, 0])
+    cloud = read_points(src)
+    ref = fastfeat.detect(cloud.xyz)
+    out = tmp_path / f"out{ext}"
+    run = detect_tiled(src, output=out, tile_points=20_000, chunk=25_000)
+    assert run.tiles >= 8 and run.features == ref.n_features
+    got = read_points(out)
+    assert np.array_equal(got.xyz, cloud.xyz)
+    for name in ("intensity", "classification"):
+        assert np.array_equal(got.fields[name], cloud.fields[name])
+    assert np.array_equal(got.fields["feature_distance"], ref.distance)
+    assert np.array_equal(got.fields["feature_distance_filtered"], ref.filtered)
+    assert np.array_equal(got.fields["is_feature"].astype(bool), ref.is_feature)
+    assert np.array_equal(got.fields["k_stop"], ref.k_stop)
+    assert np.allclose(got.fields["nx"], ref.normal[:, 0], atol=1e-6)
+    assert not [p for p in os.listdir(tmp_path) if ".part" in p]
+
+
+def test_real_evlr_file_keeps_crs_and_evlrs(tmp_path):
+    from conftest import shared_file
+    import laspy
+
+    src = shared_file("scans/1_4_w_evlr.laz")
+    out = tmp_path / "out.laz"
+    detect_tiled(src, output=out, tile_points=300, k_max=32)
+    with laspy.open(src) as a, laspy.open(out) as b:
+        assert b.header.point_count == a.header.point_count
+        assert len(b.read_evlrs() or []) == len(a.read_evlrs() or [])
+        wkt = [v.string for v in a.header.vlrs if type(v).__name__ == "WktCoordinateSystemVlr"]
+        assert wkt and [v.string for v in b.header.vlrs if type(v).__name__ == "WktCoordinateSystemVlr"] == wkt
+
+
+def test_binary_ply_streamed_keeps_properties_and_faces(tmp_path):
+    from plyfile import PlyData, PlyElement
+
+    v, f = ds.cube_mesh()
+    pts = ds.sample_mesh(v, f, 30_000, seed=6).points
+    vert = np.empty(len(pts), dtype=[("x", "f4"), ("y", "f4"), ("z", "f4"), ("nx", "f4"), ("ny", "f4"),
+                                     ("nz", "f4"), ("red", "u1")])
+    for i, c in enumerate("xyz"):
+        vert[c] = pts[:, i]
+    vert["nx"], vert["ny"], vert["nz"], vert["red"] = 1.0, 0.0, 0.0, 7
+    faces = np.array([([0, 1, 2],), ([2, 3, 4],)], dtype=[("vertex_indices", "i4", (3,))])
+    src = tmp_path / "in.ply"
+    PlyData([PlyElement.describe(vert, "vertex"), PlyElement.describe(faces, "face")]).write(src)
+    cloud = read_points(src)
+    ref = fastfeat.detect(cloud.xyz)
+    out = tmp_path / "out.ply"
+    detect_tiled(src, output=out, tile_points=4_000)
+    got = PlyData.read(out)
+    g = got["vertex"].data
+    assert np.array_equal(g["nx"], vert["nx"]) and np.array_equal(g["red"], vert["red"])  # the file's own normals
+    assert np.allclose(g["feature_nx"], ref.normal[:, 0], atol=1e-6)
+    assert np.array_equal(g["feature_distance_filtered"], ref.filtered)
+    assert np.array_equal(g["k_stop"], ref.k_stop)
+    assert len(got["face"].data) == 2
+
+
+def test_nonfinite_points_raise_with_the_name_or_are_dropped():
+    pts = _noisy_with_outliers(20_000, 7)
+    pts[[5, 900]] = np.nan
+    with pytest.raises(ValueError, match=r"NaN or infinite.*point 5\b"):
+        detect_tiled(pts, tile_points=3_000)
+    ref = fastfeat.detect(pts, nonfinite="drop")
+    got = detect_tiled(pts, tile_points=3_000, nonfinite="drop").result
+    assert_same(ref, got)
+    assert got.k_stop[5] == -1 and np.isnan(got.filtered[900])
+
+
+def test_bad_budget_and_output_are_named(tmp_path):
+    with pytest.raises(ValueError, match="memory_limit"):
+        parse_memory("lots")
+    with pytest.raises(ValueError, match="memory_limit must exceed"):
+        parse_memory("10MB")
+    assert parse_memory("2GB") == 2 * 2 ** 30 and parse_memory("1.5 GiB") == int(1.5 * 2 ** 30)
+    with pytest.raises(ValueError, match="tile_points"):
+        detect_tiled(np.random.default_rng(0).random((500, 3)), tile_points=0)
+    existing = tmp_path / "out.laz"
+    existing.write_bytes(b"keep me")
+    with pytest.raises(InputError, match="exists"):
+        detect_tiled(np.random.default_rng(0).random((500, 3)), output=existing)
+    assert existing.read_bytes() == b"keep me"
+
+
+def test_plan_respects_tile_size_and_partitions_the_plane():
+    pts = _noisy_with_outliers(40_000, 8)
+    sc = scan(ArraySource(pts), 10_000)
+    boxes = plan_tiles(sc, 5_000)
+    owner = np.zeros(len(pts), int)
+    for x0, x1, y0, y1 in boxes:
+        owner += (pts[:, 0] >= x0) & (pts[:, 0] < x1) & (pts[:, 1] >= y0) & (pts[:, 1] < y1)
+    assert np.all(owner == 1)  # every point in exactly one core box
+    assert len(boxes) >= 8
+    assert tile_points_for(parse_memory("2GB")) > 1_000_000
+
+
+def test_dask_local_cluster_array_and_file_equal_in_memory(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    import fastfeat.distributed as fdist
+
+    pts = _noisy_with_outliers(50_000, 9)
+    ref = fastfeat.detect(pts, method="robust")
+    src = tmp_path / "in.laz"
+    _write_las(src, pts * 10, [0, 0, 0])
+    cloud = read_points(src)
+    ref_file = fastfeat.detect(cloud.xyz)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cl, \
+            distributed.Client(cl) as client:
+        got = fdist.detect(client, pts, method="robust", tile_points=8_000)
+        assert_same(ref, got)
+        run = fdist.detect(client, src, output=tmp_path / "out.laz", tile_points=8_000, scratch=tmp_path)
+    assert run.tiles >= 4
+    out = read_points(tmp_path / "out.laz")
+    assert np.array_equal(out.fields["feature_distance_filtered"], ref_file.filtered)
+    assert np.array_equal(out.fields["k_stop"], ref_file.k_stop)
