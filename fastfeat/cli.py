@@ -78,6 +78,8 @@ def _detect(args) -> int:
     params = _params_from(args)
     if os.path.exists(args.output) and not args.overwrite:
         raise _Usage(f"{args.output}: exists; pass --overwrite to replace it")
+    if _use_tiles(args):
+        return _detect_tiled(args, params)
     t0 = time.perf_counter()
     cloud = read_points(args.input)
     t1 = time.perf_counter()
@@ -108,6 +110,51 @@ def _detect(args) -> int:
         print(f"{summary['points']:,} points, {summary['features']:,} features "
               f"({100 * summary['feature_fraction']:.1f}%) -> {args.output}; "
               + ", ".join(f"{k} {v:.2f}s" for k, v in s.items()), file=sys.stderr)
+    return EXIT_OK
+
+
+def _use_tiles(args) -> bool:
+    """Tiles when asked (--tile-points) or when the file would not fit the budget in memory."""
+    from fastfeat import tiles
+    from fastfeat.sources import STREAMED, open_source
+
+    if args.tile_points is not None:
+        return True
+    if os.path.splitext(args.input)[1].lower() not in STREAMED:
+        return False
+    limit = tiles.parse_memory(args.memory_limit) if args.memory_limit else tiles.default_memory_limit()
+    need = tiles.BASE_BYTES + tiles.BYTES_PER_POINT * open_source(args.input).count
+    return need > limit
+
+
+def _detect_tiled(args, params) -> int:
+    from fastfeat.tiles import detect_tiled
+
+    progress = _Progress(not args.quiet)
+    try:
+        run = detect_tiled(args.input, output=args.output, memory_limit=args.memory_limit,
+                           tile_points=args.tile_points, scratch=args.scratch, params=params, threads=args.threads,
+                           nonfinite=args.nonfinite, overwrite=args.overwrite, progress=progress)
+    finally:
+        progress.close()
+    summary = {
+        "input": args.input, "output": args.output, "points": run.points, "features": run.features,
+        "feature_fraction": round(run.features / max(run.points, 1), 4),
+        "mean_spacing": run.spacing, "max_distance": run.max_distance, "threshold": run.threshold,
+        "tiles": run.tiles, "tile_points": run.tile_points, "halo": run.halo,
+        "loaded_per_point": round(run.loaded / max(run.points, 1), 4), "rounds": run.rounds,
+        "seconds": {k: round(v, 3) for k, v in run.seconds.items()}, "params": params.to_dict(),
+    }
+    if args.summary:
+        from fastfeat.io.base import atomic_output
+
+        with atomic_output(args.summary) as tmp, open(tmp, "w") as fh:
+            json.dump(summary, fh, indent=2)
+    if not args.quiet:
+        s = summary["seconds"]
+        print(f"{run.points:,} points, {run.features:,} features ({100 * summary['feature_fraction']:.1f}%) in "
+              f"{run.tiles} tiles -> {args.output}; " + ", ".join(f"{k} {v:.2f}s" for k, v in s.items()),
+              file=sys.stderr)
     return EXIT_OK
 
 
@@ -211,6 +258,13 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--quiet", action="store_true", help="no progress bars, nothing printed on success")
     d.add_argument("--nonfinite", choices=["raise", "drop"], default="raise",
                    help="points with NaN/inf coordinates: an error (default) or dropped, with NaN/-1/0 outputs")
+    d.add_argument("--memory-limit", default=None, metavar="SIZE",
+                   help="working-memory budget, e.g. 2GB (default: half the available memory); LAS/LAZ/PLY "
+                        "files that would not fit are processed in tiles, with exactly the same result")
+    d.add_argument("--tile-points", type=int, default=None, metavar="N",
+                   help="process in tiles of at most N core points (overrides --memory-limit)")
+    d.add_argument("--scratch", default=None, metavar="DIR",
+                   help="folder for temporary tile files (default: the system's temporary folder)")
     _add_param_flags(d)
     d.set_defaults(func=_detect)
     r = sub.add_parser("render", help="PNG of the distance function and the features")

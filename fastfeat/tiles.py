@@ -35,13 +35,14 @@ import numpy as np
 
 from fastfeat.io import InputError
 from fastfeat.kernels.balls import in_any_ball
-from fastfeat.knn import sorted_search
+from fastfeat.knn import neighbors, sorted_search
 from fastfeat.params import Parameters
 from fastfeat.pipeline import (NOISE_K, _ROBUST_MIN_NOISE, _ROBUST_TH_SIGMAS, _effective, _grow_all,
                                _mean_spacing, _nearest_distinct, _raw_distance, _run_filter, _Timer,
                                noise_sample, noise_statistic, noise_values, resolve_threshold)
 from fastfeat.result import FeatureResult
 from fastfeat.sources import ArraySource, open_source
+from fastfeat.spatial import coordinate_sample
 from fastfeat.threads import using_threads
 
 # measured peak working set of detect() per point held (benchmarks/memory.py: 1M points
@@ -110,6 +111,7 @@ class Scan:
     hist: np.ndarray
     xedges: np.ndarray
     yedges: np.ndarray
+    sample: np.ndarray  # coordinate-hash sample of the finite points (halo estimate)
 
 
 def _finite_mask(xyz):
@@ -138,13 +140,17 @@ def scan(source, chunk: int, nonfinite: str = "raise") -> Scan:
     xedges = lo[0] + cell * np.arange(gx + 1) if finite else np.array([0.0, 1.0])
     yedges = lo[1] + cell * np.arange(gy + 1) if finite else np.array([0.0, 1.0])
     hist = np.zeros((gx, gy), np.int64)
+    picked = []
     if finite:
+        frac = HALO_SAMPLE / finite
         for _, xyz in source.chunks(chunk):
             xyz = xyz[_finite_mask(xyz)]
+            picked.append(xyz[coordinate_sample(xyz, frac)])
             ix = np.clip(((xyz[:, 0] - lo[0]) / cell).astype(np.int64), 0, gx - 1)
             iy = np.clip(((xyz[:, 1] - lo[1]) / cell).astype(np.int64), 0, gy - 1)
             hist += np.bincount(ix * gy + iy, minlength=gx * gy).reshape(gx, gy)
-    return Scan(source.count, finite, lo, hi, hist, xedges, yedges)
+    sample = np.concatenate(picked) if picked else np.zeros((0, 3))
+    return Scan(source.count, finite, lo, hi, hist, xedges, yedges, sample)
 
 
 def plan_tiles(sc: Scan, tile_points: int) -> list:
@@ -177,26 +183,37 @@ def plan_tiles(sc: Scan, tile_points: int) -> list:
     return sorted(out, key=lambda b: (b[2], b[0]))
 
 
-def estimate_halo(sc: Scan, params: Parameters) -> float:
-    """A first halo (input units) from the areal density: the 90th percentile (by points) of
-    the radius holding the neighbour rows plus the filter's reach, with 30% to spare.
+HALO_SAMPLE = 50_000  # points picked (by coordinate hash) to measure neighbourhood radii
+HALO_QUANTILE = 0.995
 
-    Only a starting point: tiles verify every row they use and fetch more where needed.
+
+def estimate_halo(sc: Scan, params: Parameters) -> float:
+    """A first halo (input units): the 99.5th percentile of the radius holding a point's
+    neighbour row, plus the filter's reach, measured on a coordinate-hash sample.
+
+    In a sample of a fraction f of the cloud, the radius of the (w f)-th neighbour
+    estimates the radius of the w-th in the whole cloud (the density scales by f,
+    whatever the dimension of the scatter).  Only a starting point: tiles verify
+    every row they use and fetch more where needed.
     """
-    cell_area = float((sc.xedges[1] - sc.xedges[0]) * (sc.yedges[1] - sc.yedges[0]))
-    c = sc.hist.ravel()
-    c = c[c > 0]
-    if c.size == 0 or cell_area <= 0:
+    smp = sc.sample
+    if smp.shape[0] < 8:
         return 0.0
-    dens_c = c / cell_area
-    order = np.argsort(dens_c, kind="stable")
-    cum = np.cumsum(c[order]) / c.sum()
-    dens = dens_c[order][min(int(np.searchsorted(cum, 0.10)), c.size - 1)]  # the sparse end, by points
+    f = smp.shape[0] / sc.finite
     width = max(params.k_max, params.filter_neighbors)
-    reach = math.sqrt(width / (math.pi * dens))
     iters = params.filter_iterations if params.filter_neighbors else 0
-    reach += iters * math.sqrt(max(params.filter_neighbors, 1) / (math.pi * dens))
-    return 1.3 * reach
+
+    def radius(k):
+        ks = k * f
+        kk = int(min(max(1, math.ceil(ks)), smp.shape[0] - 1))
+        _, d = neighbors(smp, kk)
+        r = d[:, kk - 1]
+        if ks < 1:  # fewer than one sample neighbour: scale as on a surface
+            r = r * math.sqrt(ks)
+        return float(np.quantile(r, HALO_QUANTILE))
+
+    reach = radius(width) + (iters * radius(max(params.filter_neighbors, 1)) if iters else 0.0)
+    return 1.2 * reach
 
 
 # ---------------------------------------------------------------------------------------------

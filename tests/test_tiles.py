@@ -197,3 +197,24 @@ def test_dask_local_cluster_array_and_file_equal_in_memory(tmp_path):
     out = read_points(tmp_path / "out.laz")
     assert np.array_equal(out.fields["feature_distance_filtered"], ref_file.filtered)
     assert np.array_equal(out.fields["k_stop"], ref_file.k_stop)
+
+
+def test_cli_tiles_under_a_budget_and_writes_the_same_fields(tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    v, f = ds.box_cylinder_mesh()
+    pts = ds.sample_mesh(v, f, 60_000, seed=8).points * 50
+    src = tmp_path / "in.laz"
+    _write_las(src, pts, [0, 0, 0])
+    ref = fastfeat.detect(read_points(src).xyz)
+    out, summ = tmp_path / "out.laz", tmp_path / "s.json"
+    cmd = [sys.executable, "-m", "fastfeat", "detect", str(src), "-o", str(out), "--tile-points", "8000",
+           "--summary", str(summ), "--quiet"]
+    subprocess.run(cmd, check=True, capture_output=True)
+    s = json.loads(summ.read_text())
+    assert s["tiles"] >= 8 and s["features"] == ref.n_features
+    assert np.array_equal(read_points(out).fields["feature_distance_filtered"], ref.filtered)
+    bad = subprocess.run(cmd[:7] + ["--memory-limit", "lots", "--overwrite"], capture_output=True, text=True)
+    assert bad.returncode == 2 and "memory_limit" in bad.stderr
