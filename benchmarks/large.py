@@ -28,7 +28,8 @@ t = time.perf_counter()
 res = fastfeat.detect(pts, threads=int(sys.argv[2]))
 sec = time.perf_counter() - t
 hwm = [int(l.split()[1]) for l in open("/proc/self/status") if l.startswith("VmHWM")][0] * 1024
-print(json.dumps({"points": len(pts), "seconds": sec, "peak": hwm, "features": res.n_features}))
+print(json.dumps({"points": len(pts), "seconds": sec, "peak": hwm, "features": res.n_features,
+                  "stages": {k: round(w, 2) for k, (w, c) in res.timings.items()}}))
 """
 
 CHILD_TILED = """
@@ -96,7 +97,8 @@ def main():
     with tempfile.TemporaryDirectory() as folder:
         for m in [int(s) for s in args.sizes.split(",") if s]:
             r = run_memory(m, args.threads, folder)
-            rows.append((f"in memory {r['points'] / 1e6:.0f}M", r["points"], r["seconds"], r["peak"], ""))
+            note = ", ".join(f"{k} {v:.1f}" for k, v in r["stages"].items() if v >= 0.05)
+            rows.append((f"in memory {r['points'] / 1e6:.0f}M", r["points"], r["seconds"], r["peak"], note))
             print(rows[-1], file=sys.stderr, flush=True)
         if args.tiled:
             laz = os.path.join(folder, "town.laz")

@@ -16,6 +16,7 @@ METHODS = ("paper", "robust")
 RATIOS = ("a/c", "a/(a+b+c)")
 CENTERS = ("point", "mean")
 THRESHOLD_UNITS = ("spacing", "relative", "absolute")
+DISTANCE_ESTIMATES = ("radius", "plane")
 
 
 def _p(default, help, paper="", choices=None):
@@ -53,6 +54,13 @@ class Parameters:
     # z = 1 scored best of 0, 0.5, 1, 2, 3 on fandisk at 0.2-0.6 spacings of noise
     noise_z: float = _p(1.0, "method 'robust': standard deviations of slack in the noise test "
                              "(a is reduced by k*s^2*(1 + z*sqrt(2/k)) before the ratio)", "Sec. 5, statistical tests")
+    # clean fandisk 100k, RMSE vs the true edge distance over points within their k_max radius:
+    # radius 1.41 spacings (bias +1.0), plane 0.42 (bias ~0); best-F1 Th for 'plane' is ~2 spacings
+    distance_estimate: str = _p("radius", "h where the test did not fire at k_min: 'radius' of the stopping "
+                                          "neighbourhood (paper), or 'plane': in-plane distance to the nearest of "
+                                          "the k_max neighbours off the k_min tangent plane by more than "
+                                          "max(0.2 spacings, 3.5 noise sigmas)", "Sec. 3, h(p)",
+                                choices=DISTANCE_ESTIMATES)
     replace_zeros: bool = _p(True, "replace h = 0 by -max(h) before filtering", "Sec. 3")
     # alpha 0.5 beat 1.0 by 0.003-0.01 F1 on every model (benchmarks/tune_defaults.py)
     filter_alpha: float = _p(0.5, "bilateral blend alpha between h (0) and its weighted mean (1)", "Sec. 3, h'_j")
@@ -87,7 +95,7 @@ class Parameters:
         _check_real("feature_threshold", self.feature_threshold, -math.inf, math.inf)
         if not isinstance(self.replace_zeros, (bool,)) and not _is_np_bool(self.replace_zeros):
             raise TypeError(f"replace_zeros must be a bool, got {type(self.replace_zeros).__name__}")
-        for name in ("method", "ratio", "center", "threshold_unit"):
+        for name in ("method", "ratio", "center", "threshold_unit", "distance_estimate"):
             allowed = self.__dataclass_fields__[name].metadata["choices"]
             value = getattr(self, name)
             if value not in allowed:

@@ -15,6 +15,7 @@ import numpy as np
 
 from fastfeat.kernels.bilateral import bilateral
 from fastfeat.kernels.grow import grow
+from fastfeat.kernels.plane import plane_distance
 from fastfeat.knn import sorted_search, table_rows
 from fastfeat.params import Parameters
 from fastfeat.spatial import coordinate_sample
@@ -23,6 +24,9 @@ from fastfeat.threads import using_threads
 from fastfeat.validate import as_neighbor_table, as_points, as_values
 
 CHUNK = 32768  # query points per neighbour chunk: ~20 MB of rows at k_max = 64
+# above this many points the filter's rows (72 bytes a point) are made again per chunk instead of
+# kept from the growth (same rows, so the same result; costs one narrow kNN pass per filter pass)
+KEEP_FILTER_ROWS = 3_000_000
 _RATIO_KIND = {"a/c": 0, "a/(a+b+c)": 1}
 
 
@@ -50,6 +54,7 @@ class _Grown:
         self.f_idx = np.empty((n, n_filter), np.int32)
         self.f_cnt = np.empty(n, np.int64)
         self.reach2 = np.empty(n, np.float64)  # squared distance of the row's last neighbour (inf if short)
+        self.plane = None  # plane distance estimate, when asked for
 
 
 def _prepare(points, params, neighbors, nn_ptr):
@@ -77,11 +82,15 @@ def _prepare(points, params, neighbors, nn_ptr):
     return spts, None, rows
 
 
-def _grow_all(spts, rows, params, timer, progress=None, noise_var=0.0):
+def _grow_all(spts, rows, params, timer, progress=None, noise_var=0.0, plane_tau=0.0, keep_rows=True):
     n = spts.shape[0]
     nf = params.filter_neighbors
     width = max(params.k_max, nf, 1)
-    g = _Grown(n, nf)
+    g = _Grown(n, nf if keep_rows else 0)
+    if not keep_rows:
+        g.f_idx = g.f_cnt = None
+    if params.distance_estimate == "plane":
+        g.plane = np.empty(n, np.float64)
     for start in range(0, n, CHUNK):
         q = np.arange(start, min(n, start + CHUNK))
         with timer.stage("neighbors"):
@@ -94,9 +103,12 @@ def _grow_all(spts, rows, params, timer, progress=None, noise_var=0.0):
                  g.radius[sl], g.k_stop[sl], g.fired[sl],
                  g.normal[sl], g.eig[sl])
             g.nn_dist[sl] = _nearest_distinct(d2)
-            g.f_idx[sl] = idx[:, :nf]
-            g.f_cnt[sl] = np.minimum(cnt, nf)
+            if keep_rows:
+                g.f_idx[sl] = idx[:, :nf]
+                g.f_cnt[sl] = np.minimum(cnt, nf)
             g.reach2[sl] = np.where(cnt >= width, d2[:, width - 1], np.inf)
+            if g.plane is not None:
+                plane_distance(spts, q, idx, d2, cnt, params.k_min, params.k_max, plane_tau, g.plane[sl])
         if progress is not None:
             progress("grow", start + q.size, n)
     return g
@@ -131,13 +143,25 @@ _ROBUST_TH_SIGMAS = 2.0  # best thresholds rose ~2 noise sigmas per sigma of noi
 _ROBUST_MIN_NOISE = 0.05
 
 
+PLANE_TOL = 0.2  # 'plane' distance: off-plane tolerance in mean spacings ...
+PLANE_Z = 3.5  # ... or this many noise sigmas, whichever is larger
+
+
 def _robust_noise(spts, rows, params):
-    """Noise variance the growth subtracts (0 = the paper's test) and the estimated sigma."""
-    if params.method != "robust":
-        return 0.0, 0.0
+    """(noise variance the growth subtracts (0 = the paper's test), estimated sigma, plane tolerance)."""
+    if params.method != "robust" and params.distance_estimate != "plane":
+        return 0.0, 0.0, 0.0
     nv, spacing = _noise_variance(spts, rows, params)
+    return sample_globals(params, nv, spacing)
+
+
+def sample_globals(params, nv, sample_spacing):
+    """From the sample's noise variance and mean spacing: (variance to subtract, sigma, plane tau)."""
     sigma = float(np.sqrt(nv))
-    return (nv if sigma >= _ROBUST_MIN_NOISE * spacing else 0.0), sigma
+    tau = max(PLANE_TOL * sample_spacing, PLANE_Z * sigma) if params.distance_estimate == "plane" else 0.0
+    if params.method != "robust":
+        return 0.0, 0.0, tau
+    return (nv if sigma >= _ROBUST_MIN_NOISE * sample_spacing else 0.0), sigma, tau
 
 
 def _effective(params, noise_var):
@@ -199,7 +223,7 @@ def _mean_spacing(nn_dist):
 
 
 def _raw_distance(g, params):
-    h = g.radius.copy()
+    h = (g.radius if g.plane is None else g.plane).copy()
     h[g.fired & (g.k_stop == params.k_min)] = 0.0
     return h
 
@@ -215,11 +239,22 @@ def _unpermute(perm, *arrays):
     return tuple(out)
 
 
-def _run_filter(spts, values, f_idx, f_cnt, sigma_spatial, sigma_range, alpha, iterations, progress=None):
+def _run_filter(spts, values, rows, sigma_spatial, sigma_range, alpha, iterations, progress=None):
+    """``iterations`` bilateral passes.  ``rows`` is ``(idx, count)`` for every point, or
+    ``(row function, width)`` to make the rows chunk by chunk (nothing N-sized kept)."""
     cur = np.array(values, dtype=np.float64)
     nxt = np.empty_like(cur)
+    n = cur.size
     for it in range(iterations):
-        bilateral(spts, cur, f_idx, f_cnt, sigma_spatial, sigma_range, alpha, nxt)
+        if callable(rows[0]):
+            fn, width = rows
+            for start in range(0, n, CHUNK):
+                q = np.arange(start, min(n, start + CHUNK))
+                idx, _, cnt = fn(q, width)
+                bilateral(spts, cur, q, idx, np.minimum(cnt, width), sigma_spatial, sigma_range, alpha,
+                          nxt[start:start + q.size])
+        else:
+            bilateral(spts, cur, np.arange(n), rows[0], rows[1], sigma_spatial, sigma_range, alpha, nxt)
         cur, nxt = nxt, cur
         if progress is not None:
             progress("filter", it + 1, iterations)
@@ -299,8 +334,8 @@ def distance_field(points, *, neighbors=None, nn_ptr=None, params: Parameters | 
     points, keep = _finite_rows(points, nonfinite, neighbors)
     with using_threads(threads):
         spts, perm, rows = _prepare(points, params, neighbors, nn_ptr)
-        noise_var, _ = _robust_noise(spts, rows, params)
-        g = _grow_all(spts, rows, _effective(params, noise_var), _Timer(), progress, noise_var)
+        noise_var, _, tau = _robust_noise(spts, rows, params)
+        g = _grow_all(spts, rows, _effective(params, noise_var), _Timer(), progress, noise_var, tau)
     h = _raw_distance(g, params)
     spacing = _mean_spacing(g.nn_dist)
     _check_extent(spacing)
@@ -398,7 +433,7 @@ def bilateral_filter(points, values, *, alpha: float = 0.5, sigma_spatial: float
         if not (ss > 0 and sr > 0):
             raise ValueError("the mean nearest-neighbour distance is 0 (all points coincide): "
                              "give sigma_spatial and sigma_range explicitly")
-        out = _run_filter(spts, vals[perm], idx[:, :n_neighbors], np.minimum(cnt, n_neighbors), ss, sr,
+        out = _run_filter(spts, vals[perm], (idx[:, :n_neighbors], np.minimum(cnt, n_neighbors)), ss, sr,
                           float(p.filter_alpha), p.filter_iterations)
     return _unpermute(perm, out)[0]
 
@@ -467,8 +502,9 @@ def detect(points, *, neighbors=None, nn_ptr=None, params: Parameters | None = N
         with timer.stage("order"):
             spts, perm, rows = _prepare(points, params, neighbors, nn_ptr)
         with timer.stage("noise"):
-            noise_var, noise_sigma = _robust_noise(spts, rows, params)
-        g = _grow_all(spts, rows, _effective(params, noise_var), timer, progress, noise_var)
+            noise_var, noise_sigma, tau = _robust_noise(spts, rows, params)
+        keep_rows = spts.shape[0] <= KEEP_FILTER_ROWS or neighbors is not None
+        g = _grow_all(spts, rows, _effective(params, noise_var), timer, progress, noise_var, tau, keep_rows)
         with timer.stage("filter"):
             h = _raw_distance(g, params)
             spacing = _mean_spacing(g.nn_dist)
@@ -478,18 +514,28 @@ def detect(points, *, neighbors=None, nn_ptr=None, params: Parameters | None = N
             if params.replace_zeros:
                 vals[h == 0.0] = -max_h
             if params.filter_iterations and params.filter_neighbors and spacing > 0:
-                filtered = _run_filter(spts, vals, g.f_idx, g.f_cnt,
-                                       params.filter_sigma_spatial * spacing,
+                f_rows = (g.f_idx, g.f_cnt) if keep_rows else (rows, params.filter_neighbors)
+                filtered = _run_filter(spts, vals, f_rows, params.filter_sigma_spatial * spacing,
                                        params.filter_sigma_range * spacing,
                                        float(params.filter_alpha), params.filter_iterations, progress)
             else:
                 filtered = vals
+            del vals
+            g.f_idx = g.f_cnt = g.reach2 = g.nn_dist = g.radius = None
         with timer.stage("extract"):
             th = resolve_threshold(params, spacing, max_h)
             th += _ROBUST_TH_SIGMAS * np.sqrt(noise_var)
             is_feature = extract_features(filtered, th)
-            h, filtered, is_feature, k_stop, normal, eig = _unpermute(
-                perm, h, filtered, is_feature, g.k_stop, g.normal, g.eig)
+            # one array at a time, each sorted copy dropped once restored: the peak holds one extra
+            h, = _unpermute(perm, h)
+            filtered, = _unpermute(perm, filtered)
+            is_feature, = _unpermute(perm, is_feature)
+            k_stop, = _unpermute(perm, g.k_stop)
+            g.k_stop = None
+            normal, = _unpermute(perm, g.normal)
+            g.normal = None
+            eig, = _unpermute(perm, g.eig)
+            g.eig = None
             if keep is not None:
                 h, filtered, normal, eig = (_expand(a, keep, np.nan) for a in (h, filtered, normal, eig))
                 k_stop, is_feature = _expand(k_stop, keep, -1), _expand(is_feature, keep, False)

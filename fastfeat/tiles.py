@@ -37,7 +37,7 @@ from fastfeat.io import InputError
 from fastfeat.kernels.balls import in_any_ball
 from fastfeat.knn import neighbors, sorted_search
 from fastfeat.params import Parameters
-from fastfeat.pipeline import (NOISE_K, _ROBUST_MIN_NOISE, _ROBUST_TH_SIGMAS, _effective, _grow_all,
+from fastfeat.pipeline import (NOISE_K, _ROBUST_TH_SIGMAS, sample_globals, _effective, _grow_all,
                                _mean_spacing, _nearest_distinct, _raw_distance, _run_filter, _Timer,
                                noise_sample, noise_statistic, noise_values, resolve_threshold)
 from fastfeat.result import FeatureResult
@@ -45,9 +45,9 @@ from fastfeat.sources import ArraySource, open_source
 from fastfeat.spatial import coordinate_sample
 from fastfeat.threads import using_threads
 
-# measured peak working set of detect() per point held (benchmarks/memory.py: 1M points
-# ~ 470 MB including ~110 MB of libraries), with headroom for the halo and the tile's rows
-BYTES_PER_POINT = 420
+# peak working set per point held in a tile: benchmarks/large.py (30M points from LAZ, 8 tiles,
+# 2 GB budget) peaked at 2.2 GB when this was 420, i.e. ~455 bytes a point; 500 leaves headroom
+BYTES_PER_POINT = 500
 BASE_BYTES = 160 * 2 ** 20
 HIST_CELLS = 256  # histogram cells along the longer side of the x-y extent (tile planning)
 _REL_SAFETY = 1e-9  # a row counts as exact only when its reach is this far inside what was loaded
@@ -333,6 +333,7 @@ class Globals:
 
     total: int  # finite points in the cloud
     noise_var: float = 0.0
+    plane_tau: float = 0.0
     spacing: float = 0.0
     max_h: float = 0.0
     threshold: float = 0.0
@@ -383,7 +384,7 @@ def grow_pass(tile, points, params, g: Globals, h_path, threads=None):
     with using_threads(threads):
         spts, perm, search = sorted_search(xyz)
         s_gi = gi[perm]
-        grown = _grow_all(spts, search.rows, eff, _Timer(), None, g.noise_var)
+        grown = _grow_all(spts, search.rows, eff, _Timer(), None, g.noise_var, g.plane_tau)
     core = _core_of(spts, tile.box)
     need = _closure(grown, core, _filter_iterations(params))
     ext = _exterior(spts, s_gi, tile)
@@ -415,7 +416,7 @@ def filter_pass(tile, points, params, g: Globals, h_path, threads=None):
         if iters and g.spacing > 0:
             nf = params.filter_neighbors
             idx, d2, cnt = search.rows(np.arange(spts.shape[0], dtype=np.int64), nf)
-            filtered = _run_filter(spts, vals, idx, np.minimum(cnt, nf), params.filter_sigma_spatial * g.spacing,
+            filtered = _run_filter(spts, vals, (idx, np.minimum(cnt, nf)), params.filter_sigma_spatial * g.spacing,
                                    params.filter_sigma_range * g.spacing, float(params.filter_alpha), iters)
         else:
             filtered = vals
@@ -767,7 +768,7 @@ def detect_tiled(source, *, output=None, memory_limit=None, tile_points: int | N
                     progress(stage, done[0], n_tiles)
             return tick
 
-        if params.method == "robust":
+        if params.method == "robust" or params.distance_estimate == "plane":
             t0 = time.perf_counter()
             vals, nn = [], []
             tick = ticker("noise")
@@ -780,9 +781,7 @@ def detect_tiled(source, *, output=None, memory_limit=None, tile_points: int | N
             rounds["noise"] = run_pass(executor, tileset, noise_pass, params, g, on_result=keep_noise)
             nv = noise_statistic(np.concatenate(vals)) if vals else 0.0
             nn_all = np.concatenate(nn) if nn else np.zeros(0)
-            noise_sigma = float(np.sqrt(nv))
-            sample_spacing = _mean_spacing(nn_all)
-            g.noise_var = nv if noise_sigma >= _ROBUST_MIN_NOISE * sample_spacing else 0.0
+            g.noise_var, noise_sigma, g.plane_tau = sample_globals(params, nv, _mean_spacing(nn_all))
             seconds["noise"] = time.perf_counter() - t0
 
         bucket = chunk
@@ -824,7 +823,7 @@ def detect_tiled(source, *, output=None, memory_limit=None, tile_points: int | N
             result = FeatureResult(distance=a["distance"], filtered=a["filtered"], is_feature=a["is_feature"],
                                    k_stop=a["k_stop"], normal=a["normal"], eigenvalues=a["eigenvalues"],
                                    params=params, spacing=spacing, max_distance=g.max_h, threshold=g.threshold,
-                                   noise_sigma=noise_sigma if params.method == "robust" else 0.0,
+                                   noise_sigma=noise_sigma,
                                    timings={k: (v, v) for k, v in seconds.items()})
         else:
             from fastfeat.tiled_output import write_streamed

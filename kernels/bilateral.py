@@ -6,12 +6,12 @@ from numba import njit, prange
 
 
 @njit(parallel=True, cache=True)
-def bilateral(pts, values, nbr, count, sigma_spatial, sigma_range, alpha, out):
+def bilateral(pts, values, query, nbr, count, sigma_spatial, sigma_range, alpha, out):
     """One pass of ``h'_j = (1-alpha) h_j + alpha * sum(w h_i) / sum(w)``.
 
     ``w = exp(-|p_j - p_i|^2 / (2 s_s^2) - (h_j - h_i)^2 / (2 s_r^2))`` over
-    point j itself (weight 1) and its first ``count[j]`` neighbours in
-    ``nbr[j]``.  Including j keeps the denominator >= 1, so the result is
+    point ``j = query[r]`` itself (weight 1) and its first ``count[r]``
+    neighbours in ``nbr[r]``.  Including j keeps the denominator >= 1, so the result is
     always finite for finite input.
 
     Parameters
@@ -19,29 +19,32 @@ def bilateral(pts, values, nbr, count, sigma_spatial, sigma_range, alpha, out):
     pts : (N, 3) float array
     values : (N,) float64
         Input values h.
-    nbr : (N, W) int array
-        Neighbour indices per point (self excluded), nearest first.
-    count : (N,) int array
-        Neighbours to use per point.
+    query : (m,) int array
+        Points filtered (row r is point ``query[r]``).
+    nbr : (m, W) int array
+        Neighbour indices per row (self excluded), nearest first.
+    count : (m,) int array
+        Neighbours to use per row.
     sigma_spatial, sigma_range : float
         Standard deviations of the spatial and range Gaussians (> 0).
     alpha : float
         Blend between the input (0) and the weighted mean (1).
-    out : (N,) float64
-        Filtered values (must not alias ``values``).
+    out : (m,) float64
+        Filtered value of each row's point (must not alias ``values``).
     """
-    n = pts.shape[0]
+    m = query.shape[0]
     gs = 0.5 / (sigma_spatial * sigma_spatial)
     gr = 0.5 / (sigma_range * sigma_range)
-    for j in prange(n):
+    for r in prange(m):
+        j = query[r]
         px = np.float64(pts[j, 0])
         py = np.float64(pts[j, 1])
         pz = np.float64(pts[j, 2])
         hj = values[j]
         num = hj
         den = 1.0
-        for t in range(count[j]):
-            i = nbr[j, t]
+        for t in range(count[r]):
+            i = nbr[r, t]
             dx = np.float64(pts[i, 0]) - px
             dy = np.float64(pts[i, 1]) - py
             dz = np.float64(pts[i, 2]) - pz
@@ -49,4 +52,4 @@ def bilateral(pts, values, nbr, count, sigma_spatial, sigma_range, alpha, out):
             w = math.exp(-(dx * dx + dy * dy + dz * dz) * gs - dh * dh * gr)
             num += w * values[i]
             den += w
-        out[j] = (1.0 - alpha) * hj + alpha * (num / den)
+        out[r] = (1.0 - alpha) * hj + alpha * (num / den)

@@ -106,3 +106,21 @@ def detect(points, k_min=8, k_max=64, k_step=1, ratio_threshold=0.1, ratio_kind=
     filtered = bilateral(p, vals, table[0][:, :filter_neighbors], filter_sigma_spatial * spacing,
                          filter_sigma_range * spacing, filter_alpha, filter_iterations)
     return h, filtered, k_stop, spacing, max_h
+
+
+def plane_distance(points, k_plane, k_max, tau):
+    """In-plane distance to the nearest of the k_max neighbours farther than tau from the
+    plane fitted (about the mean) to the point and its k_plane neighbours; at most the k_max radius."""
+    idx, d2 = knn(points, k_max)
+    dist = np.sqrt(d2)
+    out = np.empty(len(points))
+    for i, p in enumerate(points):
+        nb = np.vstack([p, points[idx[i, :k_plane]]])
+        c = nb.mean(axis=0)
+        w, v = np.linalg.eigh((nb - c).T @ (nb - c))
+        n = v[:, 0]
+        q = points[idx[i]]
+        off = np.abs((q - c) @ n) > tau
+        inplane = np.sqrt(np.maximum(dist[i] ** 2 - ((q - p) @ n) ** 2, 0.0))
+        out[i] = min(dist[i, -1], inplane[off].min()) if off.any() else dist[i, -1]
+    return out

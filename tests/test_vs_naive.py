@@ -21,7 +21,7 @@ NAIVE_KEYS = {"ratio": "ratio_kind"}
 
 def _naive_kwargs(params):
     p = fastfeat.Parameters(**params).to_dict()
-    drop = {"method", "feature_threshold", "threshold_unit", "noise_z"}
+    drop = {"method", "feature_threshold", "threshold_unit", "noise_z", "distance_estimate"}
     return {NAIVE_KEYS.get(k, k): v for k, v in p.items() if k not in drop}
 
 
@@ -88,3 +88,27 @@ def test_surface_variation_matches_eigvalsh():
             d = pts[idx[i, :k]] - pts[idx[i, :k]].mean(axis=0)
             w = np.linalg.eigvalsh(d.T @ d)
             assert sv[i, j] == pytest.approx(max(w[0], 0) / w.sum(), rel=1e-9, abs=1e-12)
+
+
+@pytest.mark.parametrize("name", ["cube", "box_cylinder_noisy", "volume"])
+@pytest.mark.parametrize("tau", [0.01, 0.05, 0.2])
+def test_plane_distance_kernel_matches_naive(name, tau):
+    from fastfeat.kernels.plane import plane_distance
+
+    pts = CLOUDS[name]
+    idx, dist = fastfeat.neighbors(pts, 30)
+    out = np.empty(len(pts))
+    t = tau * np.sqrt(naive.knn(pts, 1)[1]).mean()
+    plane_distance(pts, np.arange(len(pts)), idx.astype(np.int32), dist ** 2, np.full(len(pts), 30), 8, 30, t, out)
+    ref = naive.plane_distance(pts, 8, 30, t)
+    assert np.allclose(out, ref, rtol=1e-7, atol=1e-12)
+
+
+def test_plane_estimate_keeps_the_zero_set_and_the_k_max_cap():
+    pts = CLOUDS["cube"]
+    a = fastfeat.distance_field(pts)
+    b = fastfeat.distance_field(pts, distance_estimate="plane")
+    assert np.array_equal(a.distance == 0, b.distance == 0)
+    _, dist = fastfeat.neighbors(pts, 64)
+    assert np.all(b.distance <= dist[:, -1] + 1e-12)
+    assert np.array_equal(a.k_stop, b.k_stop) and np.array_equal(a.radius, b.radius)

@@ -1,0 +1,90 @@
+"""Distance to where the surface leaves a point's own tangent plane (a finer distance estimate)."""
+import numpy as np
+from numba import njit, prange
+
+from .eig3 import eigvalsh3, smallest_eigvec3
+
+
+@njit(parallel=True, cache=True)
+def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, out):
+    """In-plane distance from each query to the nearest neighbour that leaves its tangent plane.
+
+    The plane is fitted (about the mean) to the query and its first
+    ``k_plane`` neighbours.  Among the first ``k_max`` neighbours, those whose
+    distance to the plane exceeds ``tau`` are "off the plane"; the result is
+    the smallest distance, measured within the plane, from the query to one of
+    them, and at most the distance to the ``k_max``-th neighbour (the largest
+    neighbourhood: nothing farther can be seen).
+
+    Parameters
+    ----------
+    pts : (N, 3) float array
+    query : (m,) int array
+    nbr, d2 : (m, W) arrays
+        Sorted neighbour rows (self excluded) and squared distances.
+    count : (m,) int array
+        Valid neighbours per row.
+    k_plane, k_max : int
+        Neighbours fitting the plane; neighbours searched.
+    tau : float
+        Off-plane tolerance (input units).
+    out : (m,) float64
+    """
+    m = query.shape[0]
+    for r in prange(m):
+        q = query[r]
+        px = np.float64(pts[q, 0])
+        py = np.float64(pts[q, 1])
+        pz = np.float64(pts[q, 2])
+        kp = min(k_plane, count[r])
+        kmax = min(k_max, count[r])
+        # moments about p of p and its first kp neighbours, then about their mean
+        s00 = 0.0
+        s01 = 0.0
+        s02 = 0.0
+        s11 = 0.0
+        s12 = 0.0
+        s22 = 0.0
+        sx = 0.0
+        sy = 0.0
+        sz = 0.0
+        for j in range(kp):
+            c = nbr[r, j]
+            dx = np.float64(pts[c, 0]) - px
+            dy = np.float64(pts[c, 1]) - py
+            dz = np.float64(pts[c, 2]) - pz
+            s00 += dx * dx
+            s01 += dx * dy
+            s02 += dx * dz
+            s11 += dy * dy
+            s12 += dy * dz
+            s22 += dz * dz
+            sx += dx
+            sy += dy
+            sz += dz
+        n = kp + 1.0
+        mx = sx / n
+        my = sy / n
+        mz = sz / n
+        m00 = s00 - n * mx * mx
+        m01 = s01 - n * mx * my
+        m02 = s02 - n * mx * mz
+        m11 = s11 - n * my * my
+        m12 = s12 - n * my * mz
+        m22 = s22 - n * mz * mz
+        a, b, cc = eigvalsh3(m00, m01, m02, m11, m12, m22)
+        nx, ny, nz = smallest_eigvec3(m00, m01, m02, m11, m12, m22, a)
+        best = d2[r, kmax - 1] if kmax > 0 else 0.0
+        for j in range(kmax):
+            c = nbr[r, j]
+            dx = np.float64(pts[c, 0]) - px
+            dy = np.float64(pts[c, 1]) - py
+            dz = np.float64(pts[c, 2]) - pz
+            along = dx * nx + dy * ny + dz * nz  # offset from p along the normal
+            if abs(along - (mx * nx + my * ny + mz * nz)) > tau:
+                ip2 = d2[r, j] - along * along
+                if ip2 < 0.0:
+                    ip2 = 0.0
+                if ip2 < best:
+                    best = ip2
+        out[r] = np.sqrt(best)
