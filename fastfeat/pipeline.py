@@ -44,7 +44,7 @@ class _Timer(dict):
 class _Grown:
     """Growth outputs in processing order plus what the filter needs."""
 
-    def __init__(self, n, n_filter):
+    def __init__(self, n, n_filter, reach=False):
         self.radius = np.empty(n, np.float64)
         self.k_stop = np.empty(n, np.int32)
         self.fired = np.empty(n, np.bool_)
@@ -53,7 +53,8 @@ class _Grown:
         self.nn_dist = np.empty(n, np.float64)
         self.f_idx = np.empty((n, n_filter), np.int32)
         self.f_cnt = np.empty(n, np.int64)
-        self.reach2 = np.empty(n, np.float64)  # squared distance of the row's last neighbour (inf if short)
+        # squared distance of each row's last neighbour (inf if short): tiles prove rows exact with it
+        self.reach2 = np.empty(n, np.float64) if reach else None
         self.plane = None  # plane distance estimate, when asked for
 
 
@@ -82,11 +83,12 @@ def _prepare(points, params, neighbors, nn_ptr):
     return spts, None, rows
 
 
-def _grow_all(spts, rows, params, timer, progress=None, noise_var=0.0, plane_tau=0.0, keep_rows=True):
+def _grow_all(spts, rows, params, timer, progress=None, noise_var=0.0, plane_tau=0.0, keep_rows=True,
+              reach=False):
     n = spts.shape[0]
     nf = params.filter_neighbors
     width = max(params.k_max, nf, 1)
-    g = _Grown(n, nf if keep_rows else 0)
+    g = _Grown(n, nf if keep_rows else 0, reach)
     if not keep_rows:
         g.f_idx = g.f_cnt = None
     if params.distance_estimate == "plane":
@@ -106,7 +108,8 @@ def _grow_all(spts, rows, params, timer, progress=None, noise_var=0.0, plane_tau
             if keep_rows:
                 g.f_idx[sl] = idx[:, :nf]
                 g.f_cnt[sl] = np.minimum(cnt, nf)
-            g.reach2[sl] = np.where(cnt >= width, d2[:, width - 1], np.inf)
+            if reach:
+                g.reach2[sl] = np.where(cnt >= width, d2[:, width - 1], np.inf)
             if g.plane is not None:
                 plane_distance(spts, q, idx, d2, cnt, params.k_min, params.k_max, plane_tau, g.plane[sl])
         if progress is not None:

@@ -16,7 +16,7 @@ class MortonOrder:
     ----------
     perm : (N,) int64
         ``points[perm]`` is Morton-sorted.  Only locality depends on it, never a result.
-    grid : (N, 3) int64
+    grid : (N, 3) int32
         Sorted points' cells on the finest (2**21 per axis) grid.
     codes : (N,) uint64
         Their Morton codes, ascending.

@@ -384,7 +384,7 @@ def grow_pass(tile, points, params, g: Globals, h_path, threads=None):
     with using_threads(threads):
         spts, perm, search = sorted_search(xyz)
         s_gi = gi[perm]
-        grown = _grow_all(spts, search.rows, eff, _Timer(), None, g.noise_var, g.plane_tau)
+        grown = _grow_all(spts, search.rows, eff, _Timer(), None, g.noise_var, g.plane_tau, reach=True)
     core = _core_of(spts, tile.box)
     need = _closure(grown, core, _filter_iterations(params))
     ext = _exterior(spts, s_gi, tile)

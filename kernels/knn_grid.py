@@ -113,7 +113,7 @@ def grid_rows(pts, grid, cell_codes, cell_start, level, lo, fine, queries, width
     Parameters
     ----------
     pts : (N, 3) float64, Morton-sorted.
-    grid : (N, 3) int64
+    grid : (N, 3) int32
         Each point's cell on the finest (2**21) Morton grid.
     cell_codes, cell_start : arrays
         Sorted Morton codes of the occupied cells at ``level`` and the start

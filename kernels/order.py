@@ -19,7 +19,7 @@ def _spread21(v):
 def grid_coords(points, lo, cell):
     """Integer cell of every point on a 2**21 grid starting at ``lo`` with step ``cell`` (clamped)."""
     n = points.shape[0]
-    out = np.empty((n, 3), dtype=np.int64)
+    out = np.empty((n, 3), dtype=np.int32)  # 21 bits fit; half the memory of int64
     inv = 1.0 / cell
     top = (1 << 21) - 1
     for i in prange(n):
