@@ -6,10 +6,12 @@ For every model of ../shared/data (Poisson-disk samples, noise along the normal 
 mean spacings) and four detectors — the paper's method at default parameters,
 method='robust', Pauly et al.'s multi-scale surface variation (mean over
 k = 8..64) and a single-scale surface variation (k = 16), the last two from
-fastfeat.surface_variation — it prints F1 at default parameters (baselines:
-threshold 0.05), F1 at the best threshold, and for the two distance functions
-the RMSE against the true edge distance (truncated at the largest neighbourhood
-radius, in mean spacings). Then median and pooled F1 over models.
+fastfeat.surface_variation — plus the paper's growth with distance_estimate='plane'
+(Th 2 spacings) — it prints F1 at default parameters (baselines: threshold 0.05),
+F1 at the best threshold, and for the distance functions the RMSE against the
+true edge distance over points within their own k_max radius of an edge (both
+truncated there, in mean spacings). Then median and pooled F1 and the median
+RMSE over models.
 Truth: "within --band mean spacings of a sharp edge (dihedral > 30 deg)".
 """
 from __future__ import annotations
@@ -30,15 +32,20 @@ NOISE = [0.0, 0.1, 0.2, 0.4, 0.6]
 BASELINE_T = 0.05
 
 
+# detectors: name -> detect() keywords ('plane' is unbiased, so its Th sits at the band, 2 spacings)
+DETECTORS = {"paper": {}, "robust": {"method": "robust"},
+             "paper+plane": {"distance_estimate": "plane", "feature_threshold": 2.0}}
+
+
 def evaluate(sample, band):
     truth = sample.edge_distance <= band * sample.spacing
     out = {}
-    for method in ("paper", "robust"):
-        r = fastfeat.detect(sample.points, method=method)
+    cap = fastfeat.neighbors(sample.points, 64)[1][:, -1]  # each point's k_max radius
+    for name, kw in DETECTORS.items():
+        r = fastfeat.detect(sample.points, **kw)
         f1b, _ = best_threshold(r.filtered, truth)
-        cap = r.max_distance
         rmse = distance_rmse(np.where(r.distance <= 0, 0, r.distance), sample.edge_distance, cap) / sample.spacing
-        out[method] = (mask_scores(r.is_feature, truth), f1b, rmse)
+        out[name] = (mask_scores(r.is_feature, truth), f1b, rmse)
     sv = fastfeat.surface_variation(sample.points)
     for name, score in (("pauly_multiscale", sv.mean(axis=1)), ("single_scale_k16", sv[:, 1])):
         f1b, _ = best_threshold(-score, truth)  # larger variation = more feature-like
@@ -93,6 +100,15 @@ def main():
             pooled = 2 * tp / max(2 * tp + fp + fn, 1)
             cells.append(f"{med:.3f} / {medb:.3f} / {pooled:.3f}")
         print(f"| {m} | " + " | ".join(cells) + " |")
+    print("\nmedian distance RMSE over models (mean spacings)")
+    print("| method | " + " | ".join(f"noise {n}" for n in noises) + " |")
+    print("|---|" + "---|" * len(noises))
+    for m in methods:
+        vals = [statistics.median(r[5] for r in rows if r[2] == m and r[1] == n) if any(
+            r[2] == m and r[1] == n for r in rows) else float("nan") for n in noises]
+        if all(np.isnan(vals)):
+            continue
+        print(f"| {m} | " + " | ".join(f"{v:.2f}" for v in vals) + " |")
 
 
 if __name__ == "__main__":

@@ -90,7 +90,7 @@ def best_threshold(values, truth, thresholds=None) -> tuple[float, float]:
     return best
 
 
-def distance_rmse(estimate, truth_distance, cap: float) -> float:
+def distance_rmse(estimate, truth_distance, cap) -> float:
     """RMSE of a distance function against the true distance, both truncated at ``cap``.
 
     Only points whose true distance is at most ``cap`` count (farther points
@@ -100,12 +100,15 @@ def distance_rmse(estimate, truth_distance, cap: float) -> float:
     Parameters
     ----------
     estimate, truth_distance : (N,) float arrays (same units)
-    cap : float
-        Truncation radius, e.g. the largest neighbourhood radius.
+    cap : float or (N,) float array
+        Truncation radius: one value (e.g. the largest neighbourhood radius of
+        the cloud) or one per point (e.g. each point's own k_max radius).
     """
-    e = np.clip(np.asarray(estimate, dtype=np.float64), 0.0, cap)
+    e = np.asarray(estimate, dtype=np.float64)
     d = np.asarray(truth_distance, dtype=np.float64)
-    sel = (d <= cap) & np.isfinite(e)
+    c = np.broadcast_to(np.asarray(cap, dtype=np.float64), e.shape)
+    e = np.clip(e, 0.0, c)
+    sel = (d <= c) & np.isfinite(e)
     if not sel.any():
         return 0.0
-    return float(np.sqrt(np.mean((e[sel] - np.minimum(d[sel], cap)) ** 2)))
+    return float(np.sqrt(np.mean((e[sel] - np.minimum(d[sel], c[sel])) ** 2)))

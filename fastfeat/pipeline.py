@@ -242,10 +242,11 @@ def _unpermute(perm, *arrays):
     return tuple(out)
 
 
-def _run_filter(spts, values, rows, sigma_spatial, sigma_range, alpha, iterations, progress=None):
+def _run_filter(spts, values, rows, sigma_spatial, sigma_range, alpha, iterations, progress=None, own=False):
     """``iterations`` bilateral passes.  ``rows`` is ``(idx, count)`` for every point, or
-    ``(row function, width)`` to make the rows chunk by chunk (nothing N-sized kept)."""
-    cur = np.array(values, dtype=np.float64)
+    ``(row function, width)`` to make the rows chunk by chunk (nothing N-sized kept).
+    ``own``: ``values`` is a float64 array the caller no longer needs (no copy is made)."""
+    cur = values if own and values.dtype == np.float64 else np.array(values, dtype=np.float64)
     nxt = np.empty_like(cur)
     n = cur.size
     for it in range(iterations):
@@ -520,7 +521,7 @@ def detect(points, *, neighbors=None, nn_ptr=None, params: Parameters | None = N
                 f_rows = (g.f_idx, g.f_cnt) if keep_rows else (rows, params.filter_neighbors)
                 filtered = _run_filter(spts, vals, f_rows, params.filter_sigma_spatial * spacing,
                                        params.filter_sigma_range * spacing,
-                                       float(params.filter_alpha), params.filter_iterations, progress)
+                                       float(params.filter_alpha), params.filter_iterations, progress, own=True)
             else:
                 filtered = vals
             del vals

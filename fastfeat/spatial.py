@@ -14,7 +14,7 @@ class MortonOrder:
 
     Attributes
     ----------
-    perm : (N,) int64
+    perm : (N,) int32 (int64 beyond 2**31 points)
         ``points[perm]`` is Morton-sorted.  Only locality depends on it, never a result.
     grid : (N, 3) int32
         Sorted points' cells on the finest (2**21 per axis) grid.
@@ -51,6 +51,8 @@ def morton_sort(points: np.ndarray) -> MortonOrder:
     grid = grid_coords(points, lo, step)
     codes = morton_codes(grid)
     perm = np.argsort(codes, kind="stable")
+    if perm.size < 2 ** 31:
+        perm = perm.astype(np.int32)  # half the memory; indexing works the same
     return MortonOrder(perm, grid[perm], codes[perm], lo, step)
 
 

@@ -28,3 +28,10 @@ def test_distance_rmse_truncates():
     est = np.array([-5.0, 1.0, 2.0, 50.0])
     true = np.array([0.0, 1.5, 2.0, 30.0])
     assert distance_rmse(est, true, cap=10.0) == pytest.approx(np.sqrt((0 + 0.25 + 0) / 3))
+
+
+def test_distance_rmse_per_point_cap():
+    est = np.array([3.0, 1.0, 9.0])
+    true = np.array([2.0, 1.5, 8.0])
+    # the last point is beyond its own cap (5) and does not count; the first is clipped to its cap 2.5
+    assert distance_rmse(est, true, cap=np.array([2.5, 10.0, 5.0])) == pytest.approx(np.sqrt((0.25 + 0.25) / 2))
