@@ -49,13 +49,19 @@ class NeighborSearch:
         if width not in self._cells:
             codes = self.order.codes
             target = max(4.0, _CELL_FILL * width)
-            level = 1
-            for lv in range(21, 0, -1):
+            def fill(lv):  # points per occupied cell at level lv: falls as lv (finer) grows
                 s = np.uint64(3 * (21 - lv))
-                occupied = 1 + np.count_nonzero((codes[1:] >> s) != (codes[:-1] >> s))
-                if self.n / occupied >= target:
-                    level = lv
-                    break
+                return self.n / (1 + np.count_nonzero((codes[1:] >> s) != (codes[:-1] >> s)))
+
+            # the finest level whose cells hold >= target points, by bisection (a pass per probe)
+            lo, hi = 1, 21
+            while lo < hi:
+                mid = (lo + hi + 1) // 2
+                if fill(mid) >= target:
+                    lo = mid
+                else:
+                    hi = mid - 1
+            level = lo
             s = np.uint64(3 * (21 - level))
             coarse = codes >> s
             starts = np.flatnonzero(np.r_[True, coarse[1:] != coarse[:-1]])
