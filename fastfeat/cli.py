@@ -100,17 +100,21 @@ def _detect(args) -> int:
                     "write": round(t3 - t2, 3)},
         "params": params.to_dict(),
     }
+    _report(args, summary, "")
+    return EXIT_OK
+
+
+def _report(args, summary, how):
+    """Write the JSON summary (atomically) if asked, and one line on stderr unless quiet."""
     if args.summary:
         from fastfeat.io.base import atomic_output
 
         with atomic_output(args.summary) as tmp, open(tmp, "w") as fh:
             json.dump(summary, fh, indent=2)
     if not args.quiet:
-        s = summary["seconds"]
         print(f"{summary['points']:,} points, {summary['features']:,} features "
-              f"({100 * summary['feature_fraction']:.1f}%) -> {args.output}; "
-              + ", ".join(f"{k} {v:.2f}s" for k, v in s.items()), file=sys.stderr)
-    return EXIT_OK
+              f"({100 * summary['feature_fraction']:.1f}%){how} -> {args.output}; "
+              + ", ".join(f"{k} {v:.2f}s" for k, v in summary["seconds"].items()), file=sys.stderr)
 
 
 def _use_tiles(args) -> bool:
@@ -145,16 +149,7 @@ def _detect_tiled(args, params) -> int:
         "loaded_per_point": round(run.loaded / max(run.points, 1), 4), "rounds": run.rounds,
         "seconds": {k: round(v, 3) for k, v in run.seconds.items()}, "params": params.to_dict(),
     }
-    if args.summary:
-        from fastfeat.io.base import atomic_output
-
-        with atomic_output(args.summary) as tmp, open(tmp, "w") as fh:
-            json.dump(summary, fh, indent=2)
-    if not args.quiet:
-        s = summary["seconds"]
-        print(f"{run.points:,} points, {run.features:,} features ({100 * summary['feature_fraction']:.1f}%) in "
-              f"{run.tiles} tiles -> {args.output}; " + ", ".join(f"{k} {v:.2f}s" for k, v in s.items()),
-              file=sys.stderr)
+    _report(args, summary, f" in {run.tiles} tiles")
     return EXIT_OK
 
 

@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from fastfeat.io import InputError
+from fastfeat.io import check_output
 from fastfeat.kernels.balls import in_any_ball
 from fastfeat.knn import neighbors, sorted_search
 from fastfeat.params import Parameters
@@ -734,7 +734,7 @@ def detect_tiled(source, *, output=None, memory_limit=None, tile_points: int | N
         raise ValueError(f"nonfinite must be one of ('raise', 'drop'), got {nonfinite!r}")
     src = open_source(source)
     if output is not None:
-        _check_output(output, src, overwrite)
+        check_output(output, src.path, overwrite)
     limit = parse_memory(memory_limit) if memory_limit is not None else default_memory_limit()
     if tile_points is None:
         tile_points = tile_points_for(limit)
@@ -844,14 +844,3 @@ def _grow_task(tile, points, params, g, h_paths, threads=None):
 
 def _filter_task(tile, points, params, g, h_paths, threads=None):
     return filter_pass(tile, points, params, g, h_paths[tile.index], threads=threads)
-
-
-def _check_output(output, src, overwrite):
-    path = os.fspath(output)
-    if src.path and os.path.exists(path) and os.path.samefile(path, src.path):
-        raise InputError(f"{path}: refusing to overwrite the input file; choose another output")
-    if os.path.exists(path) and not overwrite:
-        raise InputError(f"{path}: exists; pass overwrite=True (--overwrite) to replace it")
-    folder = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(folder):
-        raise InputError(f"{path}: output folder {folder} does not exist")

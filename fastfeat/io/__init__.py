@@ -20,7 +20,7 @@ _FORMATS = {
     ".npy": npy, ".npz": npy,
 }
 
-__all__ = ["read_points", "write_points", "PointFile", "InputError", "FORMATS"]
+__all__ = ["read_points", "write_points", "check_output", "PointFile", "InputError", "FORMATS"]
 FORMATS = tuple(sorted(_FORMATS))
 
 
@@ -69,6 +69,18 @@ def read_points(path) -> PointFile:
         raise InputError(f"{path}: cannot read as {os.path.splitext(path)[1]} file: {exc}") from exc
 
 
+def check_output(path, input_path=None, overwrite: bool = False) -> None:
+    """Refuse an output that is the input, exists (unless ``overwrite``) or has no folder."""
+    path = os.fspath(path)
+    if input_path and os.path.exists(path) and os.path.samefile(path, input_path):
+        raise InputError(f"{path}: refusing to overwrite the input file; choose another output")
+    if os.path.exists(path) and not overwrite:
+        raise InputError(f"{path}: exists; pass overwrite=True (--overwrite) to replace it")
+    folder = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(folder):
+        raise InputError(f"{path}: output folder {folder} does not exist")
+
+
 def write_points(path, cloud: PointFile, fields: dict, *, overwrite: bool = False) -> None:
     """Write ``cloud`` with extra per-point ``fields`` to ``path`` (format by extension).
 
@@ -90,13 +102,7 @@ def write_points(path, cloud: PointFile, fields: dict, *, overwrite: bool = Fals
     """
     path = os.fspath(path)
     mod = _module(path)
-    if cloud.path and os.path.exists(path) and os.path.samefile(path, cloud.path):
-        raise InputError(f"{path}: refusing to overwrite the input file; choose another output")
-    if os.path.exists(path) and not overwrite:
-        raise InputError(f"{path}: exists; pass overwrite=True (--overwrite) to replace it")
-    folder = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(folder):
-        raise InputError(f"{path}: output folder {folder} does not exist")
+    check_output(path, cloud.path, overwrite)
     n = len(cloud)
     # normals the file already has are the user's: ours go in beside them
     fields = {(f"feature_{k}" if k in ("nx", "ny", "nz") and k in cloud.fields else k): v
