@@ -514,6 +514,7 @@ def detect(points, *, neighbors=None, nn_ptr=None, params: Parameters | None = N
             spacing = _mean_spacing(g.nn_dist)
             _check_extent(spacing)
             max_h = float(g.radius.max()) if g.radius.size else 0.0
+            g.radius = g.nn_dist = g.fired = g.reach2 = g.plane = None  # reduced already: free before the filter
             vals = h.copy()
             if params.replace_zeros:
                 vals[h == 0.0] = -max_h
@@ -525,7 +526,7 @@ def detect(points, *, neighbors=None, nn_ptr=None, params: Parameters | None = N
             else:
                 filtered = vals
             del vals
-            g.f_idx = g.f_cnt = g.reach2 = g.nn_dist = g.radius = None
+            g.f_idx = g.f_cnt = None
         with timer.stage("extract"):
             th = resolve_threshold(params, spacing, max_h)
             th += _ROBUST_TH_SIGMAS * np.sqrt(noise_var)
