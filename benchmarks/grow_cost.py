@@ -22,7 +22,7 @@ def main():
     from fastfeat import datasets
     from fastfeat.kernels.grow import grow
     from fastfeat.knn import sorted_search
-    from fastfeat.pipeline import _robust_noise
+    from fastfeat.pipeline import _sample_estimates
     from fastfeat.threads import using_threads
 
     v, f = datasets.box_cylinder_mesh()
@@ -36,7 +36,7 @@ def main():
             q = np.arange(n)
             idx, d2, cnt = search.rows(q, 64)
             p = fastfeat.Parameters(method="robust")
-            nv, _, _ = _robust_noise(spts, search.rows, p)
+            nv, _, _ = _sample_estimates(spts, search.rows, p)
             outs = (np.empty(n), np.empty(n, np.int32), np.empty(n, bool), np.empty((n, 3)), np.empty((n, 3)))
             for name, var, mean in (("paper", 0.0, False), ("robust", nv, nv > 0)):
                 grow(spts, q[:1000], idx[:1000], d2[:1000], cnt[:1000], 8, 64, 1, 0.1, 0, mean, 0.0, var, 1.0,

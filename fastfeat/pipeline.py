@@ -44,15 +44,15 @@ class _Timer(dict):
 class _Grown:
     """Growth outputs in processing order plus what the filter needs."""
 
-    def __init__(self, n, n_filter, reach=False):
+    def __init__(self, n, n_filter, keep_rows=True, reach=False):
         self.radius = np.empty(n, np.float64)
         self.k_stop = np.empty(n, np.int32)
         self.fired = np.empty(n, np.bool_)
         self.normal = np.empty((n, 3), np.float64)
         self.eig = np.empty((n, 3), np.float64)
         self.nn_dist = np.empty(n, np.float64)
-        self.f_idx = np.empty((n, n_filter), np.int32)
-        self.f_cnt = np.empty(n, np.int64)
+        self.f_idx = np.empty((n, n_filter), np.int32) if keep_rows else None
+        self.f_cnt = np.empty(n, np.int64) if keep_rows else None
         # squared distance of each row's last neighbour (inf if short): tiles prove rows exact with it
         self.reach2 = np.empty(n, np.float64) if reach else None
         self.plane = None  # plane distance estimate, when asked for
@@ -88,9 +88,7 @@ def _grow_all(spts, rows, params, timer, progress=None, noise_var=0.0, plane_tau
     n = spts.shape[0]
     nf = params.filter_neighbors
     width = max(params.k_max, nf, 1)
-    g = _Grown(n, nf if keep_rows else 0, reach)
-    if not keep_rows:
-        g.f_idx = g.f_cnt = None
+    g = _Grown(n, nf, keep_rows, reach)
     if params.distance_estimate == "plane":
         g.plane = np.empty(n, np.float64)
     for start in range(0, n, CHUNK):
@@ -150,7 +148,7 @@ PLANE_TOL = 0.2  # 'plane' distance: off-plane tolerance in mean spacings ...
 PLANE_Z = 3.5  # ... or this many noise sigmas, whichever is larger
 
 
-def _robust_noise(spts, rows, params):
+def _sample_estimates(spts, rows, params):
     """(noise variance the growth subtracts (0 = the paper's test), estimated sigma, plane tolerance)."""
     if params.method != "robust" and params.distance_estimate != "plane":
         return 0.0, 0.0, 0.0
@@ -338,7 +336,7 @@ def distance_field(points, *, neighbors=None, nn_ptr=None, params: Parameters | 
     points, keep = _finite_rows(points, nonfinite, neighbors)
     with using_threads(threads):
         spts, perm, rows = _prepare(points, params, neighbors, nn_ptr)
-        noise_var, _, tau = _robust_noise(spts, rows, params)
+        noise_var, _, tau = _sample_estimates(spts, rows, params)
         g = _grow_all(spts, rows, _effective(params, noise_var), _Timer(), progress, noise_var, tau)
     h = _raw_distance(g, params)
     spacing = _mean_spacing(g.nn_dist)
@@ -506,7 +504,7 @@ def detect(points, *, neighbors=None, nn_ptr=None, params: Parameters | None = N
         with timer.stage("order"):
             spts, perm, rows = _prepare(points, params, neighbors, nn_ptr)
         with timer.stage("noise"):
-            noise_var, noise_sigma, tau = _robust_noise(spts, rows, params)
+            noise_var, noise_sigma, tau = _sample_estimates(spts, rows, params)
         keep_rows = spts.shape[0] <= KEEP_FILTER_ROWS or neighbors is not None
         g = _grow_all(spts, rows, _effective(params, noise_var), timer, progress, noise_var, tau, keep_rows)
         with timer.stage("filter"):

@@ -96,12 +96,10 @@ class FeatureResult:
 
     def fields(self) -> dict:
         """The per-point outputs under the names used in every file format."""
-        return {
-            "feature_distance": self.distance,
-            "feature_distance_filtered": self.filtered,
-            "is_feature": self.is_feature,
-            "k_stop": self.k_stop,
-            "nx": self.normal[:, 0],
-            "ny": self.normal[:, 1],
-            "nz": self.normal[:, 2],
-        }
+        return result_fields(self.distance, self.filtered, self.is_feature, self.k_stop, self.normal)
+
+
+def result_fields(distance, filtered, is_feature, k_stop, normal) -> dict:
+    """Per-point outputs under their file field names (``normal`` is (N, 3))."""
+    return {"feature_distance": distance, "feature_distance_filtered": filtered, "is_feature": is_feature,
+            "k_stop": k_stop, "nx": normal[:, 0], "ny": normal[:, 1], "nz": normal[:, 2]}

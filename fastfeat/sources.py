@@ -96,8 +96,7 @@ def open_source(source):
         if ext in (".las", ".laz"):
             return LasSource(path)
         if ext == ".ply":
-            src = PlySource(path)
-            return src
+            return PlySource(path)
         cloud = read_points(path)
         out = ArraySource(cloud.xyz, name=path)
         out.path = path

@@ -12,21 +12,15 @@ import os
 
 import numpy as np
 
-from fastfeat.io import PointFile, read_points, write_points
+from fastfeat.io import PointFile, read_points, rename_normals, write_points
 from fastfeat.io.base import atomic_output
-
-_LAS_TYPES = {"b": "u1", "i": "i4", "u": "u4", "f": "f8"}
-
-
-def result_fields(arrays: dict) -> dict:
-    """The per-point result fields under their file names (as :meth:`FeatureResult.fields`)."""
-    return {"feature_distance": arrays["distance"], "feature_distance_filtered": arrays["filtered"],
-            "is_feature": arrays["is_feature"], "k_stop": arrays["k_stop"],
-            "nx": arrays["normal"][:, 0], "ny": arrays["normal"][:, 1], "nz": arrays["normal"][:, 2]}
+from fastfeat.io.las import _TYPES as _LAS_TYPES
+from fastfeat.result import result_fields
 
 
-def _rename_normals(fields: dict, existing) -> dict:
-    return {(f"feature_{k}" if k in ("nx", "ny", "nz") and k in existing else k): v for k, v in fields.items()}
+def _fields(arrays: dict) -> dict:
+    return result_fields(arrays["distance"], arrays["filtered"], arrays["is_feature"], arrays["k_stop"],
+                         arrays["normal"])
 
 
 def write_streamed(src, output, sink, bucket: int) -> int:
@@ -41,7 +35,7 @@ def write_streamed(src, output, sink, bucket: int) -> int:
     cloud = read_points(src.path) if src.path else PointFile.from_xyz(src.points)
     parts = [arr for _, arr in sink.chunks(bucket)]
     arrays = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
-    write_points(output, cloud, result_fields(arrays), overwrite=True)
+    write_points(output, cloud, _fields(arrays), overwrite=True)
     return int(arrays["is_feature"].sum())
 
 
@@ -54,7 +48,7 @@ def _write_las(src, output, sink, bucket):
         existing = set(header.point_format.dimension_names)
         sample = {"feature_distance": np.float64, "feature_distance_filtered": np.float64, "is_feature": np.bool_,
                   "k_stop": np.int32, "nx": np.float64, "ny": np.float64, "nz": np.float64}
-        names = _rename_normals(sample, existing)
+        names = rename_normals(sample, existing)
         new = [laspy.ExtraBytesParams(name=n, type="f4" if n.endswith(("nx", "ny", "nz")) else
                                       _LAS_TYPES[np.dtype(t).kind]) for n, t in names.items() if n not in existing]
         if new:
@@ -67,7 +61,7 @@ def _write_las(src, output, sink, bucket):
                 rec = laspy.ScaleAwarePointRecord.zeros(len(pts), header=header)
                 for dim in pts.point_format.dimension_names:
                     rec[dim] = pts[dim]
-                for name, arr in _rename_normals(result_fields(arrays), existing).items():
+                for name, arr in rename_normals(_fields(arrays), existing).items():
                     rec[name] = np.asarray(arr).astype(rec[name].dtype)
                 writer.write_points(rec)
                 features += int(arrays["is_feature"].sum())
@@ -85,7 +79,7 @@ def _write_ply(src, output, sink, bucket):
     existing = set(base.dtype.names)
     types = {"feature_distance": "f8", "feature_distance_filtered": "f8", "is_feature": "u1", "k_stop": "i4",
              "nx": "f4", "ny": "f4", "nz": "f4"}
-    types = _rename_normals(types, existing)
+    types = rename_normals(types, existing)
     dtype = [(n, base.dtype[n].newbyteorder("<")) for n in base.dtype.names]
     dtype += [(n, np.dtype(t).newbyteorder("<")) for n, t in types.items() if n not in existing]
     out_dtype = np.dtype(dtype)
@@ -109,7 +103,7 @@ def _write_ply(src, output, sink, bucket):
             rec = np.empty(len(part), dtype=out_dtype)
             for n in base.dtype.names:
                 rec[n] = part[n]
-            for name, arr in _rename_normals(result_fields(arrays), existing).items():
+            for name, arr in rename_normals(_fields(arrays), existing).items():
                 rec[name] = arr
             fh.write(rec.tobytes())
             features += int(arrays["is_feature"].sum())

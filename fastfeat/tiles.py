@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from fastfeat.io import check_output
+from fastfeat.io.base import atomic_output
 from fastfeat.kernels.balls import in_any_ball
 from fastfeat.knn import neighbors, sorted_search
 from fastfeat.params import Parameters
@@ -248,16 +249,11 @@ class Tile:
     ball_xyz: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     extra_gi: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     files: tuple | None = None
-    loaded: int = 0
 
 
 def _in_box(xyz, box, pad):
     x0, x1, y0, y1 = box
     return (xyz[:, 0] >= x0 - pad) & (xyz[:, 0] < x1 + pad) & (xyz[:, 1] >= y0 - pad) & (xyz[:, 1] < y1 + pad)
-
-
-def _core_of(xyz, box):
-    return _in_box(xyz, box, 0.0)
 
 
 def _balls_mask(xyz, tile):
@@ -294,10 +290,10 @@ def _exterior(xyz, gi, tile):
             m = np.minimum(m, sign * (xyz[:, coord] - edge))
     m = np.maximum(m, 0.0)
     if tile.ball_gi.size:
-        pos = np.searchsorted(np.sort(tile.ball_gi), gi)
         srt = np.argsort(tile.ball_gi, kind="stable")
-        pos = np.minimum(pos, tile.ball_gi.size - 1)
-        hit = tile.ball_gi[srt][pos] == gi
+        sorted_gi = tile.ball_gi[srt]
+        pos = np.minimum(np.searchsorted(sorted_gi, gi), sorted_gi.size - 1)
+        hit = sorted_gi[pos] == gi
         m[hit] = np.maximum(m[hit], tile.ball_r[srt][pos[hit]])
     scale = float(np.abs(xyz).max()) if xyz.size else 1.0
     return m * (1.0 - _REL_SAFETY) - 8.0 * np.spacing(max(scale, 1.0))
@@ -345,7 +341,7 @@ def noise_pass(tile, points, params, g: Globals, threads=None):
     with using_threads(threads):
         spts, perm, search = sorted_search(xyz)
         s_gi = gi[perm]
-        core = _core_of(spts, tile.box)
+        core = _in_box(spts, tile.box, 0.0)
         picked = np.zeros(spts.shape[0], bool)
         picked[noise_sample(spts, g.total)] = True
         q = np.flatnonzero(picked & core).astype(np.int64)
@@ -385,7 +381,7 @@ def grow_pass(tile, points, params, g: Globals, h_path, threads=None):
         spts, perm, search = sorted_search(xyz)
         s_gi = gi[perm]
         grown = _grow_all(spts, search.rows, eff, _Timer(), None, g.noise_var, g.plane_tau, reach=True)
-    core = _core_of(spts, tile.box)
+    core = _in_box(spts, tile.box, 0.0)
     need = _closure(grown, core, _filter_iterations(params))
     ext = _exterior(spts, s_gi, tile)
     bad = need & (grown.reach2 >= np.maximum(ext, 0.0) ** 2) & (g.total > spts.shape[0])
@@ -394,7 +390,8 @@ def grow_pass(tile, points, params, g: Globals, h_path, threads=None):
     h = _raw_distance(grown, params)
     h_load = np.empty_like(h)
     h_load[perm] = h
-    _save(h_path, h_load)
+    with atomic_output(h_path) as tmp:
+        np.save(tmp, h_load)
     c = np.flatnonzero(core)
     return {"gi": s_gi[c], "distance": h[c], "radius": grown.radius[c], "k_stop": grown.k_stop[c],
             "fired": grown.fired[c], "normal": grown.normal[c], "eigenvalues": grown.eig[c],
@@ -409,8 +406,8 @@ def filter_pass(tile, points, params, g: Globals, h_path, threads=None):
     with using_threads(threads):
         spts, perm, search = sorted_search(xyz)
         s_gi = gi[perm]
-        core = _core_of(spts, tile.box)
-        vals = h_load[perm].copy()
+        core = _in_box(spts, tile.box, 0.0)
+        vals = h_load[perm]  # a fresh array: fancy indexing copies
         if params.replace_zeros:
             vals[vals == 0.0] = -g.max_h
         if iters and g.spacing > 0:
@@ -422,12 +419,6 @@ def filter_pass(tile, points, params, g: Globals, h_path, threads=None):
             filtered = vals
     c = np.flatnonzero(core)
     return {"gi": s_gi[c], "filtered": filtered[c], "is_feature": filtered[c] <= g.threshold}
-
-
-def _save(path, arr):
-    tmp = path + ".part.npy"
-    np.save(tmp, arr)
-    os.replace(tmp, path)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -499,7 +490,7 @@ class TileSet:
             t.ball_r = np.array(r)
             t.ball_xyz = np.array(c, np.float64).reshape(-1, 3)
         found = {i: [] for i in requests}
-        for start, xyz in self._chunks():
+        for start, xyz in self.source.chunks(self.chunk):
             for i in requests:
                 t = self.tiles[i]
                 m = _balls_mask(xyz, t) & ~_in_box(xyz, t.box, t.halo) & _finite_mask(xyz)
@@ -515,12 +506,6 @@ class TileSet:
                     fx.write(np.ascontiguousarray(xyz_new).tobytes())
                     fg.write(new.astype(np.int64).tobytes())
             t.extra_gi = np.concatenate([t.extra_gi, new]).astype(np.int64)
-
-    def _chunks(self):
-        if self.points is not None:
-            yield from ArraySource.chunks(self.source, self.chunk)
-        else:
-            yield from self.source.chunks(self.chunk)
 
     def _gather(self, gi):
         out = np.empty((gi.size, 3))
@@ -562,12 +547,17 @@ _GROW_FIELDS = {"distance": (np.float64, np.nan, ()), "radius": (np.float64, np.
 _FILTER_FIELDS = {"filtered": (np.float64, np.nan, ()), "is_feature": (np.bool_, False, ())}
 
 
+def _empty_fields(n):
+    """Every per-point output for ``n`` points, filled with its 'not computed' value."""
+    return {k: np.full((n,) + shape, fill, dtype) for k, (dtype, fill, shape)
+            in {**_GROW_FIELDS, **_FILTER_FIELDS}.items()}
+
+
 class ArraySink:
     """Per-point outputs held in memory, indexed by global point index."""
 
     def __init__(self, n):
-        self.arrays = {k: np.full((n,) + shape, fill, dtype) for k, (dtype, fill, shape)
-                       in {**_GROW_FIELDS, **_FILTER_FIELDS}.items()}
+        self.arrays = _empty_fields(n)
         self.max_radius = -np.inf
 
     def put(self, res):
@@ -629,8 +619,7 @@ class BucketSink:
         for bb in range((self.n + self.bucket - 1) // self.bucket):
             s = bb * self.bucket
             m = min(self.bucket, self.n - s)
-            out = {k: np.full((m,) + shape, fill, dtype) for k, (dtype, fill, shape)
-                   in {**_GROW_FIELDS, **_FILTER_FIELDS}.items()}
+            out = _empty_fields(m)
             for f in self._parts(bb):
                 with np.load(os.path.join(self.folder, f)) as z:
                     loc = z["gi"] - s
@@ -742,10 +731,13 @@ def detect_tiled(source, *, output=None, memory_limit=None, tile_points: int | N
         raise ValueError(f"tile_points must be a positive integer, got {tile_points!r}")
     chunk = int(chunk or max(100_000, min(4_000_000, tile_points // 2)))
     executor = executor or LocalExecutor(threads)
-    seconds = {}
+    timer = _Timer()  # {stage: (wall s, cpu s of this process)}
+
+    def since(name, start):
+        timer[name] = (time.perf_counter() - start[0], time.process_time() - start[1])
     base = tempfile.mkdtemp(prefix="fastfeat-tiles-", dir=scratch)
     try:
-        t0 = time.perf_counter()
+        t0 = (time.perf_counter(), time.process_time())
         sc = scan(src, chunk, nonfinite)
         if sc.finite < params.k_max + 1:
             raise ValueError(f"{src.name} has {sc.finite} finite points; at least k_max + 1 = "
@@ -753,7 +745,7 @@ def detect_tiled(source, *, output=None, memory_limit=None, tile_points: int | N
         boxes = plan_tiles(sc, tile_points)
         halo = estimate_halo(sc, params)
         tileset = TileSet(src, boxes, halo, base, chunk)
-        seconds["plan"] = time.perf_counter() - t0
+        since("plan", t0)
         g = Globals(total=sc.finite)
         rounds = {}
         noise_sigma = 0.0
@@ -769,7 +761,7 @@ def detect_tiled(source, *, output=None, memory_limit=None, tile_points: int | N
             return tick
 
         if params.method == "robust" or params.distance_estimate == "plane":
-            t0 = time.perf_counter()
+            t0 = (time.perf_counter(), time.process_time())
             vals, nn = [], []
             tick = ticker("noise")
 
@@ -782,7 +774,7 @@ def detect_tiled(source, *, output=None, memory_limit=None, tile_points: int | N
             nv = noise_statistic(np.concatenate(vals)) if vals else 0.0
             nn_all = np.concatenate(nn) if nn else np.zeros(0)
             g.noise_var, noise_sigma, g.plane_tau = sample_globals(params, nv, _mean_spacing(nn_all))
-            seconds["noise"] = time.perf_counter() - t0
+            since("noise", t0)
 
         bucket = chunk
         sink = ArraySink(src.count) if output is None else BucketSink(src.count, os.path.join(base, "out"), bucket)
@@ -795,9 +787,9 @@ def detect_tiled(source, *, output=None, memory_limit=None, tile_points: int | N
             sink.put(res)
             tick(t, res)
 
-        t0 = time.perf_counter()
+        t0 = (time.perf_counter(), time.process_time())
         rounds["grow"] = run_pass(executor, tileset, _grow_task, params, g, h_paths, on_result=keep_grow)
-        seconds["grow"] = time.perf_counter() - t0
+        since("grow", t0)
         spacing = math.fsum(itertools.chain.from_iterable(a.tolist() for a in sink.nn_values())) / sc.finite
         if not spacing > 0.0:
             raise ValueError("points: all points coincide (no two distinct positions within any "
@@ -805,7 +797,7 @@ def detect_tiled(source, *, output=None, memory_limit=None, tile_points: int | N
         g.spacing = spacing
         g.max_h = float(sink.max_radius)
         g.threshold = resolve_threshold(params, spacing, g.max_h) + _ROBUST_TH_SIGMAS * math.sqrt(g.noise_var)
-        t0 = time.perf_counter()
+        t0 = (time.perf_counter(), time.process_time())
         tick = ticker("filter")
 
         def keep_filter(t, res):
@@ -813,8 +805,8 @@ def detect_tiled(source, *, output=None, memory_limit=None, tile_points: int | N
             tick(t, res)
 
         rounds["filter"] = run_pass(executor, tileset, _filter_task, params, g, h_paths, on_result=keep_filter)
-        seconds["filter"] = time.perf_counter() - t0
-        t0 = time.perf_counter()
+        since("filter", t0)
+        t0 = (time.perf_counter(), time.process_time())
         features = 0
         result = None
         if output is None:
@@ -824,15 +816,16 @@ def detect_tiled(source, *, output=None, memory_limit=None, tile_points: int | N
                                    k_stop=a["k_stop"], normal=a["normal"], eigenvalues=a["eigenvalues"],
                                    params=params, spacing=spacing, max_distance=g.max_h, threshold=g.threshold,
                                    noise_sigma=noise_sigma,
-                                   timings={k: (v, v) for k, v in seconds.items()})
+                                   timings=dict(timer))
         else:
             from fastfeat.tiled_output import write_streamed
 
             features = write_streamed(src, output, sink, bucket)
-        seconds["write"] = time.perf_counter() - t0
+        since("write", t0)
         return TiledRun(points=src.count, features=features, spacing=spacing, max_distance=g.max_h,
                         threshold=g.threshold, noise_sigma=noise_sigma, tiles=n_tiles, tile_points=int(tile_points),
-                        halo=float(halo), loaded=loaded[0], rounds=rounds, seconds=seconds, result=result,
+                        halo=float(halo), loaded=loaded[0], rounds=rounds,
+                        seconds={k: w for k, (w, _) in timer.items()}, result=result,
                         output=None if output is None else os.fspath(output))
     finally:
         shutil.rmtree(base, ignore_errors=True)

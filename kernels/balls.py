@@ -1,6 +1,7 @@
 """Membership of points in a set of balls (the extra points a tile's halo must fetch)."""
-import numpy as np
 from numba import njit, prange
+
+from .knn_grid import lower_bound
 
 
 @njit(parallel=True, cache=True)
@@ -24,18 +25,8 @@ def in_any_ball(pts, cx, cyz, r2, rmax, out):
     b = cx.shape[0]
     for i in prange(n):
         px = pts[i, 0]
-        # first centre with cx >= px - rmax
-        lo = 0
-        hi = b
-        key = px - rmax
-        while lo < hi:
-            mid = (lo + hi) >> 1
-            if cx[mid] < key:
-                lo = mid + 1
-            else:
-                hi = mid
         hit = False
-        j = lo
+        j = lower_bound(cx, px - rmax)  # first centre that can reach px
         while j < b and cx[j] <= px + rmax:
             dx = px - cx[j]
             dy = pts[i, 1] - cyz[j, 0]

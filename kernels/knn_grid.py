@@ -16,15 +16,22 @@ from .rows import _key_less
 
 
 @njit(cache=True)
-def _find_cell(cell_codes, code):
+def lower_bound(arr, key):
+    """First index of ascending ``arr`` whose value is >= ``key`` (``len(arr)`` if none)."""
     lo = 0
-    hi = cell_codes.shape[0]
+    hi = arr.shape[0]
     while lo < hi:
         mid = (lo + hi) >> 1
-        if cell_codes[mid] < code:
+        if arr[mid] < key:
             lo = mid + 1
         else:
             hi = mid
+    return lo
+
+
+@njit(cache=True)
+def _find_cell(cell_codes, code):
+    lo = lower_bound(cell_codes, code)
     if lo < cell_codes.shape[0] and cell_codes[lo] == code:
         return lo
     return -1

@@ -20,7 +20,7 @@ _FORMATS = {
     ".npy": npy, ".npz": npy,
 }
 
-__all__ = ["read_points", "write_points", "check_output", "PointFile", "InputError", "FORMATS"]
+__all__ = ["read_points", "write_points", "check_output", "rename_normals", "PointFile", "InputError", "FORMATS"]
 FORMATS = tuple(sorted(_FORMATS))
 
 
@@ -69,6 +69,12 @@ def read_points(path) -> PointFile:
         raise InputError(f"{path}: cannot read as {os.path.splitext(path)[1]} file: {exc}") from exc
 
 
+def rename_normals(fields: dict, existing) -> dict:
+    """``fields`` with nx/ny/nz renamed feature_nx/... where ``existing`` names already have them
+    (normals the file already has are the user's: ours go in beside them)."""
+    return {(f"feature_{k}" if k in ("nx", "ny", "nz") and k in existing else k): v for k, v in fields.items()}
+
+
 def check_output(path, input_path=None, overwrite: bool = False) -> None:
     """Refuse an output that is the input, exists (unless ``overwrite``) or has no folder."""
     path = os.fspath(path)
@@ -104,9 +110,7 @@ def write_points(path, cloud: PointFile, fields: dict, *, overwrite: bool = Fals
     mod = _module(path)
     check_output(path, cloud.path, overwrite)
     n = len(cloud)
-    # normals the file already has are the user's: ours go in beside them
-    fields = {(f"feature_{k}" if k in ("nx", "ny", "nz") and k in cloud.fields else k): v
-              for k, v in fields.items()}
+    fields = rename_normals(fields, cloud.fields)
     for name, arr in fields.items():
         if len(arr) != n:
             raise ValueError(f"field {name!r} has {len(arr)} values for {n} points")
