@@ -2,7 +2,7 @@
 
     python benchmarks/quality.py [--points 50000] [--band 2] [--models fandisk,block,...]
 
-For every model of ../shared/data (Poisson-disk samples, noise along the normal in
+For every model of ../shared/data and two random convex polyhedra (Poisson-disk samples, noise along the normal in
 mean spacings) and four detectors — the paper's method at default parameters,
 method='robust', Pauly et al.'s multi-scale surface variation (mean over
 k = 8..64) and a single-scale surface variation (k = 16), the last two from
@@ -27,7 +27,8 @@ from fastfeat import datasets
 from fastfeat.metrics import best_threshold, distance_rmse, mask_scores
 
 DATA = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "shared", "data")
-MODELS = ["fandisk", "block", "casting", "joint", "sharp_sphere", "bumpy-cube"]
+MODELS = ["fandisk", "block", "casting", "joint", "sharp_sphere", "bumpy-cube", "convex-1", "convex-2"]
+# "convex-<seed>": fastfeat.datasets.convex_polyhedron_mesh(seed=...), 12 faces, needs no file
 NOISE = [0.0, 0.1, 0.2, 0.4, 0.6]
 BASELINE_T = 0.05
 
@@ -64,11 +65,14 @@ def main():
     noises = [float(x) for x in args.noise.split(",")]
     rows = []
     for model in models:
-        path = os.path.join(DATA, model + ".off")
-        if not os.path.exists(path):
-            print(f"skipped {model}: {path} not found")
-            continue
-        v, f = datasets.load_mesh(path)
+        if model.startswith("convex-"):
+            v, f = datasets.convex_polyhedron_mesh(seed=int(model.split("-", 1)[1]))
+        else:
+            path = os.path.join(DATA, model + ".off")
+            if not os.path.exists(path):
+                print(f"skipped {model}: {path} not found")
+                continue
+            v, f = datasets.load_mesh(path)
         if len(datasets.sharp_edges(v, f)) == 0:
             print(f"skipped {model}: no edge has a dihedral angle above 30 degrees (its creases are "
                   "tessellated into many shallow edges), so the truth is empty")

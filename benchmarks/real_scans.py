@@ -6,7 +6,8 @@ For every LAS/LAZ file with at least --min-points points: points, mean spacing, 
 noise (robust), the fraction flagged as features, and for the classified files the fraction
 flagged per class (ASPRS: 1 unclassified - mostly vegetation in AHN, 2 ground, 5 high
 vegetation, 6 building, 9 water, 26 reserved/bridges in AHN).  Volumetric scatter
-(vegetation) is not a sharp edge, so a high fraction there is a false positive.
+(vegetation) is not a sharp edge, so a high fraction there is a false positive; points that
+pass Th but whose neighbourhood is volumetric (feature_type 2, "scatter") are counted apart.
 """
 import argparse
 import glob
@@ -39,10 +40,13 @@ def main():
         cls = np.asarray(c.fields.get("classification", np.zeros(len(c), np.uint8)))
         for method in args.methods.split(","):
             r = fastfeat.detect(c.xyz, method=method, nonfinite="drop")
+            scatter = r.feature_type == 2
             per = ", ".join(f"class {int(k)} ({np.mean(cls == k):.0%} of points): {r.is_feature[cls == k].mean():.1%}"
+                            f" (+{scatter[cls == k].mean():.0%} scatter)"
                             for k in np.unique(cls) if np.mean(cls == k) >= 0.01)
             print(f"{os.path.basename(path):28s} {len(c):8,d} pts  {method:6s} spacing {r.spacing:.3g}  "
-                  f"noise {r.noise_sigma / r.spacing:.2f} sp  flagged {r.is_feature.mean():.1%}  | {per}", flush=True)
+                  f"noise {r.noise_sigma / r.spacing:.2f} sp  flagged {r.is_feature.mean():.1%} "
+                  f"(+{scatter.mean():.0%} scatter)  | {per}", flush=True)
 
 
 if __name__ == "__main__":

@@ -278,7 +278,7 @@ def build_parser() -> argparse.ArgumentParser:
     i.add_argument("input")
     i.set_defaults(func=_info)
     m = sub.add_parser("demo", help="sample a generated CAD model, detect its edges, print a summary")
-    m.add_argument("--shape", default="box_cylinder", choices=["box_cylinder", "cube"])
+    m.add_argument("--shape", default="box_cylinder", choices=["box_cylinder", "cube", "convex"])
     m.add_argument("--points", type=int, default=100_000)
     m.add_argument("--threads", type=int, default=None)
     m.add_argument("-o", "--output", help="folder for the result file and its picture")

@@ -7,6 +7,7 @@ open boundary edge, or a non-manifold edge.
 """
 from __future__ import annotations
 
+import itertools
 import math
 import os
 from dataclasses import dataclass
@@ -344,10 +345,96 @@ def box_cylinder_mesh(segments: int = 64, radius: float = 0.5, height: float = 0
     return np.array(verts, dtype=np.float64), np.array(faces, dtype=np.int64)
 
 
-def generated_mesh(name: str):
-    """A generated CAD shape by name: 'cube' or 'box_cylinder'."""
+def convex_polyhedron_mesh(faces: int = 12, seed: int = 0, min_angle: float = 35.0):
+    """A random convex polyhedron: ``faces`` planes tangent to the unit sphere.
+
+    The outward face normals are random directions at least ``min_angle``
+    degrees apart (dart throwing), so every edge between two faces has a
+    dihedral angle of at least ``min_angle`` and, at the default, is sharp at
+    :func:`sharp_edges`' 30 degrees.  Generic directions make every corner a
+    meeting of three faces: ``2 * faces - 4`` corners and ``3 * faces - 6``
+    edges.  Each face is a convex polygon, triangulated as a fan (those inner
+    edges are flat).
+
+    Parameters
+    ----------
+    faces : int, default 12
+        Number of faces, at least 4.
+    seed : int, default 0
+        Seed of the directions; the same seed gives the same solid.
+    min_angle : float, default 35.0
+        Smallest angle between two face normals, degrees, in (0, 60].
+
+    Returns
+    -------
+    vertices : (2 * faces - 4, 3) float64
+        Corners (inscribed sphere of radius 1 about the origin).
+    triangles : (N, 3) int64
+        Outward-oriented triangles.
+    """
+    if isinstance(faces, bool) or not isinstance(faces, (int, np.integer)) or faces < 4:
+        raise ValueError(f"faces must be an integer >= 4, got {faces!r}")
+    if not 0.0 < min_angle <= 60.0:
+        raise ValueError(f"min_angle must be in (0, 60] degrees, got {min_angle!r}")
+    rng = np.random.default_rng(seed)
+    cos_min = np.cos(np.radians(min_angle))
+    for _ in range(1000):  # restart when the directions leave a face unbounded or crowd out
+        dirs = []
+        for _ in range(200 * faces):
+            d = rng.normal(size=3)
+            d /= np.linalg.norm(d)
+            if all(d @ e < cos_min for e in dirs):
+                dirs.append(d)
+                if len(dirs) == faces:
+                    break
+        if len(dirs) < faces:
+            raise ValueError(f"cannot place {faces} face normals {min_angle} degrees apart; "
+                             "use fewer faces or a smaller min_angle")
+        n = np.array(dirs)
+        corners = _hull_triangles(n)  # facets of the normals' hull = corners of the solid
+        if corners is not None:
+            break
+    verts = np.array([np.linalg.solve(n[list(t)], np.ones(3)) for t in corners])
+    tris = []
+    for i in range(faces):
+        ring = [c for c, t in enumerate(corners) if i in t]
+        u = np.cross(n[i], [1.0, 0.0, 0.0] if abs(n[i][0]) < 0.9 else [0.0, 1.0, 0.0])
+        u /= np.linalg.norm(u)
+        w = np.cross(n[i], u)
+        rel = verts[ring] - verts[ring].mean(axis=0)
+        ring = [ring[j] for j in np.argsort(np.arctan2(rel @ w, rel @ u))]  # counter-clockwise about n
+        tris += [(ring[0], ring[j], ring[j + 1]) for j in range(1, len(ring) - 1)]
+    return verts, np.array(tris, dtype=np.int64)
+
+
+def _hull_triangles(p):
+    """Facets (i, j, k) of the convex hull of unit vectors ``p`` (brute force over triples;
+    a few dozen points), or None unless the origin is strictly inside and there are
+    exactly ``2 m - 4`` facets (otherwise a face of the dual solid would be unbounded
+    or four directions are degenerate)."""
+    m = len(p)
+    out = []
+    for i, j, k in itertools.combinations(range(m), 3):
+        w = np.cross(p[j] - p[i], p[k] - p[i])
+        side = np.delete((p - p[i]) @ w, [i, j, k])
+        if not (np.all(side < 0) or np.all(side > 0)):
+            continue  # points on both sides: not a facet
+        if -(p[i] @ w) * side[0] <= 1e-9 * np.linalg.norm(w):
+            return None  # the origin is not strictly on the inner side of this facet
+        out.append((i, j, k))
+    return out if len(out) == 2 * m - 4 else None
+
+
+GENERATED = ("box_cylinder", "cube", "convex")
+
+
+def generated_mesh(name: str, seed: int = 0):
+    """A generated CAD shape by name: 'box_cylinder', 'cube' or 'convex' (a random convex
+    polyhedron with 12 faces, :func:`convex_polyhedron_mesh`; ``seed`` picks it)."""
     if name == "cube":
         return cube_mesh()
     if name == "box_cylinder":
         return box_cylinder_mesh()
-    raise ValueError(f"unknown generated shape {name!r}; use 'cube' or 'box_cylinder'")
+    if name == "convex":
+        return convex_polyhedron_mesh(seed=seed)
+    raise ValueError(f"unknown generated shape {name!r}; use one of {', '.join(map(repr, GENERATED))}")

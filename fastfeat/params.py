@@ -61,6 +61,13 @@ class Parameters:
                                           "the k_max neighbours off the k_min tangent plane by more than "
                                           "max(0.2 spacings, 3.5 noise sigmas)", "Sec. 3, h(p)",
                                 choices=DISTANCE_ESTIMATES)
+    # ahn3 (Delft): 59% of the vegetation points exceed 0.3 at 32 neighbours, 2% of buildings, 1% of
+    # ground; on the six CAD models F1 changed by -0.002..+0.013 (casting's thin parts gain)
+    scatter_neighbors: int = _p(32, "neighbourhood size (besides the point) of the scatter test")
+    scatter_threshold: float = _p(0.3, "a point whose sphericity a/c about the mean of its scatter_neighbors "
+                                       "nearest neighbours exceeds this is volumetric scatter (vegetation), not "
+                                       "a surface: feature_type 2 where it passes Th, never is_feature, and left "
+                                       "out of the noise estimate; 1 = off", "Sec. 5 (future work)")
     replace_zeros: bool = _p(True, "replace h = 0 by -max(h) before filtering", "Sec. 3")
     # alpha 0.5 beat 1.0 by 0.003-0.01 F1 on every model (benchmarks/tune_defaults.py)
     filter_alpha: float = _p(0.5, "bilateral blend alpha between h (0) and its weighted mean (1)", "Sec. 3, h'_j")
@@ -92,6 +99,8 @@ class Parameters:
         _check_real("filter_alpha", self.filter_alpha, 0.0, 1.0)
         _check_real("filter_sigma_spatial", self.filter_sigma_spatial, 0.0, math.inf, low_open=True)
         _check_real("filter_sigma_range", self.filter_sigma_range, 0.0, math.inf, low_open=True)
+        _check_int("scatter_neighbors", self.scatter_neighbors, 3)
+        _check_real("scatter_threshold", self.scatter_threshold, 0.0, 1.0, low_open=True)
         _check_real("feature_threshold", self.feature_threshold, -math.inf, math.inf)
         if not isinstance(self.replace_zeros, (bool,)) and not _is_np_bool(self.replace_zeros):
             raise TypeError(f"replace_zeros must be a bool, got {type(self.replace_zeros).__name__}")

@@ -56,6 +56,7 @@ class _Grown:
         # squared distance of each row's last neighbour (inf if short): tiles prove rows exact with it
         self.reach2 = np.empty(n, np.float64) if reach else None
         self.plane = None  # plane distance estimate, when asked for
+        self.scatter = np.empty(n, np.bool_)  # volumetric scatter (see scatter_mask)
 
 
 def _prepare(points, params, neighbors, nn_ptr):
@@ -87,7 +88,7 @@ def _grow_all(spts, rows, params, timer, progress=None, noise_var=0.0, plane_tau
               reach=False):
     n = spts.shape[0]
     nf = params.filter_neighbors
-    width = max(params.k_max, nf, 1)
+    width = max(params.k_max, nf, 1, scatter_width(params))
     g = _Grown(n, nf, keep_rows, reach)
     if params.distance_estimate == "plane":
         g.plane = np.empty(n, np.float64)
@@ -110,6 +111,7 @@ def _grow_all(spts, rows, params, timer, progress=None, noise_var=0.0, plane_tau
                 g.reach2[sl] = np.where(cnt >= width, d2[:, width - 1], np.inf)
             if g.plane is not None:
                 plane_distance(spts, q, idx, d2, cnt, params.k_min, params.k_max, plane_tau, g.plane[sl])
+            g.scatter[sl] = scatter_mask(spts, q, idx, d2, cnt, params)
         if progress is not None:
             progress("grow", start + q.size, n)
     return g
@@ -186,8 +188,10 @@ def _noise_variance(spts, rows, params):
     """
     q = noise_sample(spts)
     k = min(NOISE_K, params.k_max)
-    idx, d2, cnt = rows(q, k)
-    return noise_statistic(noise_values(spts, q, idx, d2, cnt, k)), _mean_spacing(_nearest_distinct(d2))
+    idx, d2, cnt = rows(q, max(k, scatter_width(params)))
+    values = noise_values(spts, q, idx, d2, cnt, k)
+    scatter = scatter_mask(spts, q, idx, d2, cnt, params)
+    return noise_statistic(values, scatter), _mean_spacing(_nearest_distinct(d2[:, :k]))
 
 
 def noise_sample(points, total=None):
@@ -201,9 +205,51 @@ def noise_values(spts, q, idx, d2, cnt, k):
     return np.maximum(_eigenvalues_at(spts, q, idx, d2, cnt, k)[:, 0], 0.0) / k
 
 
-def noise_statistic(values):
-    """Noise variance from the pooled per-sample values: their median (0 if none)."""
+def noise_statistic(values, scatter=None):
+    """Noise variance from the pooled per-sample values: their median (0 if none).
+
+    Samples flagged as volumetric scatter (``scatter``) are left out, unless
+    every sample is: vegetation would otherwise pass for surface noise.
+    """
+    if scatter is not None and not scatter.all():
+        values = values[~scatter]
     return float(np.median(values)) if values.size else 0.0
+
+
+def scatter_width(params):
+    """Neighbours the scatter test needs (0 when it is off)."""
+    return params.scatter_neighbors if params.scatter_threshold < 1.0 else 0
+
+
+def scatter_mask(spts, q, idx, d2, cnt, params):
+    """Whether each row's point is volumetric scatter: sphericity a/c of its first
+    ``scatter_neighbors`` neighbours about their mean above ``scatter_threshold``.
+
+    A surface sample, even on a crease or a corner, stays below about 0.25 at
+    32 neighbours (six CAD models, noise up to 0.4 spacings); tree crowns in
+    airborne scans mostly lie above 0.3.
+    """
+    if scatter_width(params) == 0:
+        return np.zeros(q.size, np.bool_)
+    e = _eigenvalues_at(spts, q, idx, d2, cnt, params.scatter_neighbors)
+    # a/c > t without dividing (c = 0 only where every neighbour coincides: not scatter)
+    return np.maximum(e[:, 0], 0.0) > params.scatter_threshold * e[:, 2]
+
+
+def classify(filtered, threshold, scatter):
+    """``(is_feature, feature_type)`` from the filtered distances.
+
+    feature_type is 0 (surface: filtered h above Th), 1 (edge: the feature
+    points) or 2 (volumetric scatter whose filtered h passes Th; not a feature).
+    """
+    below = filtered <= threshold
+    is_feature = below & ~scatter
+    feature_type = below.astype(np.uint8)
+    feature_type[below & scatter] = FEATURE_TYPES["scatter"]
+    return is_feature, feature_type
+
+
+FEATURE_TYPES = {"surface": 0, "edge": 1, "scatter": 2}
 
 
 def _eigenvalues_at(spts, q, idx, d2, cnt, k):
@@ -528,11 +574,13 @@ def detect(points, *, neighbors=None, nn_ptr=None, params: Parameters | None = N
         with timer.stage("extract"):
             th = resolve_threshold(params, spacing, max_h)
             th += _ROBUST_TH_SIGMAS * np.sqrt(noise_var)
-            is_feature = extract_features(filtered, th)
+            is_feature, feature_type = classify(filtered, th, g.scatter)
+            g.scatter = None
             # one array at a time, each sorted copy dropped once restored: the peak holds one extra
             h, = _unpermute(perm, h)
             filtered, = _unpermute(perm, filtered)
             is_feature, = _unpermute(perm, is_feature)
+            feature_type, = _unpermute(perm, feature_type)
             k_stop, = _unpermute(perm, g.k_stop)
             g.k_stop = None
             normal, = _unpermute(perm, g.normal)
@@ -542,6 +590,8 @@ def detect(points, *, neighbors=None, nn_ptr=None, params: Parameters | None = N
             if keep is not None:
                 h, filtered, normal, eig = (_expand(a, keep, np.nan) for a in (h, filtered, normal, eig))
                 k_stop, is_feature = _expand(k_stop, keep, -1), _expand(is_feature, keep, False)
-    return FeatureResult(distance=h, filtered=filtered, is_feature=is_feature, k_stop=k_stop, normal=normal,
+                feature_type = _expand(feature_type, keep, 0)
+    return FeatureResult(distance=h, filtered=filtered, is_feature=is_feature, feature_type=feature_type,
+                         k_stop=k_stop, normal=normal,
                          eigenvalues=eig, params=params, spacing=spacing, max_distance=max_h, threshold=th,
                          noise_sigma=noise_sigma, timings=dict(timer))

@@ -53,7 +53,11 @@ class FeatureResult:
     filtered : (N,) float64
         h after the −max(h) replacement and the bilateral filter (input units).
     is_feature : (N,) bool
-        ``filtered <= threshold``.
+        ``filtered <= threshold`` and not volumetric scatter.
+    feature_type : (N,) uint8
+        0 surface (``filtered > threshold``), 1 edge (``is_feature``), 2
+        volumetric scatter (vegetation-like: passes the threshold, but its
+        neighbourhood is not a surface; see ``Parameters.scatter_threshold``).
     k_stop : (N,) int32
         Stopping neighbourhood size.
     normal : (N, 3) float64
@@ -79,6 +83,7 @@ class FeatureResult:
     distance: np.ndarray
     filtered: np.ndarray
     is_feature: np.ndarray
+    feature_type: np.ndarray
     k_stop: np.ndarray
     normal: np.ndarray
     eigenvalues: np.ndarray
@@ -96,10 +101,17 @@ class FeatureResult:
 
     def fields(self) -> dict:
         """The per-point outputs under the names used in every file format."""
-        return result_fields(self.distance, self.filtered, self.is_feature, self.k_stop, self.normal)
+        return result_fields(self.distance, self.filtered, self.is_feature, self.feature_type, self.k_stop,
+                             self.normal)
 
 
-def result_fields(distance, filtered, is_feature, k_stop, normal) -> dict:
+# dtype of every field result_fields gives (files store them as io.base.stored_type says)
+FIELD_DTYPES = {"feature_distance": np.float64, "feature_distance_filtered": np.float64, "is_feature": np.bool_,
+                "feature_type": np.uint8, "k_stop": np.int32, "nx": np.float64, "ny": np.float64, "nz": np.float64}
+
+
+def result_fields(distance, filtered, is_feature, feature_type, k_stop, normal) -> dict:
     """Per-point outputs under their file field names (``normal`` is (N, 3))."""
     return {"feature_distance": distance, "feature_distance_filtered": filtered, "is_feature": is_feature,
-            "k_stop": k_stop, "nx": normal[:, 0], "ny": normal[:, 1], "nz": normal[:, 2]}
+            "feature_type": feature_type, "k_stop": k_stop, "nx": normal[:, 0], "ny": normal[:, 1],
+            "nz": normal[:, 2]}

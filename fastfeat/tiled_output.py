@@ -13,14 +13,13 @@ import os
 import numpy as np
 
 from fastfeat.io import PointFile, read_points, rename_normals, write_points
-from fastfeat.io.base import atomic_output
-from fastfeat.io.las import _TYPES as _LAS_TYPES
-from fastfeat.result import result_fields
+from fastfeat.io.base import atomic_output, stored_type
+from fastfeat.result import FIELD_DTYPES, result_fields
 
 
 def _fields(arrays: dict) -> dict:
-    return result_fields(arrays["distance"], arrays["filtered"], arrays["is_feature"], arrays["k_stop"],
-                         arrays["normal"])
+    return result_fields(arrays["distance"], arrays["filtered"], arrays["is_feature"], arrays["feature_type"],
+                         arrays["k_stop"], arrays["normal"])
 
 
 def write_streamed(src, output, sink, bucket: int) -> int:
@@ -46,11 +45,8 @@ def _write_las(src, output, sink, bucket):
     with laspy.open(src.path) as reader, atomic_output(output) as tmp:
         header = copy.deepcopy(reader.header)
         existing = set(header.point_format.dimension_names)
-        sample = {"feature_distance": np.float64, "feature_distance_filtered": np.float64, "is_feature": np.bool_,
-                  "k_stop": np.int32, "nx": np.float64, "ny": np.float64, "nz": np.float64}
-        names = rename_normals(sample, existing)
-        new = [laspy.ExtraBytesParams(name=n, type="f4" if n.endswith(("nx", "ny", "nz")) else
-                                      _LAS_TYPES[np.dtype(t).kind]) for n, t in names.items() if n not in existing]
+        names = rename_normals(FIELD_DTYPES, existing)
+        new = [laspy.ExtraBytesParams(name=n, type=stored_type(n, t)) for n, t in names.items() if n not in existing]
         if new:
             header.add_extra_dims(new)
         evlrs = reader.evlrs if reader.evlrs is not None else reader.read_evlrs()
@@ -77,9 +73,7 @@ def _write_ply(src, output, sink, bucket):
     vertex = ply["vertex"]
     base = vertex.data
     existing = set(base.dtype.names)
-    types = {"feature_distance": "f8", "feature_distance_filtered": "f8", "is_feature": "u1", "k_stop": "i4",
-             "nx": "f4", "ny": "f4", "nz": "f4"}
-    types = rename_normals(types, existing)
+    types = {n: stored_type(n, t) for n, t in rename_normals(FIELD_DTYPES, existing).items()}
     dtype = [(n, base.dtype[n].newbyteorder("<")) for n in base.dtype.names]
     dtype += [(n, np.dtype(t).newbyteorder("<")) for n, t in types.items() if n not in existing]
     out_dtype = np.dtype(dtype)

@@ -40,7 +40,8 @@ from fastfeat.knn import neighbors, sorted_search
 from fastfeat.params import Parameters
 from fastfeat.pipeline import (NOISE_K, _ROBUST_TH_SIGMAS, sample_globals, _effective, _grow_all,
                                _mean_spacing, _nearest_distinct, _raw_distance, _run_filter, _Timer,
-                               noise_sample, noise_statistic, noise_values, resolve_threshold)
+                               classify, noise_sample, noise_statistic, noise_values, resolve_threshold,
+                               scatter_mask, scatter_width)
 from fastfeat.result import FeatureResult
 from fastfeat.sources import ArraySource, open_source
 from fastfeat.spatial import coordinate_sample
@@ -201,7 +202,7 @@ def estimate_halo(sc: Scan, params: Parameters) -> float:
     if smp.shape[0] < 8:
         return 0.0
     f = smp.shape[0] / sc.finite
-    width = max(params.k_max, params.filter_neighbors)
+    width = max(params.k_max, params.filter_neighbors, scatter_width(params))
     iters = params.filter_iterations if params.filter_neighbors else 0
 
     def radius(k):
@@ -346,13 +347,15 @@ def noise_pass(tile, points, params, g: Globals, threads=None):
         picked[noise_sample(spts, g.total)] = True
         q = np.flatnonzero(picked & core).astype(np.int64)
         k = min(NOISE_K, params.k_max)
-        idx, d2, cnt = search.rows(q, k)
+        w = max(k, scatter_width(params))
+        idx, d2, cnt = search.rows(q, w)
         ext = _exterior(spts, s_gi, tile)[q]
-        reach2 = np.where(cnt >= k, d2[:, k - 1], np.inf)
+        reach2 = np.where(cnt >= w, d2[:, w - 1], np.inf)
         bad = (reach2 >= np.maximum(ext, 0.0) ** 2) & (g.total > spts.shape[0])
         if bad.any():
             return _retry(tile, s_gi[q], spts[q], reach2, ext, bad)
-        return noise_values(spts, q, idx, d2, cnt, k), _nearest_distinct(d2)
+        return (noise_values(spts, q, idx, d2, cnt, k), _nearest_distinct(d2[:, :k]),
+                scatter_mask(spts, q, idx, d2, cnt, params))
 
 
 def _closure(g, core, iterations):
@@ -388,8 +391,9 @@ def grow_pass(tile, points, params, g: Globals, h_path, threads=None):
     if bad.any():
         return _retry(tile, s_gi, spts, grown.reach2, ext, bad)
     h = _raw_distance(grown, params)
-    h_load = np.empty_like(h)
-    h_load[perm] = h
+    h_load = np.empty(h.size, dtype=[("h", np.float64), ("scatter", np.bool_)])
+    h_load["h"][perm] = h
+    h_load["scatter"][perm] = grown.scatter
     with atomic_output(h_path) as tmp:
         np.save(tmp, h_load)
     c = np.flatnonzero(core)
@@ -407,7 +411,7 @@ def filter_pass(tile, points, params, g: Globals, h_path, threads=None):
         spts, perm, search = sorted_search(xyz)
         s_gi = gi[perm]
         core = _in_box(spts, tile.box, 0.0)
-        vals = h_load[perm]  # a fresh array: fancy indexing copies
+        vals = h_load["h"][perm]  # a fresh array: fancy indexing copies
         if params.replace_zeros:
             vals[vals == 0.0] = -g.max_h
         if iters and g.spacing > 0:
@@ -418,7 +422,8 @@ def filter_pass(tile, points, params, g: Globals, h_path, threads=None):
         else:
             filtered = vals
     c = np.flatnonzero(core)
-    return {"gi": s_gi[c], "filtered": filtered[c], "is_feature": filtered[c] <= g.threshold}
+    is_feature, feature_type = classify(filtered[c], g.threshold, h_load["scatter"][perm[c]])
+    return {"gi": s_gi[c], "filtered": filtered[c], "is_feature": is_feature, "feature_type": feature_type}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -544,7 +549,8 @@ _GROW_FIELDS = {"distance": (np.float64, np.nan, ()), "radius": (np.float64, np.
                 "k_stop": (np.int32, -1, ()), "fired": (np.bool_, False, ()),
                 "normal": (np.float64, np.nan, (3,)), "eigenvalues": (np.float64, np.nan, (3,)),
                 "nn_dist": (np.float64, np.nan, ())}
-_FILTER_FIELDS = {"filtered": (np.float64, np.nan, ()), "is_feature": (np.bool_, False, ())}
+_FILTER_FIELDS = {"filtered": (np.float64, np.nan, ()), "is_feature": (np.bool_, False, ()),
+                  "feature_type": (np.uint8, 0, ())}
 
 
 def _empty_fields(n):
@@ -762,16 +768,17 @@ def detect_tiled(source, *, output=None, memory_limit=None, tile_points: int | N
 
         if params.method == "robust" or params.distance_estimate == "plane":
             t0 = (time.perf_counter(), time.process_time())
-            vals, nn = [], []
+            vals, nn, scat = [], [], []
             tick = ticker("noise")
 
             def keep_noise(t, res):
                 vals.append(res[0])
                 nn.append(res[1])
+                scat.append(res[2])
                 tick(t, res)
 
             rounds["noise"] = run_pass(executor, tileset, noise_pass, params, g, on_result=keep_noise)
-            nv = noise_statistic(np.concatenate(vals)) if vals else 0.0
+            nv = noise_statistic(np.concatenate(vals), np.concatenate(scat)) if vals else 0.0
             nn_all = np.concatenate(nn) if nn else np.zeros(0)
             g.noise_var, noise_sigma, g.plane_tau = sample_globals(params, nv, _mean_spacing(nn_all))
             since("noise", t0)
@@ -813,6 +820,7 @@ def detect_tiled(source, *, output=None, memory_limit=None, tile_points: int | N
             a = sink.arrays
             features = int(a["is_feature"].sum())
             result = FeatureResult(distance=a["distance"], filtered=a["filtered"], is_feature=a["is_feature"],
+                                   feature_type=a["feature_type"],
                                    k_stop=a["k_stop"], normal=a["normal"], eigenvalues=a["eigenvalues"],
                                    params=params, spacing=spacing, max_distance=g.max_h, threshold=g.threshold,
                                    noise_sigma=noise_sigma,

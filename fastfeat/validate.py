@@ -29,7 +29,8 @@ def as_points(points, name: str = "points", min_points: int = 1, finite: bool = 
     TypeError
         Non-numeric, complex or boolean dtype.
     ValueError
-        Wrong rank or shape, too few points, or non-finite coordinates.
+        Wrong rank or shape, too few points, non-finite coordinates, or a
+        span above 1e150 (its squares would overflow).
     """
     arr = np.asarray(points)
     if arr.dtype.kind == "c":
@@ -47,7 +48,16 @@ def as_points(points, name: str = "points", min_points: int = 1, finite: bool = 
         first = int(np.flatnonzero(bad)[0])
         raise ValueError(f"{name} has {int(bad.sum())} point(s) with NaN or infinite coordinates "
                          f"(first at index {first})")
+    if finite and arr.shape[0]:
+        span = float(np.max(arr.max(axis=0).astype(np.float64) - arr.min(axis=0)))
+        if not span <= MAX_SPAN:
+            raise ValueError(f"{name} span {span:.3g} along an axis; differences above {MAX_SPAN:g} overflow "
+                             "float64 moment sums (squares of differences), so recentre or rescale the points")
     return arr
+
+
+# squared differences summed over a few thousand neighbours stay far below float64's 1.8e308
+MAX_SPAN = 1e150
 
 
 def as_values(values, n: int, name: str = "values") -> np.ndarray:

@@ -124,3 +124,14 @@ def plane_distance(points, k_plane, k_max, tau):
         inplane = np.sqrt(np.maximum(dist[i] ** 2 - ((q - p) @ n) ** 2, 0.0))
         out[i] = min(dist[i, -1], inplane[off].min()) if off.any() else dist[i, -1]
     return out
+
+
+def sphericity(points, k):
+    """a/c of each point's k nearest neighbours (the point excluded) about their mean."""
+    idx, _ = knn(points, k)
+    out = np.empty(len(points))
+    for i in range(len(points)):
+        q = points[idx[i]] - points[idx[i]].mean(axis=0)
+        w = np.linalg.eigvalsh(q.T @ q)
+        out[i] = max(w[0], 0.0) / w[2] if w[2] > 0 else 0.0
+    return out

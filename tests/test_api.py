@@ -16,7 +16,7 @@ def test_result_fields_and_shapes():
     np.testing.assert_allclose(np.linalg.norm(res.normal, axis=1), 1.0)
     assert res.is_feature.dtype == bool
     assert res.params.k_max == 32
-    assert set(res.fields()) == {"feature_distance", "feature_distance_filtered", "is_feature", "k_stop",
+    assert set(res.fields()) == {"feature_distance", "feature_distance_filtered", "is_feature", "feature_type", "k_stop",
                                  "nx", "ny", "nz"}
     assert set(res.timings) >= {"neighbors", "grow", "filter"}
     assert np.all((res.k_stop >= res.params.k_min) & (res.k_stop <= 32))

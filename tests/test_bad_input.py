@@ -92,6 +92,16 @@ def test_random_arrays_give_result_or_clear_error(pts, k_max, dup):
     assert r.is_feature.dtype == bool
 
 
+def test_span_that_would_overflow_is_refused():
+    pts = np.zeros((20, 3))
+    pts[:, 2] = np.arange(20)
+    pts[0, 0] = 7.7e153  # squared differences overflow float64
+    with pytest.raises(ValueError, match=r"points span 7.7e\+153.*rescale"):
+        fastfeat.detect(pts, k_max=8)
+    pts[0, 0] = 1e140
+    assert np.isfinite(fastfeat.detect(pts, k_min=3, k_max=8).eigenvalues).all()
+
+
 def test_nonfinite_drop_keeps_indices(cube_sample):
     p = cube_sample.points[:3000].copy()
     ref = fastfeat.detect(np.delete(p, [3, 100], axis=0))

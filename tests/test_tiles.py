@@ -10,7 +10,7 @@ from fastfeat.io import InputError, read_points
 from fastfeat.tiles import detect_tiled, parse_memory, plan_tiles, scan, tile_points_for
 from fastfeat.sources import ArraySource
 
-FIELDS = ("distance", "filtered", "is_feature", "k_stop", "normal", "eigenvalues")
+FIELDS = ("distance", "filtered", "is_feature", "feature_type", "k_stop", "normal", "eigenvalues")
 
 
 def assert_same(a, b):
@@ -50,6 +50,7 @@ def test_outliers_and_density_contrast_fetch_balls_and_stay_exact(method):
     ref = fastfeat.detect(pts, method=method, filter_iterations=2)
     run = detect_tiled(pts, tile_points=6_000, method=method, filter_iterations=2)
     assert run.rounds["grow"] >= 2  # the isolated points needed more than the halo
+    assert (ref.feature_type == 2).sum() > 100  # the dense clump is volumetric scatter
     assert_same(ref, run.result)
     assert ref.noise_sigma == run.result.noise_sigma
 
@@ -96,6 +97,8 @@ def test_laz_file_streamed_in_tiles_equals_in_memory_and_keeps_fields(tmp_path, 
     assert np.array_equal(got.fields["feature_distance_filtered"], ref.filtered)
     assert np.array_equal(got.fields["is_feature"].astype(bool), ref.is_feature)
     assert np.array_equal(got.fields["k_stop"], ref.k_stop)
+    assert got.fields["feature_type"].dtype == np.uint8
+    assert np.array_equal(got.fields["feature_type"], ref.feature_type)
     assert np.allclose(got.fields["nx"], ref.normal[:, 0], atol=1e-6)
     assert not [p for p in os.listdir(tmp_path) if ".part" in p]
 

@@ -21,7 +21,8 @@ NAIVE_KEYS = {"ratio": "ratio_kind"}
 
 def _naive_kwargs(params):
     p = fastfeat.Parameters(**params).to_dict()
-    drop = {"method", "feature_threshold", "threshold_unit", "noise_z", "distance_estimate"}
+    drop = {"method", "feature_threshold", "threshold_unit", "noise_z", "distance_estimate", "scatter_neighbors",
+            "scatter_threshold"}
     return {NAIVE_KEYS.get(k, k): v for k, v in p.items() if k not in drop}
 
 
@@ -45,6 +46,22 @@ def test_detect_matches_naive(name, case):
     np.testing.assert_allclose(res.filtered, filtered, rtol=1e-9, atol=1e-12 * scale)
     assert res.spacing == pytest.approx(spacing, rel=1e-12)
     assert res.max_distance == pytest.approx(max_h, rel=1e-12)
+
+
+@pytest.mark.parametrize("case", [dict(), dict(scatter_neighbors=12, scatter_threshold=0.15, k_max=20)],
+                         ids=["defaults", "k12,t0.15"])
+@pytest.mark.parametrize("name", list(CLOUDS))
+def test_feature_type_matches_naive(name, case):
+    pts = CLOUDS[name]
+    p = fastfeat.Parameters(**case)
+    res = fastfeat.detect(pts, params=p)
+    sph = naive.sphericity(pts, p.scatter_neighbors)
+    below = res.filtered <= res.threshold
+    expected = np.where(below, np.where(sph > p.scatter_threshold, 2, 1), 0)
+    clear = np.abs(sph - p.scatter_threshold) > 1e-9  # rounding may go either way exactly at T
+    np.testing.assert_array_equal(res.feature_type[clear], expected[clear])
+    np.testing.assert_array_equal(res.is_feature, res.feature_type == 1)
+    assert res.feature_type.dtype == np.uint8
 
 
 def test_bilateral_filter_stage_matches_naive():

@@ -62,3 +62,17 @@ def atomic_output(path):
         with contextlib.suppress(OSError):
             os.unlink(tmp)
         raise
+
+
+def stored_type(name: str, dtype) -> str:
+    """File type code of a new per-point field, the same in every format.
+
+    Normals (``nx``/``feature_nx`` ...) are stored as float32, flags and small
+    codes (bool, uint8) in one byte, other integers in four, floats as float64.
+    """
+    dt = np.dtype(dtype)
+    if name.endswith(("nx", "ny", "nz")):
+        return "f4"
+    if dt.kind == "b" or dt == np.uint8:
+        return "u1"
+    return {"i": "i4", "u": "u4", "f": "f8"}[dt.kind]

@@ -7,9 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fastfeat.io.base import InputError, PointFile
-
-_TYPES = {"b": "u1", "i": "i4", "u": "u4", "f": "f8"}
+from fastfeat.io.base import InputError, PointFile, stored_type
 
 
 def read(path) -> PointFile:
@@ -43,11 +41,10 @@ def write(tmp, cloud: PointFile, fields: dict) -> None:
     for name, arr in fields.items():
         arr = np.asarray(arr)
         if name not in existing:
-            dtype = "f4" if name in ("nx", "ny", "nz") else _TYPES[arr.dtype.kind]
-            new.append(laspy.ExtraBytesParams(name=name, type=dtype))
+            new.append(laspy.ExtraBytesParams(name=name, type=stored_type(name, arr.dtype)))
     if new:
         las.add_extra_dims(new)
     for name, arr in fields.items():
-        las[name] = np.asarray(arr).astype(las[name].dtype) if np.asarray(arr).dtype == bool else arr
+        las[name] = np.asarray(arr).astype(las[name].dtype, copy=False)
     do_compress = str(tmp).lower().endswith(".laz")
     las.write(tmp, do_compress=do_compress)

@@ -3,9 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fastfeat.io.base import InputError, PointFile
-
-_PLY_TYPES = {"b": "u1", "i": "i4", "u": "u4", "f": "f8"}
+from fastfeat.io.base import InputError, PointFile, stored_type
 
 
 def read(path) -> PointFile:
@@ -38,7 +36,7 @@ def write(tmp, cloud: PointFile, fields: dict) -> None:
     for name, arr in fields.items():
         if name not in names:
             arr = np.asarray(arr)
-            dtype.append((name, "f4" if name in ("nx", "ny", "nz") else _PLY_TYPES[arr.dtype.kind]))
+            dtype.append((name, stored_type(name, arr.dtype)))
     out = np.empty(len(cloud), dtype=dtype)
     for nm in names:
         out[nm] = base[nm]

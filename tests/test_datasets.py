@@ -1,0 +1,59 @@
+"""Generated CAD shapes and their ground truth."""
+import numpy as np
+import pytest
+
+import fastfeat
+from fastfeat.metrics import best_threshold, mask_scores
+from fastfeat import datasets as ds
+
+
+def _signed_volume(v, f):
+    return np.einsum("ij,ij->i", v[f[:, 0]], np.cross(v[f[:, 1]], v[f[:, 2]])).sum() / 6.0
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_convex_polyhedron_is_a_closed_convex_solid_with_sharp_edges(seed):
+    v, f = ds.convex_polyhedron_mesh(faces=12, seed=seed)
+    assert v.shape == (20, 3) and f.shape == (36, 3)  # 2F - 4 corners, fans of the 12 polygons
+    edges = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
+    _, counts = np.unique(edges, axis=0, return_counts=True)
+    assert np.all(counts == 2)  # closed, no edge used more than twice
+    assert _signed_volume(v, f) > 0  # outward triangles
+    normals, _ = ds.face_normals(v, f)
+    for n, t in zip(normals, f):  # convex: every corner on the inner side of every face
+        assert np.all((v - v[t[0]]) @ n <= 1e-9)
+    assert np.all(np.linalg.norm(v, axis=1) > 1.0 - 1e-9)  # planes tangent to the unit sphere
+    assert len(ds.sharp_edges(v, f)) == 30  # 3F - 6 polygon edges, all at least 35 degrees
+
+
+def test_convex_polyhedron_is_reproducible_and_seeded():
+    a = ds.convex_polyhedron_mesh(seed=3)
+    b = ds.convex_polyhedron_mesh(seed=3)
+    c = ds.convex_polyhedron_mesh(seed=4)
+    assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+    assert not np.array_equal(a[0], c[0])
+    assert ds.generated_mesh("convex", seed=3)[0].shape == a[0].shape
+
+
+def test_convex_polyhedron_bad_arguments_name_the_parameter():
+    with pytest.raises(ValueError, match="faces"):
+        ds.convex_polyhedron_mesh(faces=3)
+    with pytest.raises(ValueError, match="min_angle"):
+        ds.convex_polyhedron_mesh(min_angle=70)
+    with pytest.raises(ValueError, match="cannot place 40 face normals"):
+        ds.convex_polyhedron_mesh(faces=40, min_angle=40)
+    with pytest.raises(ValueError, match="'convex'"):
+        ds.generated_mesh("sphere")
+
+
+def test_features_found_on_a_convex_polyhedron():
+    v, f = ds.convex_polyhedron_mesh(seed=1)
+    s = ds.sample_mesh(v, f, 30_000, seed=0)
+    truth = s.edge_distance <= 2 * s.spacing
+    r = fastfeat.detect(s.points)
+    # what is flagged is on an edge; the gentler (35-50 degree) creases are found only in part
+    # at the default Th (recall ~0.5), the distance estimate 'plane' finds far more of them
+    assert mask_scores(r.is_feature, truth)["precision"] > 0.9
+    assert best_threshold(r.filtered, truth)[0] > 0.7
+    plane = fastfeat.detect(s.points, distance_estimate="plane", feature_threshold=2.0)
+    assert best_threshold(plane.filtered, truth)[0] > 0.88
