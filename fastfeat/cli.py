@@ -95,6 +95,7 @@ def _detect(args) -> int:
     summary = {
         "input": args.input, "output": args.output, "points": len(cloud), "features": res.n_features,
         "feature_fraction": round(res.n_features / max(len(cloud), 1), 4),
+        "scatter": int(np.count_nonzero(res.feature_type == 2)),
         "mean_spacing": res.spacing, "max_distance": res.max_distance, "threshold": res.threshold,
         "seconds": {"read": round(t1 - t0, 3), **{k: round(w, 3) for k, (w, _) in res.timings.items()},
                     "write": round(t3 - t2, 3)},
@@ -113,7 +114,7 @@ def _report(args, summary, how):
             json.dump(summary, fh, indent=2)
     if not args.quiet:
         print(f"{summary['points']:,} points, {summary['features']:,} features "
-              f"({100 * summary['feature_fraction']:.1f}%){how} -> {args.output}; "
+              f"({100 * summary['feature_fraction']:.1f}%, {summary['scatter']:,} scatter){how} -> {args.output}; "
               + ", ".join(f"{k} {v:.2f}s" for k, v in summary["seconds"].items()), file=sys.stderr)
 
 
@@ -143,7 +144,7 @@ def _detect_tiled(args, params) -> int:
         progress.close()
     summary = {
         "input": args.input, "output": args.output, "points": run.points, "features": run.features,
-        "feature_fraction": round(run.features / max(run.points, 1), 4),
+        "feature_fraction": round(run.features / max(run.points, 1), 4), "scatter": run.scatter,
         "mean_spacing": run.spacing, "max_distance": run.max_distance, "threshold": run.threshold,
         "tiles": run.tiles, "tile_points": run.tile_points, "halo": run.halo,
         "loaded_per_point": round(run.loaded / max(run.points, 1), 4), "rounds": run.rounds,
@@ -162,11 +163,12 @@ def _render(args) -> int:
     if "feature_distance_filtered" in cloud.fields and "is_feature" in cloud.fields and not args.detect:
         values = cloud.fields["feature_distance_filtered"]
         mask = np.asarray(cloud.fields["is_feature"]).astype(bool)
+        scatter = np.asarray(cloud.fields["feature_type"]) == 2 if "feature_type" in cloud.fields else None
         how = "fields of a detect output"
     else:
         res = fastfeat.detect(cloud.xyz, params=_params_from(args), threads=args.threads, nonfinite="drop")
-        values, mask, how = res.filtered, res.is_feature, "detected now"
-    render(cloud.xyz, values, args.output, is_feature=mask, width=args.width, height=args.height,
+        values, mask, scatter, how = res.filtered, res.is_feature, res.feature_type == 2, "detected now"
+    render(cloud.xyz, values, args.output, is_feature=mask, scatter=scatter, width=args.width, height=args.height,
            views=args.views.split(","), title=args.title or os.path.basename(args.input))
     if not args.quiet:
         print(f"{args.output}: {args.width}x{args.height} PNG ({how}, {int(mask.sum()):,} features)", file=sys.stderr)

@@ -16,6 +16,7 @@ import numpy as np
 from fastfeat.kernels.bilateral import bilateral
 from fastfeat.kernels.grow import grow
 from fastfeat.kernels.plane import plane_distance
+from fastfeat.kernels.vote import majority
 from fastfeat.knn import sorted_search, table_rows
 from fastfeat.params import Parameters
 from fastfeat.spatial import coordinate_sample
@@ -286,27 +287,68 @@ def _unpermute(perm, *arrays):
     return tuple(out)
 
 
-def _run_filter(spts, values, rows, sigma_spatial, sigma_range, alpha, iterations, progress=None, own=False):
+def _run_filter(spts, values, rows, sigma_spatial, sigma_range, alpha, iterations, progress=None, own=False,
+                scatter=None):
     """``iterations`` bilateral passes.  ``rows`` is ``(idx, count)`` for every point, or
     ``(row function, width)`` to make the rows chunk by chunk (nothing N-sized kept).
-    ``own``: ``values`` is a float64 array the caller no longer needs (no copy is made)."""
+    ``own``: ``values`` is a float64 array the caller no longer needs (no copy is made).
+
+    With ``scatter`` (a flag per point) the same rows also vote it (:func:`majority`,
+    on the first pass) and ``(filtered, voted)`` is returned.
+    """
     cur = values if own and values.dtype == np.float64 else np.array(values, dtype=np.float64)
-    nxt = np.empty_like(cur)
+    nxt = np.empty_like(cur) if iterations else None
+    voted = None if scatter is None else np.empty_like(scatter)
     n = cur.size
-    for it in range(iterations):
-        if callable(rows[0]):
-            fn, width = rows
-            for start in range(0, n, CHUNK):
-                q = np.arange(start, min(n, start + CHUNK))
-                idx, _, cnt = fn(q, width)
-                bilateral(spts, cur, q, idx, np.minimum(cnt, width), sigma_spatial, sigma_range, alpha,
-                          nxt[start:start + q.size])
-        else:
-            bilateral(spts, cur, np.arange(n), rows[0], rows[1], sigma_spatial, sigma_range, alpha, nxt)
-        cur, nxt = nxt, cur
-        if progress is not None:
-            progress("filter", it + 1, iterations)
-    return cur
+    for it in range(max(iterations, int(scatter is not None))):
+        for sl, q, idx, cnt in _row_chunks(rows, n):
+            if it < iterations:
+                bilateral(spts, cur, q, idx, cnt, sigma_spatial, sigma_range, alpha, nxt[sl])
+            if it == 0 and scatter is not None:
+                majority(scatter, q, idx, cnt, voted[sl])
+        if it < iterations:
+            cur, nxt = nxt, cur
+            if progress is not None:
+                progress("filter", it + 1, iterations)
+    return cur if scatter is None else (cur, voted)
+
+
+def filter_hops(params):
+    """Row hops from a point the filter stage reads: bilateral passes, and at least one
+    where the scatter vote runs (:func:`filter_stage`)."""
+    if not params.filter_neighbors:
+        return 0
+    return max(params.filter_iterations, int(scatter_width(params) > 0))
+
+
+def filter_stage(spts, vals, rows, params, spacing, scatter, progress=None):
+    """(filtered h, scatter flags after the vote) for points in processing order.
+
+    The bilateral filter runs ``filter_iterations`` passes over the
+    ``filter_neighbors`` rows; on the first, the same rows vote the scatter
+    flags: a point is scatter when it or a strict majority of it and its
+    filter neighbours are (a crown's flat-looking patches go with the tree).
+    ``vals`` is consumed.
+    """
+    iters = params.filter_iterations if (params.filter_neighbors and spacing > 0) else 0
+    vote = filter_hops(params) > 0
+    if not (iters or vote):
+        return vals, scatter
+    args = (spts, vals, rows, params.filter_sigma_spatial * spacing, params.filter_sigma_range * spacing,
+            float(params.filter_alpha), iters, progress, True)
+    return _run_filter(*args, scatter=scatter) if vote else (_run_filter(*args), scatter)
+
+
+def _row_chunks(rows, n):
+    """``(slice, query, idx, count)`` covering points 0..n-1 (see :func:`_run_filter`)."""
+    if not callable(rows[0]):
+        yield slice(0, n), np.arange(n), rows[0], rows[1]
+        return
+    fn, width = rows
+    for start in range(0, n, CHUNK):
+        q = np.arange(start, min(n, start + CHUNK))
+        idx, _, cnt = fn(q, width)
+        yield slice(start, start + q.size), q, idx, np.minimum(cnt, width)
 
 
 NONFINITE = ("raise", "drop")
@@ -562,13 +604,8 @@ def detect(points, *, neighbors=None, nn_ptr=None, params: Parameters | None = N
             vals = h.copy()
             if params.replace_zeros:
                 vals[h == 0.0] = -max_h
-            if params.filter_iterations and params.filter_neighbors and spacing > 0:
-                f_rows = (g.f_idx, g.f_cnt) if keep_rows else (rows, params.filter_neighbors)
-                filtered = _run_filter(spts, vals, f_rows, params.filter_sigma_spatial * spacing,
-                                       params.filter_sigma_range * spacing,
-                                       float(params.filter_alpha), params.filter_iterations, progress, own=True)
-            else:
-                filtered = vals
+            f_rows = (g.f_idx, g.f_cnt) if keep_rows else (rows, params.filter_neighbors)
+            filtered, g.scatter = filter_stage(spts, vals, f_rows, params, spacing, g.scatter, progress)
             del vals
             g.f_idx = g.f_cnt = None
         with timer.stage("extract"):

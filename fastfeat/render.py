@@ -23,7 +23,7 @@ def _project(points, azim, elev):
     return c @ right, c @ up, c @ forward
 
 
-def render(points, values, path, *, is_feature=None, width: int = 1600, height: int = 900,
+def render(points, values, path, *, is_feature=None, scatter=None, width: int = 1600, height: int = 900,
            views=("front", "side", "top", "iso"), title: str | None = None, max_points: int = 400_000,
            seed: int = 0) -> None:
     """Write a PNG: top row the distance function, bottom row the features.
@@ -38,7 +38,10 @@ def render(points, values, path, *, is_feature=None, width: int = 1600, height: 
     path : str or os.PathLike
         Output PNG (written atomically).
     is_feature : (N,) bool array, optional
-        Feature mask for the bottom row; without it only the top row is drawn.
+        Feature mask for the bottom row (red); without it only the top row is drawn.
+    scatter : (N,) bool array, optional
+        Volumetric scatter (``feature_type == 2``, e.g. vegetation), drawn green
+        in the bottom row.
     width, height : int, default 1600 x 900
         Picture size in pixels (exact).
     views : sequence of str, default all four
@@ -68,6 +71,7 @@ def render(points, values, path, *, is_feature=None, width: int = 1600, height: 
         raise ValueError("nothing to draw: no point has a finite value")
     pts, vals = pts[idx], vals[idx]
     feat = None if is_feature is None else np.asarray(is_feature, dtype=bool)[idx]
+    scat = None if scatter is None or feat is None else np.asarray(scatter, dtype=bool)[idx]
     rows = 1 if feat is None else 2
     dpi = 100
     fig = Figure(figsize=(width / dpi, height / dpi), dpi=dpi)
@@ -85,7 +89,10 @@ def render(points, values, path, *, is_feature=None, width: int = 1600, height: 
         if feat is not None:
             ax2 = fig.add_subplot(rows, len(views), len(views) + col + 1)
             f = feat[order]
-            ax2.scatter(x[order][~f], y[order][~f], c="0.8", s=size, linewidths=0, rasterized=True)
+            colour = np.tile([0.8, 0.8, 0.8], (f.size, 1))  # one call keeps grey and green in depth order
+            if scat is not None:
+                colour[scat[order]] = (0.6, 0.8, 0.2)
+            ax2.scatter(x[order][~f], y[order][~f], c=colour[~f], s=size, linewidths=0, rasterized=True)
             ax2.scatter(x[order][f], y[order][f], c="crimson", s=size * 1.5, linewidths=0, rasterized=True)
         for a in fig.axes[-2:] if feat is not None else fig.axes[-1:]:
             a.set_aspect("equal")

@@ -22,8 +22,13 @@ def _fields(arrays: dict) -> dict:
                          arrays["k_stop"], arrays["normal"])
 
 
+def _type_counts(arrays):
+    return np.bincount(arrays["feature_type"], minlength=3)[:3].astype(np.int64)
+
+
 def write_streamed(src, output, sink, bucket: int) -> int:
-    """Write ``src`` plus the sink's fields to ``output``; return the number of features."""
+    """Write ``src`` plus the sink's fields to ``output``; return the points per feature_type
+    (surface, edge, scatter)."""
     ext = os.path.splitext(os.fspath(output))[1].lower()
     in_ext = os.path.splitext(src.path or "")[1].lower()
     if ext in (".las", ".laz") and in_ext in (".las", ".laz"):
@@ -35,13 +40,13 @@ def write_streamed(src, output, sink, bucket: int) -> int:
     parts = [arr for _, arr in sink.chunks(bucket)]
     arrays = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
     write_points(output, cloud, _fields(arrays), overwrite=True)
-    return int(arrays["is_feature"].sum())
+    return _type_counts(arrays)
 
 
 def _write_las(src, output, sink, bucket):
     import laspy
 
-    features = 0
+    counts = np.zeros(3, np.int64)
     with laspy.open(src.path) as reader, atomic_output(output) as tmp:
         header = copy.deepcopy(reader.header)
         existing = set(header.point_format.dimension_names)
@@ -60,10 +65,10 @@ def _write_las(src, output, sink, bucket):
                 for name, arr in rename_normals(_fields(arrays), existing).items():
                     rec[name] = np.asarray(arr).astype(rec[name].dtype)
                 writer.write_points(rec)
-                features += int(arrays["is_feature"].sum())
+                counts += _type_counts(arrays)
             if evlrs:
                 writer.write_evlrs(evlrs)
-    return features
+    return counts
 
 
 def _write_ply(src, output, sink, bucket):
@@ -77,7 +82,7 @@ def _write_ply(src, output, sink, bucket):
     dtype = [(n, base.dtype[n].newbyteorder("<")) for n in base.dtype.names]
     dtype += [(n, np.dtype(t).newbyteorder("<")) for n, t in types.items() if n not in existing]
     out_dtype = np.dtype(dtype)
-    features = 0
+    counts = np.zeros(3, np.int64)
     with atomic_output(output) as tmp, open(tmp, "wb") as fh:
         lines = ["ply", "format binary_little_endian 1.0"]
         lines += [f"comment {c}" for c in ply.comments] + [f"obj_info {c}" for c in ply.obj_info]
@@ -100,11 +105,11 @@ def _write_ply(src, output, sink, bucket):
             for name, arr in rename_normals(_fields(arrays), existing).items():
                 rec[name] = arr
             fh.write(rec.tobytes())
-            features += int(arrays["is_feature"].sum())
+            counts += _type_counts(arrays)
         for el in ply.elements:
             if el.name != "vertex":
                 el._write(fh, False, "<")
-    return features
+    return counts
 
 
 _PLY_NAMES = {"i1": "char", "u1": "uchar", "i2": "short", "u2": "ushort", "i4": "int", "u4": "uint",

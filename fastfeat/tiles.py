@@ -39,7 +39,7 @@ from fastfeat.kernels.balls import in_any_ball
 from fastfeat.knn import neighbors, sorted_search
 from fastfeat.params import Parameters
 from fastfeat.pipeline import (NOISE_K, _ROBUST_TH_SIGMAS, sample_globals, _effective, _grow_all,
-                               _mean_spacing, _nearest_distinct, _raw_distance, _run_filter, _Timer,
+                               _mean_spacing, _nearest_distinct, _raw_distance, _Timer, filter_hops, filter_stage,
                                classify, noise_sample, noise_statistic, noise_values, resolve_threshold,
                                scatter_mask, scatter_width)
 from fastfeat.result import FeatureResult
@@ -203,7 +203,7 @@ def estimate_halo(sc: Scan, params: Parameters) -> float:
         return 0.0
     f = smp.shape[0] / sc.finite
     width = max(params.k_max, params.filter_neighbors, scatter_width(params))
-    iters = params.filter_iterations if params.filter_neighbors else 0
+    iters = filter_hops(params)
 
     def radius(k):
         ks = k * f
@@ -368,10 +368,6 @@ def _closure(g, core, iterations):
     return need
 
 
-def _filter_iterations(params):
-    return params.filter_iterations if (params.filter_iterations and params.filter_neighbors) else 0
-
-
 def grow_pass(tile, points, params, g: Globals, h_path, threads=None):
     """Grow every loaded point; verify the rows the core's outputs need; keep h of the loaded points.
 
@@ -385,7 +381,7 @@ def grow_pass(tile, points, params, g: Globals, h_path, threads=None):
         s_gi = gi[perm]
         grown = _grow_all(spts, search.rows, eff, _Timer(), None, g.noise_var, g.plane_tau, reach=True)
     core = _in_box(spts, tile.box, 0.0)
-    need = _closure(grown, core, _filter_iterations(params))
+    need = _closure(grown, core, filter_hops(params))
     ext = _exterior(spts, s_gi, tile)
     bad = need & (grown.reach2 >= np.maximum(ext, 0.0) ** 2) & (g.total > spts.shape[0])
     if bad.any():
@@ -406,7 +402,6 @@ def filter_pass(tile, points, params, g: Globals, h_path, threads=None):
     """Filtered h and the feature mask of the tile's core points (by global index)."""
     xyz, gi = load_tile(tile, points)
     h_load = np.load(h_path)
-    iters = _filter_iterations(params)
     with using_threads(threads):
         spts, perm, search = sorted_search(xyz)
         s_gi = gi[perm]
@@ -414,15 +409,15 @@ def filter_pass(tile, points, params, g: Globals, h_path, threads=None):
         vals = h_load["h"][perm]  # a fresh array: fancy indexing copies
         if params.replace_zeros:
             vals[vals == 0.0] = -g.max_h
-        if iters and g.spacing > 0:
+        scatter = h_load["scatter"][perm]
+        if filter_hops(params):
             nf = params.filter_neighbors
             idx, d2, cnt = search.rows(np.arange(spts.shape[0], dtype=np.int64), nf)
-            filtered = _run_filter(spts, vals, (idx, np.minimum(cnt, nf)), params.filter_sigma_spatial * g.spacing,
-                                   params.filter_sigma_range * g.spacing, float(params.filter_alpha), iters)
+            filtered, scatter = filter_stage(spts, vals, (idx, np.minimum(cnt, nf)), params, g.spacing, scatter)
         else:
             filtered = vals
     c = np.flatnonzero(core)
-    is_feature, feature_type = classify(filtered[c], g.threshold, h_load["scatter"][perm[c]])
+    is_feature, feature_type = classify(filtered[c], g.threshold, scatter[c])
     return {"gi": s_gi[c], "filtered": filtered[c], "is_feature": is_feature, "feature_type": feature_type}
 
 
@@ -644,8 +639,9 @@ class TiledRun:
 
     Attributes
     ----------
-    points, features : int
-        Points in the source and points flagged.
+    points, features, scatter : int
+        Points in the source, points flagged, and volumetric scatter points
+        that passed the threshold (feature_type 2, not flagged).
     spacing, max_distance, threshold, noise_sigma : float
         The global quantities, as in :class:`fastfeat.FeatureResult`.
     tiles : int
@@ -668,6 +664,7 @@ class TiledRun:
 
     points: int
     features: int
+    scatter: int
     spacing: float
     max_distance: float
     threshold: float
@@ -814,11 +811,10 @@ def detect_tiled(source, *, output=None, memory_limit=None, tile_points: int | N
         rounds["filter"] = run_pass(executor, tileset, _filter_task, params, g, h_paths, on_result=keep_filter)
         since("filter", t0)
         t0 = (time.perf_counter(), time.process_time())
-        features = 0
         result = None
         if output is None:
             a = sink.arrays
-            features = int(a["is_feature"].sum())
+            counts = np.bincount(a["feature_type"], minlength=3)
             result = FeatureResult(distance=a["distance"], filtered=a["filtered"], is_feature=a["is_feature"],
                                    feature_type=a["feature_type"],
                                    k_stop=a["k_stop"], normal=a["normal"], eigenvalues=a["eigenvalues"],
@@ -828,10 +824,10 @@ def detect_tiled(source, *, output=None, memory_limit=None, tile_points: int | N
         else:
             from fastfeat.tiled_output import write_streamed
 
-            features = write_streamed(src, output, sink, bucket)
+            counts = write_streamed(src, output, sink, bucket)
         since("write", t0)
-        return TiledRun(points=src.count, features=features, spacing=spacing, max_distance=g.max_h,
-                        threshold=g.threshold, noise_sigma=noise_sigma, tiles=n_tiles, tile_points=int(tile_points),
+        return TiledRun(points=src.count, features=int(counts[1]), scatter=int(counts[2]), spacing=spacing,
+                        max_distance=g.max_h, threshold=g.threshold, noise_sigma=noise_sigma, tiles=n_tiles, tile_points=int(tile_points),
                         halo=float(halo), loaded=loaded[0], rounds=rounds,
                         seconds={k: w for k, (w, _) in timer.items()}, result=result,
                         output=None if output is None else os.fspath(output))

@@ -27,6 +27,26 @@ def test_render_png_size_and_content(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["view.png"]
 
 
+def test_render_draws_scatter_green(tmp_path):
+    from matplotlib.image import imread
+
+    from fastfeat.render import render
+
+    rng = np.random.default_rng(3)
+    v, f = datasets.cube_mesh()
+    s = datasets.sample_mesh(v, f, 6000, seed=2)
+    bush = rng.normal(size=(1500, 3)) * 0.08 + [0.5, 0.5, 1.3]  # a volumetric clump above the cube
+    pts = np.vstack([s.points, bush])
+    res = fastfeat.detect(pts)
+    assert (res.feature_type[len(s.points):] == 2).mean() > 0.5
+    out = tmp_path / "bush.png"
+    render(pts, res.filtered, out, is_feature=res.is_feature, scatter=res.feature_type == 2, width=640, height=360,
+           views=("front",))
+    flat = imread(out)[..., :3].reshape(-1, 3)
+    green = (flat[:, 1] > 0.7) & (flat[:, 0] > 0.5) & (flat[:, 0] < 0.7) & (flat[:, 2] < 0.35)
+    assert green.sum() > 100
+
+
 def test_render_rejects_bad_arguments(tmp_path):
     from fastfeat.render import render
 

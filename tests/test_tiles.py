@@ -55,6 +55,13 @@ def test_outliers_and_density_contrast_fetch_balls_and_stay_exact(method):
     assert ref.noise_sigma == run.result.noise_sigma
 
 
+def test_scatter_vote_without_filter_passes_stays_exact():
+    pts = _noisy_with_outliers(30_000, 4)
+    ref = fastfeat.detect(pts, filter_iterations=0)
+    assert (ref.feature_type == 2).sum() > 100
+    assert_same(ref, detect_tiled(pts, tile_points=4_000, filter_iterations=0).result)
+
+
 def test_point_order_does_not_change_tiled_result():
     pts = _noisy_with_outliers(30_000, 3)
     perm = np.random.default_rng(0).permutation(len(pts))

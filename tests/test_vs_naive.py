@@ -48,18 +48,23 @@ def test_detect_matches_naive(name, case):
     assert res.max_distance == pytest.approx(max_h, rel=1e-12)
 
 
-@pytest.mark.parametrize("case", [dict(), dict(scatter_neighbors=12, scatter_threshold=0.15, k_max=20)],
-                         ids=["defaults", "k12,t0.15"])
+@pytest.mark.parametrize("case", [dict(), dict(scatter_neighbors=12, scatter_threshold=0.15, k_max=20),
+                                  dict(filter_iterations=0, filter_neighbors=8)],
+                         ids=["defaults", "k12,t0.15", "unfiltered,vote8"])
 @pytest.mark.parametrize("name", list(CLOUDS))
 def test_feature_type_matches_naive(name, case):
     pts = CLOUDS[name]
     p = fastfeat.Parameters(**case)
     res = fastfeat.detect(pts, params=p)
     sph = naive.sphericity(pts, p.scatter_neighbors)
+    assert np.all(np.abs(sph - p.scatter_threshold) > 1e-9)  # no rounding-borderline point in these clouds
+    flag = sph > p.scatter_threshold
+    idx, _ = naive.knn(pts, p.filter_neighbors)
+    votes = flag.astype(int) + flag[idx].sum(axis=1)
+    scatter = flag | (2 * votes > p.filter_neighbors + 1)  # the point or a strict majority with its neighbours
     below = res.filtered <= res.threshold
-    expected = np.where(below, np.where(sph > p.scatter_threshold, 2, 1), 0)
-    clear = np.abs(sph - p.scatter_threshold) > 1e-9  # rounding may go either way exactly at T
-    np.testing.assert_array_equal(res.feature_type[clear], expected[clear])
+    expected = np.where(below, np.where(scatter, 2, 1), 0)
+    np.testing.assert_array_equal(res.feature_type, expected)
     np.testing.assert_array_equal(res.is_feature, res.feature_type == 1)
     assert res.feature_type.dtype == np.uint8
 
