@@ -172,7 +172,7 @@ def main(argv=None):
     del naive
 
     print()
-    print(f"| tool | what | median s | ratio to fastfeat detect() |")
+    print("| tool | what | median s | ratio to fastfeat detect() |")
     print("|---|---|---:|---:|")
     for name, what, sec, _ in rows:
         print(f"| {name} | {what} | {sec:.2f} | {sec / t_detect:.2f} |")

@@ -3,9 +3,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
-from fastfeat.kernels.order import grid_coords, morton_codes
+from fastfeat.kernels.order import grid_coords, morton_codes, radix_argsort
 
 
 @dataclass
@@ -49,11 +50,10 @@ def morton_sort(points: np.ndarray) -> MortonOrder:
     extent = float((points.max(axis=0).astype(np.float64) - lo).max())
     step = extent / ((1 << 21) - 1) if extent > 0 else 1.0
     grid = grid_coords(points, lo, step)
-    codes = morton_codes(grid)
-    perm = np.argsort(codes, kind="stable")
+    perm, codes = radix_argsort(morton_codes(grid), 4 * numba.get_num_threads())
     if perm.size < 2 ** 31:
         perm = perm.astype(np.int32)  # half the memory; indexing works the same
-    return MortonOrder(perm, grid[perm], codes[perm], lo, step)
+    return MortonOrder(perm, grid[perm], codes, lo, step)
 
 
 def morton_order(points: np.ndarray) -> np.ndarray:

@@ -42,3 +42,73 @@ def morton_codes(grid):
         out[i] = (_spread21(np.uint64(grid[i, 0])) | (_spread21(np.uint64(grid[i, 1])) << np.uint64(1))
                   | (_spread21(np.uint64(grid[i, 2])) << np.uint64(2)))
     return out
+
+
+_RADIX_BITS = 11
+_RADIX = 1 << _RADIX_BITS
+
+
+@njit(parallel=True, cache=True)
+def radix_argsort(codes, blocks):
+    """Stable argsort of uint64 ``codes`` (least-significant-digit radix sort, 11-bit digits).
+
+    Each pass counts digits per block in parallel, turns the counts into
+    block-ordered offsets, and scatters every block in parallel; blocks keep
+    their order, so equal codes keep their input order (the result equals
+    ``np.argsort(codes, kind="stable")``).  Digits every code shares are skipped.
+
+    Parameters
+    ----------
+    codes : (N,) uint64 array
+    blocks : int
+        Parallel blocks per pass (a few per thread).
+
+    Returns
+    -------
+    perm : (N,) int64
+        The permutation.
+    sorted_codes : (N,) uint64
+        ``codes[perm]``.
+    """
+    n = codes.shape[0]
+    nb = max(1, min(blocks, n))
+    keys = codes.copy()
+    perm = np.arange(n)
+    keys2 = np.empty_like(keys)
+    perm2 = np.empty_like(perm)
+    hist = np.zeros((nb, _RADIX), dtype=np.int64)
+    for shift in range(0, 64, _RADIX_BITS):
+        sh = np.uint64(shift)
+        for b in prange(nb):
+            lo = b * n // nb
+            hi = (b + 1) * n // nb
+            for d in range(_RADIX):
+                hist[b, d] = 0
+            for i in range(lo, hi):
+                hist[b, (keys[i] >> sh) & np.uint64(_RADIX - 1)] += 1
+        total = 0
+        same = False
+        for d in range(_RADIX):
+            col = 0
+            for b in range(nb):
+                col += hist[b, d]
+            if col == n:
+                same = True  # every code has this digit: the pass would not move anything
+            for b in range(nb):
+                c = hist[b, d]
+                hist[b, d] = total
+                total += c
+        if same:
+            continue
+        for b in prange(nb):
+            lo = b * n // nb
+            hi = (b + 1) * n // nb
+            for i in range(lo, hi):
+                d = (keys[i] >> sh) & np.uint64(_RADIX - 1)
+                j = hist[b, d]
+                hist[b, d] = j + 1
+                keys2[j] = keys[i]
+                perm2[j] = perm[i]
+        keys, keys2 = keys2, keys
+        perm, perm2 = perm2, perm
+    return perm, keys
