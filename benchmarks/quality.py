@@ -44,7 +44,7 @@ def evaluate(sample, band):
     cap = fastfeat.neighbors(sample.points, 64)[1][:, -1]  # each point's k_max radius
     for name, kw in DETECTORS.items():
         r = fastfeat.detect(sample.points, **kw)
-        f1b, _ = best_threshold(r.filtered, truth)
+        f1b, _ = best_threshold(np.where(r.feature_type == 2, np.inf, r.filtered), truth)  # scatter never flagged
         rmse = distance_rmse(np.where(r.distance <= 0, 0, r.distance), sample.edge_distance, cap) / sample.spacing
         out[name] = (mask_scores(r.is_feature, truth), f1b, rmse)
     sv = fastfeat.surface_variation(sample.points)

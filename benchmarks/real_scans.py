@@ -6,8 +6,8 @@ For every LAS/LAZ file with at least --min-points points: points, mean spacing, 
 noise (robust), the fraction flagged as features, and for the classified files the fraction
 flagged per class (ASPRS: 1 unclassified - mostly vegetation in AHN, 2 ground, 5 high
 vegetation, 6 building, 9 water, 26 reserved/bridges in AHN).  Volumetric scatter
-(vegetation) is not a sharp edge, so a high fraction there is a false positive; points that
-pass Th but whose neighbourhood is volumetric (feature_type 2, "scatter") are counted apart.
+(vegetation) is not a sharp edge, so a high fraction there is a false positive; points whose
+neighbourhood is volumetric (feature_type 2, "scatter", never flagged) are counted apart.
 """
 import argparse
 import glob

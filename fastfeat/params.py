@@ -65,9 +65,9 @@ class Parameters:
     # ground; on the six CAD models F1 changed by -0.002..+0.013 (casting's thin parts gain)
     scatter_neighbors: int = _p(32, "neighbourhood size (besides the point) of the scatter test")
     scatter_threshold: float = _p(0.3, "a point whose sphericity a/c about the mean of its scatter_neighbors "
-                                       "nearest neighbours exceeds this is volumetric scatter (vegetation), not "
-                                       "a surface: feature_type 2 where it passes Th, never is_feature, and left "
-                                       "out of the noise estimate; 1 = off", "Sec. 5 (future work)")
+                                       "nearest neighbours exceeds this, or a strict majority of it and its "
+                                       "filter_neighbors do, is volumetric scatter (vegetation), not a surface: "
+                                       "feature_type 2, never is_feature, left out of the noise estimate; 1 = off", "Sec. 5 (future work)")
     replace_zeros: bool = _p(True, "replace h = 0 by -max(h) before filtering", "Sec. 3")
     # alpha 0.5 beat 1.0 by 0.003-0.01 F1 on every model (benchmarks/tune_defaults.py)
     filter_alpha: float = _p(0.5, "bilateral blend alpha between h (0) and its weighted mean (1)", "Sec. 3, h'_j")

@@ -241,12 +241,11 @@ def classify(filtered, threshold, scatter):
     """``(is_feature, feature_type)`` from the filtered distances.
 
     feature_type is 0 (surface: filtered h above Th), 1 (edge: the feature
-    points) or 2 (volumetric scatter whose filtered h passes Th; not a feature).
+    points) or 2 (volumetric scatter, whatever its h: never a feature).
     """
-    below = filtered <= threshold
-    is_feature = below & ~scatter
-    feature_type = below.astype(np.uint8)
-    feature_type[below & scatter] = FEATURE_TYPES["scatter"]
+    is_feature = (filtered <= threshold) & ~scatter
+    feature_type = is_feature.astype(np.uint8)
+    feature_type[scatter] = FEATURE_TYPES["scatter"]
     return is_feature, feature_type
 
 

@@ -55,9 +55,9 @@ class FeatureResult:
     is_feature : (N,) bool
         ``filtered <= threshold`` and not volumetric scatter.
     feature_type : (N,) uint8
-        0 surface (``filtered > threshold``), 1 edge (``is_feature``), 2
-        volumetric scatter (vegetation-like: passes the threshold, but its
-        neighbourhood is not a surface; see ``Parameters.scatter_threshold``).
+        1 edge (``is_feature``), 2 volumetric scatter (vegetation-like: the
+        neighbourhood is not a surface, whatever h says; see
+        ``Parameters.scatter_threshold``), 0 the rest (surface).
     k_stop : (N,) int32
         Stopping neighbourhood size.
     normal : (N, 3) float64

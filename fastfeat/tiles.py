@@ -641,7 +641,7 @@ class TiledRun:
     ----------
     points, features, scatter : int
         Points in the source, points flagged, and volumetric scatter points
-        that passed the threshold (feature_type 2, not flagged).
+        (feature_type 2, never flagged).
     spacing, max_distance, threshold, noise_sigma : float
         The global quantities, as in :class:`fastfeat.FeatureResult`.
     tiles : int

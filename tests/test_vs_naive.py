@@ -63,7 +63,7 @@ def test_feature_type_matches_naive(name, case):
     votes = flag.astype(int) + flag[idx].sum(axis=1)
     scatter = flag | (2 * votes > p.filter_neighbors + 1)  # the point or a strict majority with its neighbours
     below = res.filtered <= res.threshold
-    expected = np.where(below, np.where(scatter, 2, 1), 0)
+    expected = np.where(scatter, 2, np.where(below, 1, 0))
     np.testing.assert_array_equal(res.feature_type, expected)
     np.testing.assert_array_equal(res.is_feature, res.feature_type == 1)
     assert res.feature_type.dtype == np.uint8
