@@ -245,3 +245,36 @@ def ratio_at_most(m00, m01, m02, m11, m12, m22, threshold, kind, offset=0.0):
     if kind == 0:
         return 3.0 * det * (2.0 + threshold) <= (threshold * tr + 2.0 * offset) * m2 * (1.0 - 1e-9)
     return 3.0 * det <= (threshold * tr + offset) * m2 * (1.0 - 1e-9)
+
+
+@njit(cache=True)
+def approx_normal3(m00, m01, m02, m11, m12, m22):
+    """A unit vector close to the smallest eigenvector of a positive semi-definite matrix.
+
+    The largest cross product of two rows (a column of the adjugate, dominated
+    by the smallest eigenvector when ``a << b``); no eigenvalue is solved for.
+    Any unit vector ``v`` gives the rigorous bound ``a <= v^T M v`` that
+    :func:`rayleigh_at_most` uses, so a poor ``v`` costs time, never
+    correctness.
+    """
+    scale = max(m00, m11, m22)  # the largest |entry| of a PSD matrix is on its diagonal
+    if not (scale > 0.0) or not math.isfinite(scale):
+        return 0.0, 0.0, 1.0
+    inv = 1.0 / scale
+    return _nullvec(m00 * inv, m01 * inv, m02 * inv, m11 * inv, m12 * inv, m22 * inv)
+
+
+@njit(cache=True)
+def rayleigh_at_most(q, tr, threshold, kind, offset=0.0):
+    """Proof from a Rayleigh quotient that the flatness ratio is at most ``threshold``.
+
+    ``q = v^T M v`` for a unit vector v bounds the smallest eigenvalue, ``a <=
+    q``, and then ``c >= (tr - q) / 2``; so ``(a - o)/c <= 2 (q - o) / (tr -
+    q)`` (kind 0) and ``(a - o)/(a+b+c) <= (q - o) / tr`` (kind 1).  Costs a
+    few flops where :func:`ratio_at_most` needs the determinant; with v the
+    previous neighbourhood's normal it settles nearly every step on a
+    surface.  A relative margin of 1e-9 covers rounding.
+    """
+    if kind == 0:
+        return q * (2.0 + threshold) <= (threshold * tr + 2.0 * offset) * (1.0 - 1e-9)
+    return q <= (threshold * tr + offset) * (1.0 - 1e-9)

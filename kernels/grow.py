@@ -3,14 +3,17 @@
 For every query point the 3x3 moment sums of its sorted neighbours are
 accumulated one neighbour at a time (a rank-one add each).  At every tested
 size k the flatness ratio is compared with the threshold; the first k where it
-is exceeded stops the growth.  Most tests are settled by
-:func:`ratio_at_most` from the matrix invariants alone; the closed-form
-eigenvalues are computed only when that bound cannot decide.
+is exceeded stops the growth.  Most tests are settled by a Rayleigh
+quotient with a normal estimate kept from an earlier size
+(:func:`rayleigh_at_most`, a few flops), the rest by the matrix invariants
+(:func:`ratio_at_most`); the closed-form eigenvalues are computed only when
+neither bound can decide.
 """
 import numpy as np
 from numba import njit, prange
 
-from .eig3 import eigvalsh3, ratio_at_most, ratio_from_eigvals, smallest_eigvec3
+from .eig3 import (approx_normal3, eigvalsh3, ratio_at_most, ratio_from_eigvals, rayleigh_at_most,
+                   smallest_eigvec3)
 
 
 @njit(cache=True)
@@ -86,6 +89,9 @@ def grow(pts, query, nbr, d2, count, k_min, k_max, k_step, threshold, kind,
         k_prev = 0
         stop = kmax
         fired = False
+        # normal estimate v as the products (vx^2, vy^2, vz^2, 2vxvy, 2vxvz, 2vyvz) of v^T M v
+        need_v = True
+        w00 = w11 = w22 = w01 = w02 = w12 = 0.0
         for j in range(kmax):
             c = nbr[r, j]
             dx = np.float64(pts[c, 0]) - px
@@ -110,6 +116,15 @@ def grow(pts, query, nbr, d2, count, k_min, k_max, k_step, threshold, kind,
             if noise_var > 0.0:
                 off = k * noise_var * (1.0 + noise_z * np.sqrt(2.0 / k))
             if deriv_weight == 0.0:
+                if need_v:
+                    vx, vy, vz = approx_normal3(m00, m01, m02, m11, m12, m22)
+                    w00, w11, w22 = vx * vx, vy * vy, vz * vz
+                    w01, w02, w12 = 2.0 * vx * vy, 2.0 * vx * vz, 2.0 * vy * vz
+                    need_v = False
+                qv = w00 * m00 + w11 * m11 + w22 * m22 + w01 * m01 + w02 * m02 + w12 * m12
+                if rayleigh_at_most(qv, m00 + m11 + m22, threshold, kind, off):
+                    continue
+                need_v = True  # the normal has turned: estimate it afresh at the next test
                 if ratio_at_most(m00, m01, m02, m11, m12, m22, threshold, kind, off):
                     continue
                 a, b, cc = eigvalsh3(m00, m01, m02, m11, m12, m22)

@@ -3,7 +3,8 @@ import numpy as np
 import pytest
 from hypothesis import given, strategies as st
 
-from fastfeat.kernels.eig3 import eigvalsh3, ratio_at_most, ratio_from_eigvals, smallest_eigvec3
+from fastfeat.kernels.eig3 import (approx_normal3, eigvalsh3, ratio_at_most, ratio_from_eigvals, rayleigh_at_most,
+                                   smallest_eigvec3)
 
 
 def _rotation(q):
@@ -87,3 +88,25 @@ def test_invariant_bound_never_contradicts_solve(q, r1, r2, t, kind, exp):
     e = _entries(m)
     if ratio_at_most(*e, t, kind):
         assert ratio_from_eigvals(*eigvalsh3(*e), kind) <= t
+
+
+@given(quat, quat, st.floats(0, 1), st.floats(0, 1), st.floats(0.01, 0.5), st.integers(0, 1), st.integers(-6, 6),
+       st.floats(0, 0.2))
+def test_rayleigh_bound_never_contradicts_solve(q, qv, r1, r2, t, kind, exp, off):
+    r = _rotation(q)
+    m = r @ np.diag([r1 * r2, r2, 1.0]) @ r.T * 10.0 ** exp
+    e = _entries(m)
+    o = off * 10.0 ** exp
+    for v in (np.array(approx_normal3(*e)), _rotation(qv)[:, 0]):  # the estimate, and any unit vector
+        if rayleigh_at_most(v @ m @ v, np.trace(m), t, kind, o):
+            assert ratio_from_eigvals(*np.linalg.eigvalsh(m), kind, o) <= t * (1 + 1e-12)
+
+
+@given(quat, st.floats(0, 1e-3), st.floats(0.1, 1), st.integers(-6, 6))
+def test_approx_normal_is_close_to_the_smallest_eigenvector_when_flat(q, r1, r2, exp):
+    r = _rotation(q)
+    m = r @ np.diag([r1, r2, 1.0]) @ r.T * 10.0 ** exp
+    v = np.array(approx_normal3(*_entries(m)))
+    assert abs(np.linalg.norm(v) - 1) < 1e-12
+    if r1 < 1e-4 * r2:
+        assert abs(v @ r[:, 0]) > 0.999
