@@ -81,7 +81,7 @@ class NeighborSearch:
         d2 = np.empty((m, width), dtype=np.float64)
         count = np.empty(m, dtype=np.int64)
         ok = np.empty(m, dtype=np.bool_)
-        grid_rows(self.points, self.order.grid, cell_codes, cell_start, level, self.order.lo, self.order.step,
+        grid_rows(self.points, cell_codes, cell_start, level, self.order.lo, self.order.step,
                   np.ascontiguousarray(query, dtype=np.int64), width, idx, d2, count, ok)
         bad = np.flatnonzero(~ok)
         if bad.size:

@@ -17,8 +17,6 @@ class MortonOrder:
     ----------
     perm : (N,) int32 (int64 beyond 2**31 points)
         ``points[perm]`` is Morton-sorted.  Only locality depends on it, never a result.
-    grid : (N, 3) int32
-        Sorted points' cells on the finest (2**21 per axis) grid.
     codes : (N,) uint64
         Their Morton codes, ascending.
     lo : (3,) float64
@@ -28,7 +26,6 @@ class MortonOrder:
     """
 
     perm: np.ndarray
-    grid: np.ndarray
     codes: np.ndarray
     lo: np.ndarray
     step: float
@@ -53,7 +50,8 @@ def morton_sort(points: np.ndarray) -> MortonOrder:
     perm, codes = radix_argsort(morton_codes(grid), 4 * numba.get_num_threads())
     if perm.size < 2 ** 31:
         perm = perm.astype(np.int32)  # half the memory; indexing works the same
-    return MortonOrder(perm, grid[perm], codes, lo, step)
+    del grid
+    return MortonOrder(perm, codes, lo, step)
 
 
 def morton_order(points: np.ndarray) -> np.ndarray:

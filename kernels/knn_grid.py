@@ -11,7 +11,7 @@ where that is not proven are flagged for the kd-tree.
 import numpy as np
 from numba import njit, prange
 
-from .order import _spread21
+from .order import _spread21, fine_cell
 from .rows import _key_less
 
 
@@ -104,7 +104,7 @@ def _sort_pairs(bd, bi, n, pts, stack):
 
 
 @njit(parallel=True, cache=True)
-def grid_rows(pts, grid, cell_codes, cell_start, level, lo, fine, queries, width,
+def grid_rows(pts, cell_codes, cell_start, level, lo, fine, queries, width,
               out_idx, out_d2, out_count, out_ok):
     """Neighbour rows of ``queries`` (indices into ``pts``, best ascending).
 
@@ -120,15 +120,14 @@ def grid_rows(pts, grid, cell_codes, cell_start, level, lo, fine, queries, width
     Parameters
     ----------
     pts : (N, 3) float64, Morton-sorted.
-    grid : (N, 3) int32
-        Each point's cell on the finest (2**21) Morton grid.
     cell_codes, cell_start : arrays
         Sorted Morton codes of the occupied cells at ``level`` and the start
         of each cell's run in ``pts`` (``cell_start[-1] == N``).
     level : int
         Cells are ``2**(21 - level)`` fine steps wide.
     lo : (3,) float64, fine : float
-        Grid origin and fine step.
+        Grid origin and fine step; a point's fine cell is computed exactly as
+        :func:`kernels.order.grid_coords` did for the sort (no N x 3 table kept).
     queries : (m,) int64
         Query indices.
     width : int
@@ -138,6 +137,7 @@ def grid_rows(pts, grid, cell_codes, cell_start, level, lo, fine, queries, width
         where the block did not prove the row exact.
     """
     m = queries.shape[0]
+    inv_fine = 1.0 / fine
     shift = 21 - level
     ncell = 1 << level
     cw = fine * (1 << shift)
@@ -168,9 +168,9 @@ def grid_rows(pts, grid, cell_codes, cell_start, level, lo, fine, queries, width
             px = pts[q, 0]
             py = pts[q, 1]
             pz = pts[q, 2]
-            cx = grid[q, 0] >> shift
-            cy = grid[q, 1] >> shift
-            cz = grid[q, 2] >> shift
+            cx = fine_cell(px, lo[0], inv_fine) >> shift
+            cy = fine_cell(py, lo[1], inv_fine) >> shift
+            cz = fine_cell(pz, lo[2], inv_fine) >> shift
             if cx != pcx or cy != pcy or cz != pcz:
                 # runs of the 3x3x3 block around the query's cell
                 nr = 0

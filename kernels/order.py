@@ -15,21 +15,25 @@ def _spread21(v):
     return v
 
 
+@njit(cache=True)
+def fine_cell(x, lo, inv):
+    """Cell of coordinate ``x`` on the 2**21 grid from ``lo`` with step ``1 / inv`` (clamped)."""
+    g = int((x - lo) * inv)
+    if g < 0:
+        return 0
+    top = (1 << 21) - 1
+    return top if g > top else g
+
+
 @njit(parallel=True, cache=True)
 def grid_coords(points, lo, cell):
     """Integer cell of every point on a 2**21 grid starting at ``lo`` with step ``cell`` (clamped)."""
     n = points.shape[0]
     out = np.empty((n, 3), dtype=np.int32)  # 21 bits fit; half the memory of int64
     inv = 1.0 / cell
-    top = (1 << 21) - 1
     for i in prange(n):
         for d in range(3):
-            g = int((np.float64(points[i, d]) - lo[d]) * inv)
-            if g < 0:
-                g = 0
-            elif g > top:
-                g = top
-            out[i, d] = g
+            out[i, d] = fine_cell(np.float64(points[i, d]), lo[d], inv)
     return out
 
 
