@@ -21,13 +21,13 @@ from fastfeat.knn import sorted_search, table_rows
 from fastfeat.params import Parameters
 from fastfeat.spatial import coordinate_sample
 from fastfeat.result import DistanceField, FeatureResult
+from fastfeat.rowstore import CompactRows
 from fastfeat.threads import using_threads
 from fastfeat.validate import as_neighbor_table, as_points, as_values
 
 CHUNK = 32768  # query points per neighbour chunk: ~20 MB of rows at k_max = 64
 # above this many points the filter's rows (72 bytes a point) are made again per chunk instead of
 # kept from the growth (same rows, so the same result; costs one narrow kNN pass per filter pass)
-KEEP_FILTER_ROWS = 3_000_000
 _RATIO_KIND = {"a/c": 0, "a/(a+b+c)": 1}
 
 
@@ -45,15 +45,14 @@ class _Timer(dict):
 class _Grown:
     """Growth outputs in processing order plus what the filter needs."""
 
-    def __init__(self, n, n_filter, keep_rows=True, reach=False):
+    def __init__(self, n, n_filter, reach=False, filter_rows=True):
         self.radius = np.empty(n, np.float64)
         self.k_stop = np.empty(n, np.int32)
         self.fired = np.empty(n, np.bool_)
         self.normal = np.empty((n, 3), np.float64)
         self.eig = np.empty((n, 3), np.float64)
         self.nn_dist = np.empty(n, np.float64)
-        self.f_idx = np.empty((n, n_filter), np.int32) if keep_rows else None
-        self.f_cnt = np.empty(n, np.int64) if keep_rows else None
+        self.f_rows = CompactRows(n, n_filter) if filter_rows else None  # first n_filter of each row
         # squared distance of each row's last neighbour (inf if short): tiles prove rows exact with it
         self.reach2 = np.empty(n, np.float64) if reach else None
         self.plane = None  # plane distance estimate, when asked for
@@ -85,12 +84,12 @@ def _prepare(points, params, neighbors, nn_ptr):
     return spts, None, rows
 
 
-def _grow_all(spts, rows, params, timer, progress=None, noise_var=0.0, plane_tau=0.0, keep_rows=True,
-              reach=False):
+def _grow_all(spts, rows, params, timer, progress=None, noise_var=0.0, plane_tau=0.0, reach=False,
+              filter_rows=True):
     n = spts.shape[0]
     nf = params.filter_neighbors
     width = max(params.k_max, nf, 1, scatter_width(params))
-    g = _Grown(n, nf, keep_rows, reach)
+    g = _Grown(n, nf, reach, filter_rows)
     if params.distance_estimate == "plane":
         g.plane = np.empty(n, np.float64)
     for start in range(0, n, CHUNK):
@@ -105,9 +104,8 @@ def _grow_all(spts, rows, params, timer, progress=None, noise_var=0.0, plane_tau
                  g.radius[sl], g.k_stop[sl], g.fired[sl],
                  g.normal[sl], g.eig[sl])
             g.nn_dist[sl] = _nearest_distinct(d2)
-            if keep_rows:
-                g.f_idx[sl] = idx[:, :nf]
-                g.f_cnt[sl] = np.minimum(cnt, nf)
+            if filter_rows:
+                g.f_rows.put(start, idx, cnt)
             if reach:
                 g.reach2[sl] = np.where(cnt >= width, d2[:, width - 1], np.inf)
             if g.plane is not None:
@@ -424,7 +422,8 @@ def distance_field(points, *, neighbors=None, nn_ptr=None, params: Parameters | 
     with using_threads(threads):
         spts, perm, rows = _prepare(points, params, neighbors, nn_ptr)
         noise_var, _, tau = _sample_estimates(spts, rows, params)
-        g = _grow_all(spts, rows, _effective(params, noise_var), _Timer(), progress, noise_var, tau)
+        g = _grow_all(spts, rows, _effective(params, noise_var), _Timer(), progress, noise_var, tau,
+                      filter_rows=False)
     h = _raw_distance(g, params)
     spacing = _mean_spacing(g.nn_dist)
     _check_extent(spacing)
@@ -592,8 +591,8 @@ def detect(points, *, neighbors=None, nn_ptr=None, params: Parameters | None = N
             spts, perm, rows = _prepare(points, params, neighbors, nn_ptr)
         with timer.stage("noise"):
             noise_var, noise_sigma, tau = _sample_estimates(spts, rows, params)
-        keep_rows = spts.shape[0] <= KEEP_FILTER_ROWS or neighbors is not None
-        g = _grow_all(spts, rows, _effective(params, noise_var), timer, progress, noise_var, tau, keep_rows)
+        g = _grow_all(spts, rows, _effective(params, noise_var), timer, progress, noise_var, tau)
+        rows = None  # the search (Morton codes, cell tables) is not needed past the growth
         with timer.stage("filter"):
             h = _raw_distance(g, params)
             spacing = _mean_spacing(g.nn_dist)
@@ -603,10 +602,10 @@ def detect(points, *, neighbors=None, nn_ptr=None, params: Parameters | None = N
             vals = h.copy()
             if params.replace_zeros:
                 vals[h == 0.0] = -max_h
-            f_rows = (g.f_idx, g.f_cnt) if keep_rows else (rows, params.filter_neighbors)
-            filtered, g.scatter = filter_stage(spts, vals, f_rows, params, spacing, g.scatter, progress)
+            filtered, g.scatter = filter_stage(spts, vals, (g.f_rows, params.filter_neighbors), params, spacing,
+                                               g.scatter, progress)
             del vals
-            g.f_idx = g.f_cnt = None
+            g.f_rows = spts = None  # free before the outputs are un-permuted
         with timer.stage("extract"):
             th = resolve_threshold(params, spacing, max_h)
             th += _ROBUST_TH_SIGMAS * np.sqrt(noise_var)

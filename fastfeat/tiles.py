@@ -361,10 +361,8 @@ def noise_pass(tile, points, params, g: Globals, threads=None):
 def _closure(g, core, iterations):
     need = core.copy()
     for _ in range(iterations):
-        rows = np.flatnonzero(need)
-        nb = g.f_idx[rows]
-        nb = nb[np.arange(g.f_idx.shape[1])[None, :] < g.f_cnt[rows][:, None]]
-        need[nb] = True
+        idx, cnt = g.f_rows.rows(np.flatnonzero(need))
+        need[idx[np.arange(idx.shape[1])[None, :] < cnt[:, None]]] = True
     return need
 
 

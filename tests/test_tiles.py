@@ -229,11 +229,3 @@ def test_cli_tiles_under_a_budget_and_writes_the_same_fields(tmp_path):
     bad = subprocess.run(cmd[:7] + ["--memory-limit", "lots", "--overwrite"], capture_output=True, text=True)
     assert bad.returncode == 2 and "memory_limit" in bad.stderr
 
-
-def test_filter_rows_made_again_per_chunk_give_the_same_result(monkeypatch):
-    import fastfeat.pipeline as pl
-
-    pts = _noisy_with_outliers(70_000, 10)
-    ref = fastfeat.detect(pts, filter_iterations=2)
-    monkeypatch.setattr(pl, "KEEP_FILTER_ROWS", 0)  # the large-cloud path: no N x 16 table kept
-    assert_same(ref, fastfeat.detect(pts, filter_iterations=2))

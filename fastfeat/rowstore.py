@@ -1,0 +1,102 @@
+"""Every point's filter rows, kept compactly between the growth and the filter.
+
+In Morton order a neighbour's index is almost always within 32767 of its
+point's own (measured: 99.2% of the 16-neighbour entries on a 10M-point cloud),
+so a row is stored as int16 offsets, and the few entries that do not fit are
+kept apart as (flat position, index) pairs: about 34 bytes per point instead
+of 72 for int32 indices and int64 counts, and no second neighbour search.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+_FAR = 32767
+
+
+class CompactRows:
+    """Neighbour rows of points ``0..n-1``, ``width`` wide, filled chunk by chunk.
+
+    Parameters
+    ----------
+    n : int
+        Number of points (rows).
+    width : int
+        Neighbours kept per row.
+
+    Notes
+    -----
+    Fill with :meth:`put` in ascending, non-overlapping chunks; read with
+    :meth:`rows` (any rows) or by calling the object like a row function,
+    ``rows_fn(q, width) -> (idx, None, count)`` for an ascending contiguous
+    ``q`` (the form :func:`fastfeat.pipeline._run_filter` takes).
+    """
+
+    def __init__(self, n: int, width: int):
+        self.n = n
+        self.width = width
+        self.delta = np.zeros((n, width), np.int16)
+        self.count = np.zeros(n, np.uint8 if width < 256 else np.int32)
+        self._keys = []
+        self._vals = []
+        self._far = None
+        self._dtype = np.int32 if n < 2 ** 31 else np.int64
+
+    def put(self, start: int, idx: np.ndarray, count: np.ndarray) -> None:
+        """Store rows ``start .. start + len(idx) - 1`` (``idx`` at least ``width`` wide)."""
+        m, w = idx.shape[0], self.width
+        rows = idx[:, :w]
+        own = np.arange(start, start + m, dtype=np.int64)[:, None]
+        d = rows - own
+        used = np.arange(w)[None, :] < np.minimum(count, w)[:, None]
+        far = used & (np.abs(d) > _FAR)
+        d[~used | far] = 0
+        self.delta[start:start + m] = d
+        self.count[start:start + m] = np.minimum(count, w)
+        if far.any():
+            pos = np.flatnonzero(far)  # row-major, so keys stay ascending across chunks
+            self._keys.append(start * w + pos)
+            self._vals.append(rows.reshape(-1)[pos].astype(np.int64))
+            self._far = None
+
+    def _far_entries(self):
+        if self._far is None:
+            keys = np.concatenate(self._keys) if self._keys else np.zeros(0, np.int64)
+            vals = np.concatenate(self._vals) if self._vals else np.zeros(0, np.int64)
+            self._keys, self._vals = [keys], [vals]
+            self._far = (keys, vals)
+        return self._far
+
+    def rows(self, which: np.ndarray):
+        """``(idx (m, width), count int64 (m,))`` of the rows ``which`` (distinct, any order)."""
+        which = np.asarray(which, dtype=np.int64)
+        w = self.width
+        idx = self.delta[which].astype(np.int64) + which[:, None]
+        keys, vals = self._far_entries()
+        if keys.size:
+            key_rows = keys // w
+            sel = np.flatnonzero(np.isin(key_rows, which))
+            if sel.size:
+                where = np.searchsorted(np.sort(which), key_rows[sel])
+                order = np.argsort(which, kind="stable")
+                idx[order[where], keys[sel] % w] = vals[sel]
+        return idx.astype(self._dtype), self.count[which].astype(np.int64)
+
+    def __call__(self, q: np.ndarray, width: int):
+        if width != self.width:
+            raise ValueError(f"rows kept {self.width} wide, asked for {width}")
+        s, e = int(q[0]), int(q[-1]) + 1
+        if e - s != q.size:
+            raise ValueError("q must be an ascending contiguous range")
+        w = self.width
+        idx = self.delta[s:e].astype(self._dtype)
+        idx += q[:, None].astype(self._dtype)
+        keys, vals = self._far_entries()
+        lo, hi = np.searchsorted(keys, [s * w, e * w])
+        if hi > lo:
+            idx.reshape(-1)[keys[lo:hi] - s * w] = vals[lo:hi]
+        return idx, None, self.count[s:e].astype(np.int64)
+
+    @property
+    def nbytes(self) -> int:
+        keys, vals = self._far_entries()
+        return self.delta.nbytes + self.count.nbytes + keys.nbytes + vals.nbytes
