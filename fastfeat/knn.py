@@ -1,6 +1,8 @@
 """k-nearest-neighbour rows: pykdtree candidates made exact and order-independent."""
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 from pykdtree.kdtree import KDTree
 
@@ -45,6 +47,16 @@ class NeighborSearch:
             self._tree = KDTree(self.points, leafsize=self.leafsize)
         return self._tree
 
+    def keep_only(self, widths) -> None:
+        """Build the cell tables for row widths ``widths`` and drop the Morton codes
+        (8 bytes per point); rows of any other width then come from the kd-tree."""
+        if self.order is None:
+            return
+        for w in widths:
+            if w + 1 <= self.n:
+                self._cell_index(w)
+        self.order = dataclasses.replace(self.order, codes=None)
+
     def _cell_index(self, width):
         if width not in self._cells:
             codes = self.order.codes
@@ -74,7 +86,8 @@ class NeighborSearch:
         Returns ``(idx int32 (m, width), d2 float64 (m, width), count int64 (m,))``.
         """
         m = query.shape[0]
-        if self.order is None or m == 0 or width + 1 > self.n:
+        if (self.order is None or m == 0 or width + 1 > self.n
+                or (self.order.codes is None and width not in self._cells)):
             return self._tree_rows(query, width)
         level, cell_codes, cell_start = self._cell_index(width)
         idx = np.empty((m, width), dtype=np.int32)

@@ -13,6 +13,7 @@ from contextlib import contextmanager
 
 import numpy as np
 
+from fastfeat.exactsum import ExactSum
 from fastfeat.kernels.bilateral import bilateral
 from fastfeat.kernels.grow import grow
 from fastfeat.kernels.plane import plane_distance
@@ -51,7 +52,9 @@ class _Grown:
         self.fired = np.empty(n, np.bool_)
         self.normal = np.empty((n, 3), np.float64)
         self.eig = np.empty((n, 3), np.float64)
-        self.nn_dist = np.empty(n, np.float64)
+        # per-point nearest distances only where tiles must pick their core's; the mean needs none
+        self.nn_dist = np.empty(n, np.float64) if reach else None
+        self.nn_sum = ExactSum()
         self.f_rows = CompactRows(n, n_filter) if filter_rows else None  # first n_filter of each row
         # squared distance of each row's last neighbour (inf if short): tiles prove rows exact with it
         self.reach2 = np.empty(n, np.float64) if reach else None
@@ -65,6 +68,7 @@ def _prepare(points, params, neighbors, nn_ptr):
     n = pts.shape[0]
     if neighbors is None:
         spts, perm, search = sorted_search(pts)
+        search.keep_only({noise_width(params), grow_width(params)})
         return spts, perm, search.rows
     cand = as_neighbor_table(neighbors, n, nn_ptr)
     spts = np.ascontiguousarray(pts, dtype=np.float64)
@@ -88,7 +92,7 @@ def _grow_all(spts, rows, params, timer, progress=None, noise_var=0.0, plane_tau
               filter_rows=True):
     n = spts.shape[0]
     nf = params.filter_neighbors
-    width = max(params.k_max, nf, 1, scatter_width(params))
+    width = grow_width(params)
     g = _Grown(n, nf, reach, filter_rows)
     if params.distance_estimate == "plane":
         g.plane = np.empty(n, np.float64)
@@ -103,7 +107,10 @@ def _grow_all(spts, rows, params, timer, progress=None, noise_var=0.0, plane_tau
                  float(params.derivative_weight), noise_var, float(params.noise_z),
                  g.radius[sl], g.k_stop[sl], g.fired[sl],
                  g.normal[sl], g.eig[sl])
-            g.nn_dist[sl] = _nearest_distinct(d2)
+            nn = _nearest_distinct(d2)
+            g.nn_sum.add(nn)
+            if g.nn_dist is not None:
+                g.nn_dist[sl] = nn
             if filter_rows:
                 g.f_rows.put(start, idx, cnt)
             if reach:
@@ -114,6 +121,16 @@ def _grow_all(spts, rows, params, timer, progress=None, noise_var=0.0, plane_tau
         if progress is not None:
             progress("grow", start + q.size, n)
     return g
+
+
+def grow_width(params):
+    """Neighbours per row of the growth pass (the filter and scatter rows are their prefixes)."""
+    return max(params.k_max, params.filter_neighbors, 1, scatter_width(params))
+
+
+def noise_width(params):
+    """Neighbours per row of the noise sample."""
+    return max(min(NOISE_K, params.k_max), scatter_width(params))
 
 
 def _nearest_distinct(d2):
@@ -187,7 +204,7 @@ def _noise_variance(spts, rows, params):
     """
     q = noise_sample(spts)
     k = min(NOISE_K, params.k_max)
-    idx, d2, cnt = rows(q, max(k, scatter_width(params)))
+    idx, d2, cnt = rows(q, noise_width(params))
     values = noise_values(spts, q, idx, d2, cnt, k)
     scatter = scatter_mask(spts, q, idx, d2, cnt, params)
     return noise_statistic(values, scatter), _mean_spacing(_nearest_distinct(d2[:, :k]))
@@ -425,7 +442,7 @@ def distance_field(points, *, neighbors=None, nn_ptr=None, params: Parameters | 
         g = _grow_all(spts, rows, _effective(params, noise_var), _Timer(), progress, noise_var, tau,
                       filter_rows=False)
     h = _raw_distance(g, params)
-    spacing = _mean_spacing(g.nn_dist)
+    spacing = g.nn_sum.value() / h.size if h.size else 0.0
     _check_extent(spacing)
     h, radius, k_stop, fired, normal, eig = _unpermute(perm, h, g.radius, g.k_stop, g.fired, g.normal, g.eig)
     if keep is not None:
@@ -595,11 +612,12 @@ def detect(points, *, neighbors=None, nn_ptr=None, params: Parameters | None = N
         rows = None  # the search (Morton codes, cell tables) is not needed past the growth
         with timer.stage("filter"):
             h = _raw_distance(g, params)
-            spacing = _mean_spacing(g.nn_dist)
+            spacing = g.nn_sum.value() / h.size if h.size else 0.0
             _check_extent(spacing)
             max_h = float(g.radius.max()) if g.radius.size else 0.0
-            g.radius = g.nn_dist = g.fired = g.reach2 = g.plane = None  # reduced already: free before the filter
-            vals = h.copy()
+            vals = g.radius  # reduced already: its memory takes the filter's input
+            vals[:] = h
+            g.radius = g.fired = g.reach2 = g.plane = None
             if params.replace_zeros:
                 vals[h == 0.0] = -max_h
             filtered, g.scatter = filter_stage(spts, vals, (g.f_rows, params.filter_neighbors), params, spacing,

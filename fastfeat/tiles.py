@@ -41,7 +41,7 @@ from fastfeat.params import Parameters
 from fastfeat.pipeline import (NOISE_K, _ROBUST_TH_SIGMAS, sample_globals, _effective, _grow_all,
                                _mean_spacing, _nearest_distinct, _raw_distance, _Timer, filter_hops, filter_stage,
                                classify, noise_sample, noise_statistic, noise_values, resolve_threshold,
-                               scatter_mask, scatter_width)
+                               noise_width, scatter_mask, scatter_width)
 from fastfeat.result import FeatureResult
 from fastfeat.sources import ArraySource, open_source
 from fastfeat.spatial import coordinate_sample
@@ -347,7 +347,7 @@ def noise_pass(tile, points, params, g: Globals, threads=None):
         picked[noise_sample(spts, g.total)] = True
         q = np.flatnonzero(picked & core).astype(np.int64)
         k = min(NOISE_K, params.k_max)
-        w = max(k, scatter_width(params))
+        w = noise_width(params)
         idx, d2, cnt = search.rows(q, w)
         ext = _exterior(spts, s_gi, tile)[q]
         reach2 = np.where(cnt >= w, d2[:, w - 1], np.inf)
