@@ -7,6 +7,7 @@ import numpy as np
 from pykdtree.kdtree import KDTree
 
 from fastfeat.kernels.knn_grid import grid_rows
+from fastfeat.kernels.order import gather_points
 from fastfeat.kernels.rows import prepare_rows
 from fastfeat.spatial import MortonOrder, morton_sort
 from fastfeat.threads import using_threads
@@ -130,7 +131,7 @@ class NeighborSearch:
 def sorted_search(pts: np.ndarray):
     """Morton-sort a validated cloud: ``(float64 sorted copy, permutation, NeighborSearch)``."""
     order = morton_sort(pts)
-    spts = np.ascontiguousarray(pts[order.perm], dtype=np.float64)
+    spts = gather_points(pts, order.perm)
     return spts, order.perm, NeighborSearch(spts, order)
 
 

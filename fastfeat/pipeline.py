@@ -16,6 +16,7 @@ import numpy as np
 from fastfeat.exactsum import ExactSum
 from fastfeat.kernels.bilateral import bilateral
 from fastfeat.kernels.grow import grow
+from fastfeat.kernels.order import scatter_back
 from fastfeat.kernels.plane import plane_distance
 from fastfeat.kernels.vote import majority
 from fastfeat.knn import sorted_search, table_rows
@@ -296,7 +297,10 @@ def _unpermute(perm, *arrays):
     out = []
     for a in arrays:
         b = np.empty_like(a)
-        b[perm] = a
+        if a.dtype == np.float64:  # the large outputs: in parallel
+            scatter_back(a, perm, b)
+        else:
+            b[perm] = a
         out.append(b)
     return tuple(out)
 

@@ -116,3 +116,24 @@ def radix_argsort(codes, blocks):
         keys, keys2 = keys2, keys
         perm, perm2 = perm2, perm
     return perm, keys
+
+
+@njit(parallel=True, cache=True)
+def gather_points(points, perm):
+    """``points[perm]`` as a float64 (m, 3) array, in parallel (random reads: latency-bound,
+    so two threads keep twice the misses in flight)."""
+    m = perm.shape[0]
+    out = np.empty((m, 3), dtype=np.float64)
+    for i in prange(m):
+        j = perm[i]
+        out[i, 0] = points[j, 0]
+        out[i, 1] = points[j, 1]
+        out[i, 2] = points[j, 2]
+    return out
+
+
+@njit(parallel=True, cache=True)
+def scatter_back(values, perm, out):
+    """``out[perm] = values`` in parallel (``perm`` a permutation, rows of any width)."""
+    for i in prange(perm.shape[0]):
+        out[perm[i]] = values[i]
