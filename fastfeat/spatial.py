@@ -45,7 +45,9 @@ def morton_sort(points: np.ndarray) -> MortonOrder:
     """
     lo = points.min(axis=0).astype(np.float64)
     extent = float((points.max(axis=0).astype(np.float64) - lo).max())
-    step = extent / ((1 << 21) - 1) if extent > 0 else 1.0
+    step = extent / ((1 << 21) - 1)
+    if not step > 0.0:  # all points equal, or a subnormal extent that underflows
+        step = 1.0
     grid = grid_coords(points, lo, step)
     perm, codes = radix_argsort(morton_codes(grid), 4 * numba.get_num_threads())
     if perm.size < 2 ** 31:

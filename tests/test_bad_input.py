@@ -102,6 +102,13 @@ def test_span_that_would_overflow_is_refused():
     assert np.isfinite(fastfeat.detect(pts, k_min=3, k_max=8).eigenvalues).all()
 
 
+def test_subnormal_extent_does_not_divide_by_zero():
+    pts = np.zeros((4, 3))
+    pts[0, 0] = 5e-324  # the grid step underflows to 0
+    with pytest.raises(ValueError, match="all points coincide"):
+        fastfeat.detect(pts, k_min=3, k_max=3, filter_neighbors=4)
+
+
 def test_nonfinite_drop_keeps_indices(cube_sample):
     p = cube_sample.points[:3000].copy()
     ref = fastfeat.detect(np.delete(p, [3, 100], axis=0))
