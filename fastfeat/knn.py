@@ -131,7 +131,8 @@ class NeighborSearch:
 def sorted_search(pts: np.ndarray):
     """Morton-sort a validated cloud: ``(float64 sorted copy, permutation, NeighborSearch)``."""
     order = morton_sort(pts)
-    spts = gather_points(pts, order.perm)
+    spts = np.empty((pts.shape[0], 3), np.float64)
+    gather_points(pts, order.perm, spts)
     return spts, order.perm, NeighborSearch(spts, order)
 
 

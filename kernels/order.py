@@ -119,17 +119,17 @@ def radix_argsort(codes, blocks):
 
 
 @njit(parallel=True, cache=True)
-def gather_points(points, perm):
-    """``points[perm]`` as a float64 (m, 3) array, in parallel (random reads: latency-bound,
-    so two threads keep twice the misses in flight)."""
+def gather_points(points, perm, out):
+    """``out[:] = points[perm]`` (``out`` float64 (m, 3)), in parallel: random reads are
+    latency-bound, so two threads keep twice the misses in flight.  ``out`` comes from
+    numpy, whose large allocations ask the kernel for huge pages (fewer TLB misses in
+    every later pass over the sorted points)."""
     m = perm.shape[0]
-    out = np.empty((m, 3), dtype=np.float64)
     for i in prange(m):
         j = perm[i]
         out[i, 0] = points[j, 0]
         out[i, 1] = points[j, 1]
         out[i, 2] = points[j, 2]
-    return out
 
 
 @njit(parallel=True, cache=True)
