@@ -32,10 +32,10 @@ class Parameters:
     mean nearest-neighbour spacings (the paper's spatial sigma) unless stated.
     """
 
-    method: str = _p("paper", "detector: 'paper' is Sec. 3 of the paper exactly; 'robust' estimates the noise and, "
-                              "from 0.05 spacings of it, centres the covariance on the mean, subtracts what noise "
-                              "explains from a before the ratio test, and raises Th by 2 noise sigmas", "Sec. 5 (future work)",
-                     choices=METHODS)
+    method: str = _p("robust", "detector: 'paper' is Sec. 3 of the paper exactly; 'robust' estimates the noise and, "
+                              "from 0.15 spacings of it (read at 12 neighbours), centres the covariance on the mean, "
+                              "subtracts what noise explains from a before the ratio test, and raises Th by 2 noise "
+                              "sigmas", "Sec. 5 (future work)", choices=METHODS)
     # k_min 4..10 score the same on clean Poisson-disk samples (F1 0.94 fandisk, 0.97 cube);
     # 8 keeps the first neighbourhood large enough that sampling noise rarely fires it
     k_min: int = _p(8, "smallest neighbourhood size tested (neighbours, excluding the point); "

@@ -158,9 +158,14 @@ NOISE_SAMPLES = 32768  # expected number of points sampled for it
 
 
 _ROBUST_TH_SIGMAS = 2.0  # best thresholds rose ~2 noise sigmas per sigma of noise (fandisk, 0-0.6)
-# below this noise (in mean spacings) 'robust' is the paper's method: on clean data the paper
-# scored higher (fandisk 0.939 vs 0.904), from 0.1 spacings of noise on the robust test does
-_ROBUST_MIN_NOISE = 0.05
+# below this noise (in mean spacings) 'robust' is the paper's method: at 0.1 spacings the paper's
+# test still scored higher on all seven quality models, from 0.2 the noise-aware test does
+_ROBUST_MIN_NOISE = 0.15
+# whether there is noise at all is judged at 12 neighbours, where curvature adds ~nothing (clean
+# casting: 0.024 spacings at 12, 0.074 at 24); a/k there reads low by this factor in sigma
+# (0.84-0.89 on four models at 0.1-0.4 spacings of noise)
+NOISE_K_SMALL = 12
+_SMALL_BIAS = 0.87
 
 
 PLANE_TOL = 0.2  # 'plane' distance: off-plane tolerance in mean spacings ...
@@ -176,12 +181,15 @@ def _sample_estimates(spts, rows, params):
 
 
 def sample_globals(params, nv, sample_spacing):
-    """From the sample's noise variance and mean spacing: (variance to subtract, sigma, plane tau)."""
+    """From the sample's noise variances (at NOISE_K and NOISE_K_SMALL neighbours, see
+    :func:`noise_statistic`) and mean spacing: (variance to subtract, sigma, plane tau)."""
+    nv, nv_small = nv
     sigma = float(np.sqrt(nv))
     tau = max(PLANE_TOL * sample_spacing, PLANE_Z * sigma) if params.distance_estimate == "plane" else 0.0
     if params.method != "robust":
         return 0.0, 0.0, tau
-    return (nv if sigma >= _ROBUST_MIN_NOISE * sample_spacing else 0.0), sigma, tau
+    noisy = np.sqrt(nv_small) / _SMALL_BIAS >= _ROBUST_MIN_NOISE * sample_spacing
+    return (nv if noisy else 0.0), sigma, tau
 
 
 def _effective(params, noise_var):
@@ -195,7 +203,8 @@ def _effective(params, noise_var):
 def _noise_variance(spts, rows, params):
     """(noise variance per neighbour, mean spacing of the sample) from sampled points.
 
-    The variance is the median over the samples of a/k, k = 24, about the mean.
+    The variance is the median over the samples of a/k, k = 24, about the mean
+    (and, to judge whether there is noise at all, the same at k = 12).
 
     On a sampled surface a/k is the variance of the points along the normal
     (curvature adds little at this size); the median ignores the minority of
@@ -218,19 +227,26 @@ def noise_sample(points, total=None):
 
 
 def noise_values(spts, q, idx, d2, cnt, k):
-    """Per sampled point a/k at size ``k`` about the mean (clipped at 0)."""
-    return np.maximum(_eigenvalues_at(spts, q, idx, d2, cnt, k)[:, 0], 0.0) / k
+    """Per sampled point a/k about the mean at size ``k`` and at NOISE_K_SMALL (clipped at 0),
+    as an (m, 2) array."""
+    ks = min(NOISE_K_SMALL, k)
+    return np.column_stack([np.maximum(_eigenvalues_at(spts, q, idx, d2, cnt, kk)[:, 0], 0.0) / kk
+                            for kk in (k, ks)])
 
 
 def noise_statistic(values, scatter=None):
-    """Noise variance from the pooled per-sample values: their median (0 if none).
+    """Noise variances from the pooled per-sample values of :func:`noise_values`: the
+    median of each column, ``(at NOISE_K, at NOISE_K_SMALL)`` ((0, 0) if none).
 
     Samples flagged as volumetric scatter (``scatter``) are left out, unless
     every sample is: vegetation would otherwise pass for surface noise.
     """
     if scatter is not None and not scatter.all():
         values = values[~scatter]
-    return float(np.median(values)) if values.size else 0.0
+    if not values.shape[0]:
+        return 0.0, 0.0
+    med = np.median(values.reshape(values.shape[0], -1), axis=0)
+    return float(med[0]), float(med[-1])
 
 
 def scatter_width(params):

@@ -74,8 +74,10 @@ class FeatureResult:
         The absolute threshold Th applied to ``filtered`` (input units).
     noise_sigma : float
         Estimated noise standard deviation along the normal (input units;
-        method 'robust' only, else 0).  Below 0.05 mean spacings the robust
-        method runs the paper's test unchanged.
+        method 'robust' only, else 0; median a/k at 24 neighbours).  Where the
+        noise read at 12 neighbours (where curvature adds almost nothing) is
+        below 0.15 mean spacings, the robust method runs the paper's test
+        unchanged.
     timings : dict
         ``{stage: (wall seconds, cpu seconds)}``.
     """

@@ -773,7 +773,7 @@ def detect_tiled(source, *, output=None, memory_limit=None, tile_points: int | N
                 tick(t, res)
 
             rounds["noise"] = run_pass(executor, tileset, noise_pass, params, g, on_result=keep_noise)
-            nv = noise_statistic(np.concatenate(vals), np.concatenate(scat)) if vals else 0.0
+            nv = noise_statistic(np.concatenate(vals), np.concatenate(scat)) if vals else (0.0, 0.0)
             nn_all = np.concatenate(nn) if nn else np.zeros(0)
             g.noise_var, noise_sigma, g.plane_tau = sample_globals(params, nv, _mean_spacing(nn_all))
             since("noise", t0)

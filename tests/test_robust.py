@@ -31,9 +31,21 @@ def test_robust_survives_noise(fandisk_sample):
     v, f = datasets.load_mesh(__import__("conftest").shared_file("fandisk.off"))
     s = datasets.sample_mesh(v, f, 40000, seed=5, noise=0.4)
     truth = s.edge_distance <= 2 * s.spacing
-    paper = f1_score(fastfeat.detect(s.points).is_feature, truth)
+    paper = f1_score(fastfeat.detect(s.points, method="paper").is_feature, truth)
     robust = f1_score(fastfeat.detect(s.points, method="robust").is_feature, truth)
     assert robust >= 0.7 and robust >= paper + 0.3, (paper, robust)
     clean = f1_score(fastfeat.detect(fandisk_sample.points, method="robust").is_feature,
                      fandisk_sample.edge_distance <= 2 * fandisk_sample.spacing)
     assert clean >= 0.88, clean
+
+
+@pytest.mark.parametrize("noise", [0.0, 0.1])
+def test_robust_is_the_papers_test_without_real_noise_on_curved_parts(noise):
+    # a/k at 24 neighbours reads 0.07 spacings on clean casting (curvature); at 12 it does not
+    v, f = datasets.load_mesh(__import__("conftest").shared_file("casting.off"))
+    s = datasets.sample_mesh(v, f, 30000, seed=1, noise=noise)
+    paper = fastfeat.detect(s.points, method="paper")
+    robust = fastfeat.detect(s.points, method="robust")
+    assert robust.noise_sigma > 0.05 * s.spacing
+    np.testing.assert_array_equal(robust.k_stop, paper.k_stop)
+    np.testing.assert_array_equal(robust.is_feature, paper.is_feature)

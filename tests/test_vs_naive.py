@@ -38,7 +38,7 @@ def test_neighbors_match_bruteforce():
 @pytest.mark.parametrize("name", list(CLOUDS))
 def test_detect_matches_naive(name, case):
     pts = CLOUDS[name]
-    res = fastfeat.detect(pts, **case)
+    res = fastfeat.detect(pts, method="paper", **case)  # naive.detect is the paper's method
     h, filtered, k_stop, spacing, max_h = naive.detect(pts, **_naive_kwargs(case))
     np.testing.assert_array_equal(res.k_stop, k_stop)
     np.testing.assert_allclose(res.distance, h, rtol=1e-9, atol=0)
@@ -81,7 +81,7 @@ def test_bilateral_filter_stage_matches_naive():
 
 def test_distance_field_stage_matches_naive():
     pts = CLOUDS["box_cylinder_noisy"]
-    df = fastfeat.distance_field(pts, k_min=6, k_max=32)
+    df = fastfeat.distance_field(pts, k_min=6, k_max=32, method="paper")
     h, radius, k_stop, fired = naive.distance_field(pts, k_min=6, k_max=32)
     np.testing.assert_array_equal(df.k_stop, k_stop)
     np.testing.assert_array_equal(df.fired, fired)
