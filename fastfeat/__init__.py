@@ -9,9 +9,10 @@ The public API is a handful of plain functions over numpy arrays::
     import fastfeat
     res = fastfeat.detect(points)          # FeatureResult
     res.is_feature, res.distance, res.filtered, res.k_stop, res.normal
+    res.feature_type == fastfeat.FEATURE_TYPES["scatter"]   # vegetation-like points
 """
-from fastfeat.pipeline import (bilateral_filter, detect, distance_field, extract_features, resolve_threshold,
-                               surface_variation)
+from fastfeat.pipeline import (FEATURE_TYPES, bilateral_filter, detect, distance_field, extract_features,
+                               resolve_threshold, surface_variation)
 from fastfeat.knn import neighbors
 from fastfeat.params import Parameters
 from fastfeat.result import DistanceField, FeatureResult
@@ -20,5 +21,6 @@ __version__ = "0.1.0"
 
 __all__ = [
     "detect", "distance_field", "bilateral_filter", "extract_features", "resolve_threshold",
-    "neighbors", "surface_variation", "Parameters", "FeatureResult", "DistanceField", "__version__",
+    "neighbors", "surface_variation", "Parameters", "FeatureResult", "DistanceField", "FEATURE_TYPES",
+    "__version__",
 ]

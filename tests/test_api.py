@@ -18,6 +18,7 @@ def test_result_fields_and_shapes():
     assert res.params.k_max == 32
     assert set(res.fields()) == {"feature_distance", "feature_distance_filtered", "is_feature", "feature_type", "k_stop",
                                  "nx", "ny", "nz"}
+    assert np.array_equal(res.is_feature, res.feature_type == fastfeat.FEATURE_TYPES["edge"])
     assert set(res.timings) >= {"neighbors", "grow", "filter"}
     assert np.all((res.k_stop >= res.params.k_min) & (res.k_stop <= 32))
     assert np.all(res.distance[res.k_stop > res.params.k_min] > 0)
