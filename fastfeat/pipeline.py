@@ -28,8 +28,6 @@ from fastfeat.threads import using_threads
 from fastfeat.validate import as_neighbor_table, as_points, as_values
 
 CHUNK = 32768  # query points per neighbour chunk: ~20 MB of rows at k_max = 64
-# above this many points the filter's rows (72 bytes a point) are made again per chunk instead of
-# kept from the growth (same rows, so the same result; costs one narrow kNN pass per filter pass)
 _RATIO_KIND = {"a/c": 0, "a/(a+b+c)": 1}
 
 
@@ -81,7 +79,7 @@ def _prepare(points, params, neighbors, nn_ptr):
         idx, d2, cnt = cache[w]
         return idx[q], d2[q], cnt[q]
 
-    idx, d2, cnt = rows(np.arange(n), max(params.k_max, params.filter_neighbors))
+    idx, d2, cnt = rows(np.arange(n), grow_width(params))  # the rows the growth will ask for
     short = np.flatnonzero(cnt < params.k_min)
     if short.size:
         raise ValueError(f"neighbors: {short.size} row(s) have fewer than k_min={params.k_min} neighbours "
@@ -245,8 +243,8 @@ def noise_statistic(values, scatter=None):
         values = values[~scatter]
     if not values.shape[0]:
         return 0.0, 0.0
-    med = np.median(values.reshape(values.shape[0], -1), axis=0)
-    return float(med[0]), float(med[-1])
+    med = np.median(values, axis=0)
+    return float(med[0]), float(med[1])
 
 
 def scatter_width(params):

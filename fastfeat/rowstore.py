@@ -76,8 +76,8 @@ class CompactRows:
             key_rows = keys // w
             sel = np.flatnonzero(np.isin(key_rows, which))
             if sel.size:
-                where = np.searchsorted(np.sort(which), key_rows[sel])
-                order = np.argsort(which, kind="stable")
+                order = np.argsort(which)
+                where = np.searchsorted(which[order], key_rows[sel])
                 idx[order[where], keys[sel] % w] = vals[sel]
         return idx.astype(self._dtype), self.count[which].astype(np.int64)
 

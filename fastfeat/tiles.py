@@ -23,7 +23,6 @@ Dask cluster (:mod:`fastfeat.distributed`).
 from __future__ import annotations
 
 import contextlib
-import itertools
 import math
 import os
 import shutil
@@ -33,6 +32,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from fastfeat.exactsum import ExactSum
 from fastfeat.io import check_output
 from fastfeat.io.base import atomic_output
 from fastfeat.kernels.balls import in_any_ball
@@ -792,7 +792,10 @@ def detect_tiled(source, *, output=None, memory_limit=None, tile_points: int | N
         t0 = (time.perf_counter(), time.process_time())
         rounds["grow"] = run_pass(executor, tileset, _grow_task, params, g, h_paths, on_result=keep_grow)
         since("grow", t0)
-        spacing = math.fsum(itertools.chain.from_iterable(a.tolist() for a in sink.nn_values())) / sc.finite
+        nn_sum = ExactSum()  # the same exactly rounded sum as in memory, streamed
+        for a in sink.nn_values():
+            nn_sum.add(a)
+        spacing = nn_sum.value() / sc.finite
         if not spacing > 0.0:
             raise ValueError("points: all points coincide (no two distinct positions within any "
                              "neighbourhood); there is no surface to analyse")
