@@ -34,8 +34,9 @@ BASELINE_T = 0.05
 
 
 # detectors: name -> detect() keywords ('plane' is unbiased, so its Th sits at the band, 2 spacings)
-DETECTORS = {"paper": {}, "robust": {"method": "robust"},
-             "paper+plane": {"distance_estimate": "plane", "feature_threshold": 2.0}}
+# (method named explicitly: the default is 'robust', and "paper" must stay the paper's test)
+DETECTORS = {"paper": {"method": "paper"}, "robust": {"method": "robust"},
+             "paper+plane": {"method": "paper", "distance_estimate": "plane", "feature_threshold": 2.0}}
 
 
 def evaluate(sample, band):
