@@ -4,7 +4,8 @@
 
 The neighbour rows (k_max = 64) are computed once per cloud; only the kernel is timed
 (median of --repeat).  A k-step is one neighbour added to a neighbourhood (k_stop
-per point in total).  Noise is Gaussian along the normal, in mean spacings.
+per point in total).  Noise is Gaussian along the normal, in mean spacings; "robust"
+grows on the cloud as method='robust' denoises it (the paper's test on projected points).
 """
 import argparse
 import time
@@ -22,7 +23,7 @@ def main():
     from fastfeat import datasets
     from fastfeat.kernels.grow import grow
     from fastfeat.knn import sorted_search
-    from fastfeat.pipeline import _sample_estimates
+    from fastfeat.pipeline import _sample_estimates, denoise_points
     from fastfeat.threads import using_threads
 
     v, f = datasets.box_cylinder_mesh()
@@ -36,15 +37,16 @@ def main():
             q = np.arange(n)
             idx, d2, cnt = search.rows(q, 64)
             p = fastfeat.Parameters(method="robust")
-            nv, _, _ = _sample_estimates(spts, search.rows, p)
+            k_denoise, _, _ = _sample_estimates(spts, search.rows, p)
+            gpts = denoise_points(spts, search.rows, k_denoise)[0] if k_denoise else spts
             outs = (np.empty(n), np.empty(n, np.int32), np.empty(n, bool), np.empty((n, 3)), np.empty((n, 3)))
-            for name, var, mean in (("paper", 0.0, False), ("robust", nv, nv > 0)):
-                grow(spts, q[:1000], idx[:1000], d2[:1000], cnt[:1000], 8, 64, 1, 0.1, 0, mean, 0.0, var, 1.0,
+            for name, g in (("paper", spts), ("robust", gpts)):
+                grow(g, q[:1000], idx[:1000], d2[:1000], cnt[:1000], 8, 64, 1, 0.1, 0, False, 0.0,
                      *(o[:1000] for o in outs))
                 times = []
                 for _ in range(args.repeat):
                     t = time.perf_counter()
-                    grow(spts, q, idx, d2, cnt, 8, 64, 1, 0.1, 0, mean, 0.0, var, 1.0, *outs)
+                    grow(g, q, idx, d2, cnt, 8, 64, 1, 0.1, 0, False, 0.0, *outs)
                     times.append(time.perf_counter() - t)
                 sec = float(np.median(times))
                 steps = int(outs[1].sum())

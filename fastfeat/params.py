@@ -33,9 +33,9 @@ class Parameters:
     """
 
     method: str = _p("robust", "detector: 'paper' is Sec. 3 of the paper exactly; 'robust' estimates the noise and, "
-                              "from 0.15 spacings of it (read at 12 neighbours), centres the covariance on the mean, "
-                              "subtracts what noise explains from a before the ratio test, and raises Th by 2 noise "
-                              "sigmas", "Sec. 5 (future work)", choices=METHODS)
+                              "from 0.15 spacings of it (read at 12 neighbours), first moves every point onto the plane "
+                              "of it and its K nearest neighbours (K = 25 per spacing of noise sigma, 8 to 32), then "
+                              "runs the paper's growth on the moved points", "Sec. 5 (future work)", choices=METHODS)
     # k_min 4..10 score the same on clean Poisson-disk samples (F1 0.94 fandisk, 0.97 cube);
     # 8 keeps the first neighbourhood large enough that sampling noise rarely fires it
     k_min: int = _p(8, "smallest neighbourhood size tested (neighbours, excluding the point); "
@@ -51,9 +51,6 @@ class Parameters:
                      "Eq. 1", choices=CENTERS)
     derivative_weight: float = _p(0.0, "alpha of the criterion f + alpha*f' (f' per neighbour, backward difference); "
                                        "0 = off", "Sec. 3, Fig. 1")
-    # z = 1 scored best of 0, 0.5, 1, 2, 3 on fandisk at 0.2-0.6 spacings of noise
-    noise_z: float = _p(1.0, "method 'robust': standard deviations of slack in the noise test "
-                             "(a is reduced by k*s^2*(1 + z*sqrt(2/k)) before the ratio)", "Sec. 5, statistical tests")
     # clean fandisk 100k, RMSE vs the true edge distance over points within their k_max radius:
     # radius 1.41 spacings (bias +1.0), plane 0.42 (bias ~0); best-F1 Th for 'plane' is ~2 spacings
     distance_estimate: str = _p("radius", "h where the test did not fire at k_min: 'radius' of the stopping "
@@ -95,7 +92,6 @@ class Parameters:
         _check_int("filter_iterations", self.filter_iterations, 0)
         _check_real("ratio_threshold", self.ratio_threshold, 0.0, 1.0, low_open=True)
         _check_real("derivative_weight", self.derivative_weight, 0.0, math.inf)
-        _check_real("noise_z", self.noise_z, 0.0, math.inf)
         _check_real("filter_alpha", self.filter_alpha, 0.0, 1.0)
         _check_real("filter_sigma_spatial", self.filter_sigma_spatial, 0.0, math.inf, low_open=True)
         _check_real("filter_sigma_range", self.filter_sigma_range, 0.0, math.inf, low_open=True)

@@ -6,7 +6,6 @@ output is returned in the caller's point order.
 """
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
 from contextlib import contextmanager
@@ -17,7 +16,7 @@ from fastfeat.exactsum import ExactSum
 from fastfeat.kernels.bilateral import bilateral
 from fastfeat.kernels.grow import grow
 from fastfeat.kernels.order import scatter_back
-from fastfeat.kernels.plane import plane_distance
+from fastfeat.kernels.plane import plane_distance, project_to_plane
 from fastfeat.kernels.vote import majority
 from fastfeat.knn import sorted_search, table_rows
 from fastfeat.params import Parameters
@@ -62,13 +61,13 @@ class _Grown:
 
 
 def _prepare(points, params, neighbors, nn_ptr):
-    """Validated float64 points in processing order, the permutation, and a row source."""
+    """Validated float64 points in processing order, the permutation, a row source and
+    the :class:`NeighborSearch` behind it (None for a user's table)."""
     pts = as_points(points, min_points=params.k_max + 1 if neighbors is None else params.k_min + 1)
     n = pts.shape[0]
     if neighbors is None:
         spts, perm, search = sorted_search(pts)
-        search.keep_only({noise_width(params), grow_width(params)})
-        return spts, perm, search.rows
+        return spts, perm, search.rows, search
     cand = as_neighbor_table(neighbors, n, nn_ptr)
     spts = np.ascontiguousarray(pts, dtype=np.float64)
     cache = {}
@@ -84,11 +83,26 @@ def _prepare(points, params, neighbors, nn_ptr):
     if short.size:
         raise ValueError(f"neighbors: {short.size} row(s) have fewer than k_min={params.k_min} neighbours "
                          f"besides the point itself (first: row {short[0]} has {cnt[short[0]]})")
-    return spts, None, rows
+    return spts, None, rows, None
 
 
-def _grow_all(spts, rows, params, timer, progress=None, noise_var=0.0, plane_tau=0.0, reach=False,
-              filter_rows=True):
+def _denoised(spts, rows, search, params, k, timer):
+    """The growth's coordinates: ``spts`` denoised with ``k`` plane neighbours (None when k = 0).
+    The search then keeps only the cell tables the growth and denoising ask for."""
+    if search is not None:
+        search.keep_only({grow_width(params)} | ({k} if k else set()))
+    if not k:
+        return None
+    with timer.stage("denoise"):
+        return denoise_points(spts, rows, k)[0]
+
+
+def _grow_all(spts, rows, params, timer, progress=None, plane_tau=0.0, reach=False, filter_rows=True,
+              gpts=None):
+    """Grow every point of ``spts`` (processing order).  ``gpts``: the coordinates the growth
+    sees (denoised, see :func:`denoise_points`; default ``spts``); the rows, radii, spacing
+    and scatter test stay those of ``spts``."""
+    gpts = spts if gpts is None else gpts
     n = spts.shape[0]
     nf = params.filter_neighbors
     width = grow_width(params)
@@ -101,11 +115,14 @@ def _grow_all(spts, rows, params, timer, progress=None, noise_var=0.0, plane_tau
             idx, d2, cnt = rows(q, width)
         with timer.stage("grow"):
             sl = slice(start, start + q.size)
-            grow(spts, q, idx, d2, cnt, params.k_min, params.k_max, params.k_step,
+            grow(gpts, q, idx, d2, cnt, params.k_min, params.k_max, params.k_step,
                  float(params.ratio_threshold), _RATIO_KIND[params.ratio], params.center == "mean",
-                 float(params.derivative_weight), noise_var, float(params.noise_z),
+                 float(params.derivative_weight),
                  g.radius[sl], g.k_stop[sl], g.fired[sl],
                  g.normal[sl], g.eig[sl])
+            if gpts is not spts:  # h measured where the growth saw the points
+                far = idx[np.arange(q.size), g.k_stop[sl] - 1]
+                g.radius[sl] = np.sqrt(((gpts[far] - gpts[q]) ** 2).sum(axis=1))
             nn = _nearest_distinct(d2)
             g.nn_sum.add(nn)
             if g.nn_dist is not None:
@@ -115,7 +132,7 @@ def _grow_all(spts, rows, params, timer, progress=None, noise_var=0.0, plane_tau
             if reach:
                 g.reach2[sl] = np.where(cnt >= width, d2[:, width - 1], np.inf)
             if g.plane is not None:
-                plane_distance(spts, q, idx, d2, cnt, params.k_min, params.k_max, plane_tau, g.plane[sl])
+                plane_distance(gpts, q, idx, d2, cnt, params.k_min, params.k_max, plane_tau, g.plane[sl])
             g.scatter[sl] = scatter_mask(spts, q, idx, d2, cnt, params)
         if progress is not None:
             progress("grow", start + q.size, n)
@@ -155,15 +172,21 @@ NOISE_K = 24  # neighbourhood size of the noise estimate
 NOISE_SAMPLES = 32768  # expected number of points sampled for it
 
 
-_ROBUST_TH_SIGMAS = 2.0  # best thresholds rose ~2 noise sigmas per sigma of noise (fandisk, 0-0.6)
 # below this noise (in mean spacings) 'robust' is the paper's method: at 0.1 spacings the paper's
-# test still scored higher on all seven quality models, from 0.2 the noise-aware test does
+# test still scored higher on all seven quality models
 _ROBUST_MIN_NOISE = 0.15
 # whether there is noise at all is judged at 12 neighbours, where curvature adds ~nothing (clean
 # casting: 0.024 spacings at 12, 0.074 at 24); a/k there reads low by this factor in sigma
 # (0.84-0.89 on four models at 0.1-0.4 spacings of noise)
 NOISE_K_SMALL = 12
 _SMALL_BIAS = 0.87
+# 'robust' denoises by projecting each point onto the plane of it and its K nearest neighbours,
+# K = 25 per mean spacing of noise sigma (read at NOISE_K), clipped to [8, 32]: on fandisk 100k
+# the best K was 6-8 at 0.2 spacings of noise, 8-12 at 0.4, 16 at 0.6, 20 at 0.8; more rounds
+# the creases off, fewer leaves noise the ratio test reads as edges
+DENOISE_PER_SIGMA = 25.0
+DENOISE_K_MIN = 8
+DENOISE_K_MAX = 32
 
 
 PLANE_TOL = 0.2  # 'plane' distance: off-plane tolerance in mean spacings ...
@@ -171,31 +194,52 @@ PLANE_Z = 3.5  # ... or this many noise sigmas, whichever is larger
 
 
 def _sample_estimates(spts, rows, params):
-    """(noise variance the growth subtracts (0 = the paper's test), estimated sigma, plane tolerance)."""
+    """(denoising neighbours K (0 = none: the paper's growth), estimated sigma, plane tolerance)."""
     if params.method != "robust" and params.distance_estimate != "plane":
-        return 0.0, 0.0, 0.0
+        return 0, 0.0, 0.0
     nv, spacing = _noise_variance(spts, rows, params)
     return sample_globals(params, nv, spacing)
 
 
 def sample_globals(params, nv, sample_spacing):
     """From the sample's noise variances (at NOISE_K and NOISE_K_SMALL neighbours, see
-    :func:`noise_statistic`) and mean spacing: (variance to subtract, sigma, plane tau)."""
+    :func:`noise_statistic`) and mean spacing: (denoising neighbours K, 0 for none;
+    noise sigma; plane tolerance tau)."""
     nv, nv_small = nv
     sigma = float(np.sqrt(nv))
     tau = max(PLANE_TOL * sample_spacing, PLANE_Z * sigma) if params.distance_estimate == "plane" else 0.0
     if params.method != "robust":
-        return 0.0, 0.0, tau
-    noisy = np.sqrt(nv_small) / _SMALL_BIAS >= _ROBUST_MIN_NOISE * sample_spacing
-    return (nv if noisy else 0.0), sigma, tau
+        return 0, sigma, tau
+    # (coincident points have no spacing: the growth's extent check reports them)
+    noisy = sample_spacing > 0 and np.sqrt(nv_small) / _SMALL_BIAS >= _ROBUST_MIN_NOISE * sample_spacing
+    return (denoise_neighbors(params, sigma / sample_spacing) if noisy else 0), sigma, tau
 
 
-def _effective(params, noise_var):
-    """The parameters the growth actually uses: the noise-aware test centres on the mean
-    (about the point, the point's own noise would inflate a)."""
-    if noise_var > 0.0 and params.center != "mean":
-        return dataclasses.replace(params, center="mean")
-    return params
+def denoise_neighbors(params, sigma):
+    """Plane neighbours K of the denoising projection for a noise ``sigma`` in mean spacings
+    (at most k_max)."""
+    k = max(DENOISE_K_MIN, math.ceil(DENOISE_PER_SIGMA * sigma))
+    return int(min(k, DENOISE_K_MAX, params.k_max))
+
+
+def denoise_points(spts, rows, k, reach=False):
+    """Every point moved along its normal onto the plane fitted to it and its ``k`` nearest
+    neighbours (:func:`fastfeat.kernels.plane.project_to_plane`), in processing order.
+
+    Returns the (N, 3) projected coordinates and, with ``reach``, the squared
+    distance of each point's k-th neighbour (inf where it has fewer): a tile
+    proves its projections exact with it.
+    """
+    n = spts.shape[0]
+    out = np.empty((n, 3), np.float64)
+    reach2 = np.empty(n, np.float64) if reach else None
+    for start in range(0, n, CHUNK):
+        q = np.arange(start, min(n, start + CHUNK))
+        idx, d2, cnt = rows(q, k)
+        project_to_plane(spts, q, idx, cnt, k, out[start:start + q.size])
+        if reach:
+            reach2[start:start + q.size] = np.where(cnt >= k, d2[:, k - 1], np.inf)
+    return out, reach2
 
 
 def _noise_variance(spts, rows, params):
@@ -290,7 +334,7 @@ def _eigenvalues_at(spts, q, idx, d2, cnt, k):
     """
     m = q.size
     out = (np.empty(m), np.empty(m, np.int32), np.empty(m, np.bool_), np.empty((m, 3)), np.empty((m, 3)))
-    grow(spts, q, idx, d2, cnt, k, k, 1, 2.0, 0, True, 0.0, 0.0, 0.0, *out)
+    grow(spts, q, idx, d2, cnt, k, k, 1, 2.0, 0, True, 0.0, *out)
     return out[4]
 
 
@@ -455,10 +499,12 @@ def distance_field(points, *, neighbors=None, nn_ptr=None, params: Parameters | 
     params = Parameters.from_kwargs(params, **kwargs)
     points, keep = _finite_rows(points, nonfinite, neighbors)
     with using_threads(threads):
-        spts, perm, rows = _prepare(points, params, neighbors, nn_ptr)
-        noise_var, _, tau = _sample_estimates(spts, rows, params)
-        g = _grow_all(spts, rows, _effective(params, noise_var), _Timer(), progress, noise_var, tau,
-                      filter_rows=False)
+        spts, perm, rows, search = _prepare(points, params, neighbors, nn_ptr)
+        k_denoise, _, tau = _sample_estimates(spts, rows, params)
+        timer = _Timer()
+        gpts = _denoised(spts, rows, search, params, k_denoise, timer)
+        g = _grow_all(spts, rows, params, timer, progress, tau, filter_rows=False, gpts=gpts)
+        del gpts
     h = _raw_distance(g, params)
     spacing = g.nn_sum.value() / h.size if h.size else 0.0
     _check_extent(spacing)
@@ -623,11 +669,12 @@ def detect(points, *, neighbors=None, nn_ptr=None, params: Parameters | None = N
     timer = _Timer()
     with using_threads(threads):
         with timer.stage("order"):
-            spts, perm, rows = _prepare(points, params, neighbors, nn_ptr)
+            spts, perm, rows, search = _prepare(points, params, neighbors, nn_ptr)
         with timer.stage("noise"):
-            noise_var, noise_sigma, tau = _sample_estimates(spts, rows, params)
-        g = _grow_all(spts, rows, _effective(params, noise_var), timer, progress, noise_var, tau)
-        rows = None  # the search (Morton codes, cell tables) is not needed past the growth
+            k_denoise, noise_sigma, tau = _sample_estimates(spts, rows, params)
+        gpts = _denoised(spts, rows, search, params, k_denoise, timer)
+        g = _grow_all(spts, rows, params, timer, progress, tau, gpts=gpts)
+        rows = search = gpts = None  # the search (Morton codes, cell tables) is not needed past the growth
         with timer.stage("filter"):
             h = _raw_distance(g, params)
             spacing = g.nn_sum.value() / h.size if h.size else 0.0
@@ -644,7 +691,6 @@ def detect(points, *, neighbors=None, nn_ptr=None, params: Parameters | None = N
             g.f_rows = spts = None  # free before the outputs are un-permuted
         with timer.stage("extract"):
             th = resolve_threshold(params, spacing, max_h)
-            th += _ROBUST_TH_SIGMAS * np.sqrt(noise_var)
             is_feature, feature_type = classify(filtered, th, g.scatter)
             g.scatter = None
             # one array at a time, each sorted copy dropped once restored: the peak holds one extra
@@ -665,4 +711,4 @@ def detect(points, *, neighbors=None, nn_ptr=None, params: Parameters | None = N
     return FeatureResult(distance=h, filtered=filtered, is_feature=is_feature, feature_type=feature_type,
                          k_stop=k_stop, normal=normal,
                          eigenvalues=eig, params=params, spacing=spacing, max_distance=max_h, threshold=th,
-                         noise_sigma=noise_sigma, timings=dict(timer))
+                         noise_sigma=noise_sigma, denoise_neighbors=int(k_denoise), timings=dict(timer))

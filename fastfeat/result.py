@@ -74,10 +74,11 @@ class FeatureResult:
         The absolute threshold Th applied to ``filtered`` (input units).
     noise_sigma : float
         Estimated noise standard deviation along the normal (input units;
-        method 'robust' only, else 0; median a/k at 24 neighbours).  Where the
-        noise read at 12 neighbours (where curvature adds almost nothing) is
-        below 0.15 mean spacings, the robust method runs the paper's test
-        unchanged.
+        method 'robust' only, else 0; median a/k at 24 neighbours).
+    denoise_neighbors : int
+        Method 'robust': the K of the plane projection the growth ran on
+        (0 = none: the noise read at 12 neighbours, where curvature adds almost
+        nothing, was below 0.15 mean spacings, so the paper's method ran unchanged).
     timings : dict
         ``{stage: (wall seconds, cpu seconds)}``.
     """
@@ -94,6 +95,7 @@ class FeatureResult:
     max_distance: float
     threshold: float
     noise_sigma: float = 0.0
+    denoise_neighbors: int = 0
     timings: dict = field(default_factory=dict, compare=False)
 
     @property

@@ -38,7 +38,7 @@ from fastfeat.io.base import atomic_output
 from fastfeat.kernels.balls import in_any_ball
 from fastfeat.knn import neighbors, sorted_search
 from fastfeat.params import Parameters
-from fastfeat.pipeline import (NOISE_K, _ROBUST_TH_SIGMAS, sample_globals, _effective, _grow_all,
+from fastfeat.pipeline import (DENOISE_K_MAX, NOISE_K, sample_globals, denoise_points, _grow_all,
                                _mean_spacing, _nearest_distinct, _raw_distance, _Timer, filter_hops, filter_stage,
                                classify, noise_sample, noise_statistic, noise_values, resolve_threshold,
                                noise_width, scatter_mask, scatter_width)
@@ -191,7 +191,8 @@ HALO_QUANTILE = 0.995
 
 def estimate_halo(sc: Scan, params: Parameters) -> float:
     """A first halo (input units): the 99.5th percentile of the radius holding a point's
-    neighbour row, plus the filter's reach, measured on a coordinate-hash sample.
+    neighbour row, plus the filter's reach (and, for method 'robust', the reach of the
+    denoising its neighbours may need), measured on a coordinate-hash sample.
 
     In a sample of a fraction f of the cloud, the radius of the (w f)-th neighbour
     estimates the radius of the w-th in the whole cloud (the density scales by f,
@@ -215,6 +216,8 @@ def estimate_halo(sc: Scan, params: Parameters) -> float:
         return float(np.quantile(r, HALO_QUANTILE))
 
     reach = radius(width) + (iters * radius(max(params.filter_neighbors, 1)) if iters else 0.0)
+    if params.method == "robust":  # the growth may see denoised neighbours: see grow_pass
+        reach += radius(width) + radius(min(DENOISE_K_MAX, params.k_max))
     return 1.2 * reach
 
 
@@ -329,7 +332,7 @@ class Globals:
     """Numbers every tile needs, computed over the whole cloud."""
 
     total: int  # finite points in the cloud
-    noise_var: float = 0.0
+    denoise_k: int = 0  # plane neighbours of the denoising projection (0 = none)
     plane_tau: float = 0.0
     spacing: float = 0.0
     max_h: float = 0.0
@@ -373,17 +376,24 @@ def grow_pass(tile, points, params, g: Globals, h_path, threads=None):
     ``h`` of every loaded point (load order) is saved to ``h_path`` for the filter pass.
     """
     xyz, gi = load_tile(tile, points)
-    eff = _effective(params, g.noise_var)
     with using_threads(threads):
         spts, perm, search = sorted_search(xyz)
         s_gi = gi[perm]
-        grown = _grow_all(spts, search.rows, eff, _Timer(), None, g.noise_var, g.plane_tau, reach=True)
+        gpts = k_reach2 = None
+        if g.denoise_k:
+            gpts, k_reach2 = denoise_points(spts, search.rows, g.denoise_k, reach=True)
+        grown = _grow_all(spts, search.rows, params, _Timer(), None, g.plane_tau, reach=True, gpts=gpts)
     core = _in_box(spts, tile.box, 0.0)
     need = _closure(grown, core, filter_hops(params))
     ext = _exterior(spts, s_gi, tile)
-    bad = need & (grown.reach2 >= np.maximum(ext, 0.0) ** 2) & (g.total > spts.shape[0])
+    reach2 = grown.reach2
+    if k_reach2 is not None:
+        # a row neighbour j lies within r = reach(p) of p, and j's own k-row within r + rk(p) of j
+        # (p and p's k-row are that close to j): everything p's growth sees is within 2r + rk
+        reach2 = (2.0 * np.sqrt(reach2) + np.sqrt(k_reach2)) ** 2
+    bad = need & (reach2 >= np.maximum(ext, 0.0) ** 2) & (g.total > spts.shape[0])
     if bad.any():
-        return _retry(tile, s_gi, spts, grown.reach2, ext, bad)
+        return _retry(tile, s_gi, spts, reach2, ext, bad)
     h = _raw_distance(grown, params)
     h_load = np.empty(h.size, dtype=[("h", np.float64), ("scatter", np.bool_)])
     h_load["h"][perm] = h
@@ -642,6 +652,8 @@ class TiledRun:
         (feature_type 2, never flagged).
     spacing, max_distance, threshold, noise_sigma : float
         The global quantities, as in :class:`fastfeat.FeatureResult`.
+    denoise_neighbors : int
+        As in :class:`fastfeat.FeatureResult`.
     tiles : int
         Number of tiles.
     tile_points : int
@@ -667,6 +679,7 @@ class TiledRun:
     max_distance: float
     threshold: float
     noise_sigma: float
+    denoise_neighbors: int
     tiles: int
     tile_points: int
     halo: float
@@ -775,7 +788,7 @@ def detect_tiled(source, *, output=None, memory_limit=None, tile_points: int | N
             rounds["noise"] = run_pass(executor, tileset, noise_pass, params, g, on_result=keep_noise)
             nv = noise_statistic(np.concatenate(vals), np.concatenate(scat)) if vals else (0.0, 0.0)
             nn_all = np.concatenate(nn) if nn else np.zeros(0)
-            g.noise_var, noise_sigma, g.plane_tau = sample_globals(params, nv, _mean_spacing(nn_all))
+            g.denoise_k, noise_sigma, g.plane_tau = sample_globals(params, nv, _mean_spacing(nn_all))
             since("noise", t0)
 
         bucket = chunk
@@ -801,7 +814,7 @@ def detect_tiled(source, *, output=None, memory_limit=None, tile_points: int | N
                              "neighbourhood); there is no surface to analyse")
         g.spacing = spacing
         g.max_h = float(sink.max_radius)
-        g.threshold = resolve_threshold(params, spacing, g.max_h) + _ROBUST_TH_SIGMAS * math.sqrt(g.noise_var)
+        g.threshold = resolve_threshold(params, spacing, g.max_h)
         t0 = (time.perf_counter(), time.process_time())
         tick = ticker("filter")
 
@@ -820,7 +833,7 @@ def detect_tiled(source, *, output=None, memory_limit=None, tile_points: int | N
                                    feature_type=a["feature_type"],
                                    k_stop=a["k_stop"], normal=a["normal"], eigenvalues=a["eigenvalues"],
                                    params=params, spacing=spacing, max_distance=g.max_h, threshold=g.threshold,
-                                   noise_sigma=noise_sigma,
+                                   noise_sigma=noise_sigma, denoise_neighbors=g.denoise_k,
                                    timings=dict(timer))
         else:
             from fastfeat.tiled_output import write_streamed
@@ -828,7 +841,8 @@ def detect_tiled(source, *, output=None, memory_limit=None, tile_points: int | N
             counts = write_streamed(src, output, sink, bucket)
         since("write", t0)
         return TiledRun(points=src.count, features=int(counts[1]), scatter=int(counts[2]), spacing=spacing,
-                        max_distance=g.max_h, threshold=g.threshold, noise_sigma=noise_sigma, tiles=n_tiles, tile_points=int(tile_points),
+                        max_distance=g.max_h, threshold=g.threshold, noise_sigma=noise_sigma,
+                        denoise_neighbors=g.denoise_k, tiles=n_tiles, tile_points=int(tile_points),
                         halo=float(halo), loaded=loaded[0], rounds=rounds,
                         seconds={k: w for k, (w, _) in timer.items()}, result=result,
                         output=None if output is None else os.fspath(output))

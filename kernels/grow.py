@@ -27,7 +27,7 @@ def _centered(s00, s01, s02, s11, s12, s22, sx, sy, sz, k, center_mean):
 
 @njit(parallel=True, cache=True)
 def grow(pts, query, nbr, d2, count, k_min, k_max, k_step, threshold, kind,
-         center_mean, deriv_weight, noise_var, noise_z, out_radius, out_kstop, out_fired,
+         center_mean, deriv_weight, out_radius, out_kstop, out_fired,
          out_normal, out_eig):
     """Grow each query's neighbourhood until the flatness ratio exceeds ``threshold``.
 
@@ -52,11 +52,6 @@ def grow(pts, query, nbr, d2, count, k_min, k_max, k_step, threshold, kind,
     deriv_weight : float
         Weight ``w`` of the backward-difference derivative ``f'(k)`` (per
         neighbour); 0 disables it.  ``f'`` at the first tested size is 0.
-    noise_var, noise_z : float
-        Noise-aware test: the part of ``a`` that noise of variance
-        ``noise_var`` (per neighbour) explains at size k, with ``noise_z``
-        standard deviations of slack, ``k * noise_var * (1 + noise_z *
-        sqrt(2 / k))``, is subtracted before the ratio.  0 = the paper.
     out_radius : (m,) float64
         Distance to the farthest neighbour of the stopping neighbourhood.
     out_kstop : (m,) int32
@@ -112,9 +107,6 @@ def grow(pts, query, nbr, d2, count, k_min, k_max, k_step, threshold, kind,
             next_k += k_step
             m00, m01, m02, m11, m12, m22 = _centered(
                 s00, s01, s02, s11, s12, s22, sx, sy, sz, k, center_mean)
-            off = 0.0
-            if noise_var > 0.0:
-                off = k * noise_var * (1.0 + noise_z * np.sqrt(2.0 / k))
             if deriv_weight == 0.0:
                 if need_v:
                     vx, vy, vz = approx_normal3(m00, m01, m02, m11, m12, m22)
@@ -122,16 +114,16 @@ def grow(pts, query, nbr, d2, count, k_min, k_max, k_step, threshold, kind,
                     w01, w02, w12 = 2.0 * vx * vy, 2.0 * vx * vz, 2.0 * vy * vz
                     need_v = False
                 qv = w00 * m00 + w11 * m11 + w22 * m22 + w01 * m01 + w02 * m02 + w12 * m12
-                if rayleigh_at_most(qv, m00 + m11 + m22, threshold, kind, off):
+                if rayleigh_at_most(qv, m00 + m11 + m22, threshold, kind, 0.0):
                     continue
                 need_v = True  # the normal has turned: estimate it afresh at the next test
-                if ratio_at_most(m00, m01, m02, m11, m12, m22, threshold, kind, off):
+                if ratio_at_most(m00, m01, m02, m11, m12, m22, threshold, kind, 0.0):
                     continue
                 a, b, cc = eigvalsh3(m00, m01, m02, m11, m12, m22)
-                score = ratio_from_eigvals(a, b, cc, kind, off)
+                score = ratio_from_eigvals(a, b, cc, kind, 0.0)
             else:
                 a, b, cc = eigvalsh3(m00, m01, m02, m11, m12, m22)
-                f = ratio_from_eigvals(a, b, cc, kind, off)
+                f = ratio_from_eigvals(a, b, cc, kind, 0.0)
                 score = f
                 if k_prev > 0:
                     score = f + deriv_weight * (f - f_prev) / (k - k_prev)

@@ -1,8 +1,51 @@
-"""Distance to where the surface leaves a point's own tangent plane (a finer distance estimate)."""
+"""Tangent planes fitted to a point and its nearest neighbours: a finer distance
+estimate (:func:`plane_distance`) and a denoising projection (:func:`project_to_plane`)."""
 import numpy as np
 from numba import njit, prange
 
 from .eig3 import eigvalsh3, smallest_eigvec3
+
+
+@njit(cache=True)
+def _fit_plane(pts, nbr, r, px, py, pz, kp):
+    """Mean (relative to p) and unit normal of p and its first ``kp`` neighbours in row ``r``."""
+    # moments about p (small numbers, no cancellation), then about the mean
+    s00 = 0.0
+    s01 = 0.0
+    s02 = 0.0
+    s11 = 0.0
+    s12 = 0.0
+    s22 = 0.0
+    sx = 0.0
+    sy = 0.0
+    sz = 0.0
+    for j in range(kp):
+        c = nbr[r, j]
+        dx = np.float64(pts[c, 0]) - px
+        dy = np.float64(pts[c, 1]) - py
+        dz = np.float64(pts[c, 2]) - pz
+        s00 += dx * dx
+        s01 += dx * dy
+        s02 += dx * dz
+        s11 += dy * dy
+        s12 += dy * dz
+        s22 += dz * dz
+        sx += dx
+        sy += dy
+        sz += dz
+    n = kp + 1.0
+    mx = sx / n
+    my = sy / n
+    mz = sz / n
+    m00 = s00 - n * mx * mx
+    m01 = s01 - n * mx * my
+    m02 = s02 - n * mx * mz
+    m11 = s11 - n * my * my
+    m12 = s12 - n * my * mz
+    m22 = s22 - n * mz * mz
+    a, b, cc = eigvalsh3(m00, m01, m02, m11, m12, m22)
+    nx, ny, nz = smallest_eigvec3(m00, m01, m02, m11, m12, m22, a)
+    return mx, my, mz, nx, ny, nz
 
 
 @njit(parallel=True, cache=True)
@@ -36,44 +79,8 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, out):
         px = np.float64(pts[q, 0])
         py = np.float64(pts[q, 1])
         pz = np.float64(pts[q, 2])
-        kp = min(k_plane, count[r])
         kmax = min(k_max, count[r])
-        # moments about p of p and its first kp neighbours, then about their mean
-        s00 = 0.0
-        s01 = 0.0
-        s02 = 0.0
-        s11 = 0.0
-        s12 = 0.0
-        s22 = 0.0
-        sx = 0.0
-        sy = 0.0
-        sz = 0.0
-        for j in range(kp):
-            c = nbr[r, j]
-            dx = np.float64(pts[c, 0]) - px
-            dy = np.float64(pts[c, 1]) - py
-            dz = np.float64(pts[c, 2]) - pz
-            s00 += dx * dx
-            s01 += dx * dy
-            s02 += dx * dz
-            s11 += dy * dy
-            s12 += dy * dz
-            s22 += dz * dz
-            sx += dx
-            sy += dy
-            sz += dz
-        n = kp + 1.0
-        mx = sx / n
-        my = sy / n
-        mz = sz / n
-        m00 = s00 - n * mx * mx
-        m01 = s01 - n * mx * my
-        m02 = s02 - n * mx * mz
-        m11 = s11 - n * my * my
-        m12 = s12 - n * my * mz
-        m22 = s22 - n * mz * mz
-        a, b, cc = eigvalsh3(m00, m01, m02, m11, m12, m22)
-        nx, ny, nz = smallest_eigvec3(m00, m01, m02, m11, m12, m22, a)
+        mx, my, mz, nx, ny, nz = _fit_plane(pts, nbr, r, px, py, pz, min(k_plane, count[r]))
         best = d2[r, kmax - 1] if kmax > 0 else 0.0
         for j in range(kmax):
             c = nbr[r, j]
@@ -88,3 +95,35 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, out):
                 if ip2 < best:
                     best = ip2
         out[r] = np.sqrt(best)
+
+
+@njit(parallel=True, cache=True)
+def project_to_plane(pts, query, nbr, count, k, out):
+    """Each query point moved along its normal onto the plane fitted to it and its
+    first ``k`` neighbours (about their mean): the noise along the normal shrinks
+    by about the square root of ``k + 1``.
+
+    Parameters
+    ----------
+    pts : (N, 3) float array
+    query : (m,) int array
+    nbr : (m, W) int array
+        Sorted neighbour rows (self excluded).
+    count : (m,) int array
+        Valid neighbours per row (at most ``k`` are used).
+    k : int
+        Neighbours fitting the plane.
+    out : (m, 3) float64
+        Projected coordinates.
+    """
+    m = query.shape[0]
+    for r in prange(m):
+        q = query[r]
+        px = np.float64(pts[q, 0])
+        py = np.float64(pts[q, 1])
+        pz = np.float64(pts[q, 2])
+        mx, my, mz, nx, ny, nz = _fit_plane(pts, nbr, r, px, py, pz, min(k, count[r]))
+        off = mx * nx + my * ny + mz * nz  # the plane's offset from p along the normal
+        out[r, 0] = px + off * nx
+        out[r, 1] = py + off * ny
+        out[r, 2] = pz + off * nz

@@ -31,18 +31,22 @@ def tested_sizes(k_min, k_max, k_step):
     return ks
 
 
-def ratio(evals, kind, offset=0.0):
+def ratio(evals, kind):
     a, b, c = evals
     den = c if kind == "a/c" else a + b + c
-    return 0.0 if den <= 0 else max(a - offset, 0.0) / den
+    return 0.0 if den <= 0 else max(a, 0.0) / den
 
 
 def distance_field(points, k_min=8, k_max=64, k_step=1, ratio_threshold=0.1, ratio_kind="a/c",
-                   center="point", derivative_weight=0.0, table=None, noise_var=0.0, noise_z=0.0):
-    """Per point: (h, radius, k_stop, fired) from eigvalsh at every tested k."""
-    p = np.asarray(points, dtype=np.float64)
+                   center="point", derivative_weight=0.0, table=None, positions=None):
+    """Per point: (h, radius, k_stop, fired) from eigvalsh at every tested k.
+
+    Neighbours are ordered by ``points`` (or ``table``); ``positions`` (default
+    ``points``) are the coordinates the covariances and radii are computed from.
+    """
+    idx, d2 = knn(points, k_max) if table is None else table
+    p = np.asarray(points if positions is None else positions, dtype=np.float64)
     n = p.shape[0]
-    idx, d2 = knn(p, k_max) if table is None else table
     h = np.empty(n)
     radius = np.empty(n)
     k_stop = np.empty(n, dtype=np.int64)
@@ -55,8 +59,7 @@ def distance_field(points, k_min=8, k_max=64, k_step=1, ratio_threshold=0.1, rat
             d = p[idx[i, :k]] - p[i]
             if center == "mean":
                 d = d - d.mean(axis=0)
-            offset = k * noise_var * (1 + noise_z * np.sqrt(2 / k)) if noise_var else 0.0
-            f = ratio(np.linalg.eigvalsh(d.T @ d), ratio_kind, offset)
+            f = ratio(np.linalg.eigvalsh(d.T @ d), ratio_kind)
             score = f
             if derivative_weight and k_prev is not None:
                 score = f + derivative_weight * (f - f_prev) / (k - k_prev)
@@ -66,9 +69,23 @@ def distance_field(points, k_min=8, k_max=64, k_step=1, ratio_threshold=0.1, rat
                 fired[i] = True
                 break
         k_stop[i] = stop
-        radius[i] = np.sqrt(d2[i, stop - 1])
+        radius[i] = np.sqrt(d2[i, stop - 1]) if positions is None else np.linalg.norm(p[idx[i, stop - 1]] - p[i])
         h[i] = 0.0 if (fired[i] and stop == k_min) else radius[i]
     return h, radius, k_stop, fired
+
+
+def denoise(points, k):
+    """Each point projected onto the plane (eigh, smallest eigenvector) of it and its k
+    nearest neighbours about their mean."""
+    p = np.asarray(points, dtype=np.float64)
+    idx, _ = knn(p, k)
+    out = np.empty_like(p)
+    for i in range(p.shape[0]):
+        nb = np.vstack([p[i], p[idx[i]]])
+        mu = nb.mean(axis=0)
+        n = np.linalg.eigh((nb - mu).T @ (nb - mu))[1][:, 0]
+        out[i] = p[i] - np.dot(p[i] - mu, n) * n
+    return out
 
 
 def bilateral(points, values, nbr, sigma_spatial, sigma_range, alpha, iterations=1):

@@ -1,4 +1,4 @@
-"""method='robust': the noise estimate, the noise-aware test against the naive reference, and its gain."""
+"""method='robust': the noise estimate, the denoised growth against the naive reference, and its gain."""
 import numpy as np
 import pytest
 
@@ -16,15 +16,27 @@ def test_noise_estimate(noise):
     assert r.noise_sigma / s.spacing == pytest.approx(noise, rel=0.15)
 
 
-def test_noise_aware_test_matches_naive():
+def test_denoised_growth_matches_naive():
     v, f = datasets.box_cylinder_mesh()
-    pts = datasets.sample_mesh(v, f, 900, seed=3, noise=0.3).points
-    r = fastfeat.detect(pts, method="robust", k_max=40)
-    assert r.noise_sigma > 0
-    h, _, k_stop, _ = naive.distance_field(pts, k_max=40, center="mean", noise_var=r.noise_sigma ** 2,
-                                           noise_z=r.params.noise_z)
+    s = datasets.sample_mesh(v, f, 900, seed=3, noise=0.3)
+    r = fastfeat.detect(s.points, method="robust", k_max=40)
+    k = r.denoise_neighbors
+    assert 8 <= k <= 32, k  # (the rule itself: test_denoising_neighbours_follow_the_noise)
+    moved = naive.denoise(s.points, k)
+    h, radius, k_stop, fired = naive.distance_field(s.points, k_max=40, positions=moved)
     np.testing.assert_array_equal(r.k_stop, k_stop)
-    np.testing.assert_allclose(r.distance, h, rtol=1e-12)
+    np.testing.assert_allclose(r.distance, h, rtol=1e-9, atol=0)
+    df = fastfeat.distance_field(s.points, method="robust", k_max=40)
+    np.testing.assert_array_equal(df.k_stop, k_stop)
+    np.testing.assert_allclose(df.radius, radius, rtol=1e-9, atol=0)
+
+
+@pytest.mark.parametrize("noise, k", [(0.2, 8), (0.4, 10), (0.6, 14)])
+def test_denoising_neighbours_follow_the_noise(noise, k):
+    v, f = datasets.load_mesh(__import__("conftest").shared_file("fandisk.off"))
+    s = datasets.sample_mesh(v, f, 30000, seed=2, noise=noise)
+    r = fastfeat.detect(s.points)
+    assert abs(r.denoise_neighbors - k) <= 1, r.denoise_neighbors
 
 
 def test_robust_survives_noise(fandisk_sample):
@@ -33,7 +45,7 @@ def test_robust_survives_noise(fandisk_sample):
     truth = s.edge_distance <= 2 * s.spacing
     paper = f1_score(fastfeat.detect(s.points, method="paper").is_feature, truth)
     robust = f1_score(fastfeat.detect(s.points, method="robust").is_feature, truth)
-    assert robust >= 0.7 and robust >= paper + 0.3, (paper, robust)
+    assert robust >= 0.8 and robust >= paper + 0.4, (paper, robust)
     clean = f1_score(fastfeat.detect(fandisk_sample.points, method="robust").is_feature,
                      fandisk_sample.edge_distance <= 2 * fandisk_sample.spacing)
     assert clean >= 0.88, clean
@@ -46,6 +58,6 @@ def test_robust_is_the_papers_test_without_real_noise_on_curved_parts(noise):
     s = datasets.sample_mesh(v, f, 30000, seed=1, noise=noise)
     paper = fastfeat.detect(s.points, method="paper")
     robust = fastfeat.detect(s.points, method="robust")
-    assert robust.noise_sigma > 0.05 * s.spacing
+    assert robust.noise_sigma > 0.05 * s.spacing and robust.denoise_neighbors == 0
     np.testing.assert_array_equal(robust.k_stop, paper.k_stop)
     np.testing.assert_array_equal(robust.is_feature, paper.is_feature)

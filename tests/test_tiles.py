@@ -53,6 +53,8 @@ def test_outliers_and_density_contrast_fetch_balls_and_stay_exact(method):
     assert (ref.feature_type == 2).sum() > 100  # the dense clump is volumetric scatter
     assert_same(ref, run.result)
     assert ref.noise_sigma == run.result.noise_sigma
+    assert ref.denoise_neighbors == run.result.denoise_neighbors == run.denoise_neighbors
+    assert (ref.denoise_neighbors >= 8) == (method == "robust")  # noise 0.3: the growth ran on projected points
 
 
 def test_scatter_vote_without_filter_passes_stays_exact():
@@ -201,6 +203,7 @@ def test_dask_local_cluster_array_and_file_equal_in_memory(tmp_path):
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cl, \
             distributed.Client(cl) as client:
         got = fdist.detect(client, pts, method="robust", tile_points=8_000)
+        assert ref.denoise_neighbors >= 8
         assert_same(ref, got)
         run = fdist.detect(client, src, output=tmp_path / "out.laz", tile_points=8_000, scratch=tmp_path)
     assert run.tiles >= 4

@@ -21,7 +21,7 @@ NAIVE_KEYS = {"ratio": "ratio_kind"}
 
 def _naive_kwargs(params):
     p = fastfeat.Parameters(**params).to_dict()
-    drop = {"method", "feature_threshold", "threshold_unit", "noise_z", "distance_estimate", "scatter_neighbors",
+    drop = {"method", "feature_threshold", "threshold_unit", "distance_estimate", "scatter_neighbors",
             "scatter_threshold"}
     return {NAIVE_KEYS.get(k, k): v for k, v in p.items() if k not in drop}
 
