@@ -52,11 +52,12 @@ class Parameters:
     derivative_weight: float = _p(0.0, "alpha of the criterion f + alpha*f' (f' per neighbour, backward difference); "
                                        "0 = off", "Sec. 3, Fig. 1")
     # clean fandisk 100k, RMSE vs the true edge distance over points within their k_max radius:
-    # radius 1.41 spacings (bias +1.0), plane 0.42 (bias ~0); best-F1 Th for 'plane' is ~2 spacings
+    # radius 1.41 spacings (bias +1.0), plane 0.42 (bias ~0); best-F1 Th for 'plane' is ~2.1 spacings
     distance_estimate: str = _p("radius", "h where the test did not fire at k_min: 'radius' of the stopping "
                                           "neighbourhood (paper), or 'plane': in-plane distance to the nearest of "
                                           "the k_max neighbours off the k_min tangent plane by more than "
-                                          "max(0.2 spacings, 3.5 noise sigmas)", "Sec. 3, h(p)",
+                                          "max(0.2 spacings, 3.5 noise sigmas left after denoising), its full "
+                                          "distance if it is over 45 degrees off the plane", "Sec. 3, h(p)",
                                 choices=DISTANCE_ESTIMATES)
     # ahn3 (Delft): 59% of the vegetation points exceed 0.3 at 32 neighbours, 2% of buildings, 1% of
     # ground; on the six CAD models F1 changed by -0.002..+0.013 (casting's thin parts gain)

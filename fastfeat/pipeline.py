@@ -207,12 +207,15 @@ def sample_globals(params, nv, sample_spacing):
     noise sigma; plane tolerance tau)."""
     nv, nv_small = nv
     sigma = float(np.sqrt(nv))
-    tau = max(PLANE_TOL * sample_spacing, PLANE_Z * sigma) if params.distance_estimate == "plane" else 0.0
-    if params.method != "robust":
-        return 0, sigma, tau
+    k = 0
     # (coincident points have no spacing: the growth's extent check reports them)
-    noisy = sample_spacing > 0 and np.sqrt(nv_small) / _SMALL_BIAS >= _ROBUST_MIN_NOISE * sample_spacing
-    return (denoise_neighbors(params, sigma / sample_spacing) if noisy else 0), sigma, tau
+    if params.method == "robust" and sample_spacing > 0 and \
+            np.sqrt(nv_small) / _SMALL_BIAS >= _ROBUST_MIN_NOISE * sample_spacing:
+        k = denoise_neighbors(params, sigma / sample_spacing)
+    tau = 0.0
+    if params.distance_estimate == "plane":  # against the noise left after denoising, if any
+        tau = max(PLANE_TOL * sample_spacing, PLANE_Z * sigma / (math.sqrt(k + 1) if k else 1.0))
+    return k, sigma, tau
 
 
 def denoise_neighbors(params, sigma):

@@ -57,7 +57,10 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, out):
     distance to the plane exceeds ``tau`` are "off the plane"; the result is
     the smallest distance, measured within the plane, from the query to one of
     them, and at most the distance to the ``k_max``-th neighbour (the largest
-    neighbourhood: nothing farther can be seen).
+    neighbourhood: nothing farther can be seen).  A neighbour more than 45
+    degrees off the plane counts with its full distance: that is another sheet
+    (the far wall of a thin part), whose in-plane distance would be about 0,
+    not a crease, beyond which the surface leaves the plane gradually.
 
     Parameters
     ----------
@@ -90,6 +93,8 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, out):
             along = dx * nx + dy * ny + dz * nz  # offset from p along the normal
             if abs(along - (mx * nx + my * ny + mz * nz)) > tau:
                 ip2 = d2[r, j] - along * along
+                if along * along > ip2:  # steeper than 45 deg: another sheet, not a crease
+                    ip2 = d2[r, j]
                 if ip2 < 0.0:
                     ip2 = 0.0
                 if ip2 < best:

@@ -127,7 +127,8 @@ def detect(points, k_min=8, k_max=64, k_step=1, ratio_threshold=0.1, ratio_kind=
 
 def plane_distance(points, k_plane, k_max, tau):
     """In-plane distance to the nearest of the k_max neighbours farther than tau from the
-    plane fitted (about the mean) to the point and its k_plane neighbours; at most the k_max radius."""
+    plane fitted (about the mean) to the point and its k_plane neighbours, or the full distance
+    for a neighbour more than 45 degrees off the plane; at most the k_max radius."""
     idx, d2 = knn(points, k_max)
     dist = np.sqrt(d2)
     out = np.empty(len(points))
@@ -138,7 +139,8 @@ def plane_distance(points, k_plane, k_max, tau):
         n = v[:, 0]
         q = points[idx[i]]
         off = np.abs((q - c) @ n) > tau
-        inplane = np.sqrt(np.maximum(dist[i] ** 2 - ((q - p) @ n) ** 2, 0.0))
+        along2 = ((q - p) @ n) ** 2
+        inplane = np.sqrt(np.where(along2 > dist[i] ** 2 - along2, dist[i] ** 2, np.maximum(dist[i] ** 2 - along2, 0.0)))
         out[i] = min(dist[i, -1], inplane[off].min()) if off.any() else dist[i, -1]
     return out
 
