@@ -49,7 +49,8 @@ def as_points(points, name: str = "points", min_points: int = 1, finite: bool = 
         raise ValueError(f"{name} has {int(bad.sum())} point(s) with NaN or infinite coordinates "
                          f"(first at index {first})")
     if finite and arr.shape[0]:
-        span = float(np.max(arr.max(axis=0).astype(np.float64) - arr.min(axis=0)))
+        with np.errstate(over="ignore"):  # a span past float64's range is inf: refused just below
+            span = float(np.max(arr.max(axis=0).astype(np.float64) - arr.min(axis=0)))
         if not span <= MAX_SPAN:
             raise ValueError(f"{name} span {span:.3g} along an axis; differences above {MAX_SPAN:g} overflow "
                              "float64 moment sums (squares of differences), so recentre or rescale the points")
