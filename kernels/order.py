@@ -5,13 +5,15 @@ from numba import njit, prange
 
 @njit(cache=True)
 def _spread21(v):
-    # interleave the low 21 bits of v with two zero bits between each
-    v = v & 0x1FFFFF
-    v = (v | (v << 32)) & 0x1F00000000FFFF
-    v = (v | (v << 16)) & 0x1F0000FF0000FF
-    v = (v | (v << 8)) & 0x100F00F00F00F00F
-    v = (v | (v << 4)) & 0x10C30C30C30C30C3
-    v = (v | (v << 2)) & 0x1249249249249249
+    # interleave the low 21 bits of v with two zero bits between each.  Every constant is
+    # uint64: with int64 literals Numba types the result int64, and an int64 code compared
+    # with the uint64 cell codes goes through float64, which is inexact from 2**53 (levels >= 18)
+    v = np.uint64(v) & np.uint64(0x1FFFFF)
+    v = (v | (v << np.uint64(32))) & np.uint64(0x1F00000000FFFF)
+    v = (v | (v << np.uint64(16))) & np.uint64(0x1F0000FF0000FF)
+    v = (v | (v << np.uint64(8))) & np.uint64(0x100F00F00F00F00F)
+    v = (v | (v << np.uint64(4))) & np.uint64(0x10C30C30C30C30C3)
+    v = (v | (v << np.uint64(2))) & np.uint64(0x1249249249249249)
     return v
 
 

@@ -35,3 +35,26 @@ def test_grid_rows_equal_tree_rows(name, width):
         np.testing.assert_array_equal(a, b)
     if name == "mixed":
         assert fast.fallback_rows > 0  # the kd-tree fallback was exercised
+
+
+@pytest.mark.parametrize("level", [18, 19, 20, 21])
+def test_grid_rows_exact_at_fine_levels_where_codes_pass_2_to_53(level):
+    # cell codes at level >= 18 exceed 2**53: looking them up must stay in integers
+    from fastfeat.kernels.knn_grid import grid_rows
+
+    pts = _clouds()["mixed"]
+    order = morton_sort(pts)
+    spts = np.ascontiguousarray(pts[order.perm])
+    s = np.uint64(3 * (21 - level))
+    coarse = order.codes >> s
+    starts = np.flatnonzero(np.r_[True, coarse[1:] != coarse[:-1]])
+    q = np.arange(len(spts), dtype=np.int64)
+    w = 8
+    idx, d2 = np.empty((q.size, w), np.int32), np.empty((q.size, w))
+    cnt, ok = np.empty(q.size, np.int64), np.empty(q.size, np.bool_)
+    grid_rows(spts, coarse[starts], np.r_[starts, len(spts)].astype(np.int64), level, order.lo, order.step,
+              q, w, idx, d2, cnt, ok)
+    ref_idx, ref_d2, _ = NeighborSearch(spts).rows(q, w)
+    assert ok.sum() > 0
+    np.testing.assert_array_equal(idx[ok], ref_idx[ok])
+    np.testing.assert_array_equal(d2[ok], ref_d2[ok])
