@@ -18,9 +18,12 @@ from fastfeat.validate import as_points
 _TIE_MARGIN = 1
 
 
-# grid cells hold about this many points per neighbour asked, so that the 3x3x3
-# block around a query usually proves its row exact (measured: 0.5 to 1 is fastest)
-_CELL_FILL = 0.75
+# grid cells hold at least this many points per neighbour asked, so that the 3x3x3
+# block around a query usually proves its row exact.  The level is the finest that
+# does: 0.5 rather than 0.75 keeps 3M and 10M clouds one level finer (k = 64 rows: 3M
+# 9.7 -> 6.3 s, 10M 27.1 -> 20.6 s) and a noisy 1M cloud (0.4 spacings) from dropping a
+# level (4.1 -> 2.3 s, no fallback rows left); clean 1M is unchanged
+_CELL_FILL = 0.5
 
 
 class NeighborSearch:
