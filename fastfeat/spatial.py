@@ -7,6 +7,7 @@ import numba
 import numpy as np
 
 from fastfeat.kernels.order import grid_coords, morton_codes, radix_argsort
+from fastfeat.kernels.sampling import hash_below
 
 
 @dataclass
@@ -61,13 +62,6 @@ def morton_order(points: np.ndarray) -> np.ndarray:
     return morton_sort(points).perm
 
 
-def _splitmix(x: np.ndarray) -> np.ndarray:
-    x = x + np.uint64(0x9E3779B97F4A7C15)
-    x = (x ^ (x >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
-    x = (x ^ (x >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
-    return x ^ (x >> np.uint64(31))
-
-
 def coordinate_sample(points: np.ndarray, fraction: float) -> np.ndarray:
     """Mask of a pseudo-random ``fraction`` of the points chosen from their coordinates alone.
 
@@ -87,9 +81,7 @@ def coordinate_sample(points: np.ndarray, fraction: float) -> np.ndarray:
     """
     if fraction >= 1.0:
         return np.ones(points.shape[0], dtype=bool)
-    bits = np.ascontiguousarray(np.asarray(points, dtype=np.float64) + 0.0).view(np.uint64)
-    with np.errstate(over="ignore"):
-        h = _splitmix(bits[:, 0])
-        h = _splitmix(h ^ bits[:, 1])
-        h = _splitmix(h ^ bits[:, 2])
-    return h < np.uint64(int(fraction * 2.0 ** 64) if fraction > 0 else 0)
+    bits = np.ascontiguousarray(points, dtype=np.float64).view(np.uint64)  # no copy for float64 input
+    out = np.empty(bits.shape[0], dtype=np.bool_)
+    hash_below(bits, np.uint64(int(fraction * 2.0 ** 64) if fraction > 0 else 0), out)
+    return out

@@ -154,3 +154,16 @@ def sphericity(points, k):
         w = np.linalg.eigvalsh(q.T @ q)
         out[i] = max(w[0], 0.0) / w[2] if w[2] > 0 else 0.0
     return out
+
+
+def coordinate_sample(points, fraction):
+    """Plain numpy splitmix64 chain over the float64 bits of (x, y, z) (-0.0 as +0.0), below fraction * 2**64."""
+    def mix(x):
+        x = x + np.uint64(0x9E3779B97F4A7C15)
+        x = (x ^ (x >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+        x = (x ^ (x >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+        return x ^ (x >> np.uint64(31))
+    bits = np.ascontiguousarray(np.asarray(points, dtype=np.float64) + 0.0).view(np.uint64)
+    with np.errstate(over="ignore"):
+        h = mix(mix(mix(bits[:, 0]) ^ bits[:, 1]) ^ bits[:, 2])
+    return h < np.uint64(int(fraction * 2.0 ** 64) if fraction > 0 else 0)
