@@ -6,7 +6,7 @@ import dataclasses
 import numpy as np
 from pykdtree.kdtree import KDTree
 
-from fastfeat.kernels.knn_grid import grid_rows
+from fastfeat.kernels.knn_grid import count_cells, grid_rows
 from fastfeat.kernels.order import gather_points
 from fastfeat.kernels.rows import prepare_rows
 from fastfeat.spatial import MortonOrder, morton_sort
@@ -66,8 +66,7 @@ class NeighborSearch:
             codes = self.order.codes
             target = max(4.0, _CELL_FILL * width)
             def fill(lv):  # points per occupied cell at level lv: falls as lv (finer) grows
-                s = np.uint64(3 * (21 - lv))
-                return self.n / (1 + np.count_nonzero((codes[1:] >> s) != (codes[:-1] >> s)))
+                return self.n / count_cells(codes, np.uint64(3 * (21 - lv)))
 
             # the finest level whose cells hold >= target points, by bisection (a pass per probe)
             lo, hi = 1, 21

@@ -257,3 +257,21 @@ def grid_rows(pts, cell_codes, cell_start, level, lo, fine, queries, width,
                 qz = pz
             else:
                 prev_r = np.inf
+
+
+@njit(parallel=True, cache=True)
+def count_cells(codes, shift):
+    """Number of distinct values of ``codes >> shift`` in ascending ``codes`` (occupied cells)."""
+    n = codes.shape[0]
+    if n == 0:
+        return 0
+    nblocks = 64
+    per = (n + nblocks - 1) // nblocks
+    counts = np.zeros(nblocks, np.int64)
+    for b in prange(nblocks):
+        c = 0
+        for i in range(max(1, b * per), min(n, (b + 1) * per)):
+            if (codes[i] >> shift) != (codes[i - 1] >> shift):
+                c += 1
+        counts[b] = c
+    return 1 + counts.sum()

@@ -58,3 +58,15 @@ def test_grid_rows_exact_at_fine_levels_where_codes_pass_2_to_53(level):
     assert ok.sum() > 0
     np.testing.assert_array_equal(idx[ok], ref_idx[ok])
     np.testing.assert_array_equal(d2[ok], ref_d2[ok])
+
+
+def test_count_cells_equals_numpy():
+    from fastfeat.kernels.knn_grid import count_cells
+
+    rng = np.random.default_rng(3)
+    for n in (0, 1, 2, 63, 64, 65, 5000):
+        codes = np.sort(rng.integers(0, 2 ** 63, size=n, dtype=np.uint64) >> np.uint64(rng.integers(0, 60)))
+        for sh in (0, 3, 30, 60):
+            s = np.uint64(sh)
+            ref = (1 + np.count_nonzero((codes[1:] >> s) != (codes[:-1] >> s))) if n else 0
+            assert count_cells(codes, s) == ref
