@@ -38,7 +38,7 @@ from fastfeat.io.base import atomic_output
 from fastfeat.kernels.balls import in_any_ball
 from fastfeat.knn import neighbors, sorted_search
 from fastfeat.params import Parameters
-from fastfeat.pipeline import (DENOISE_K_MAX, NOISE_K, sample_globals, denoise_points, _grow_all,
+from fastfeat.pipeline import (NOISE_K, sample_globals, denoise_points, _grow_all,
                                _mean_spacing, _nearest_distinct, _raw_distance, _Timer, filter_hops, filter_stage,
                                classify, noise_sample, noise_statistic, noise_values, resolve_threshold,
                                noise_width, scatter_mask, scatter_width)
@@ -189,10 +189,11 @@ HALO_SAMPLE = 50_000  # points picked (by coordinate hash) to measure neighbourh
 HALO_QUANTILE = 0.995
 
 
-def estimate_halo(sc: Scan, params: Parameters) -> float:
+def estimate_halo(sc: Scan, params: Parameters, denoise_k: int = 0) -> float:
     """A first halo (input units): the 99.5th percentile of the radius holding a point's
-    neighbour row, plus the filter's reach (and, for method 'robust', the reach of the
-    denoising its neighbours may need), measured on a coordinate-hash sample.
+    neighbour row, plus the filter's reach (and, with ``denoise_k`` plane neighbours, the
+    reach of the projections the growth sees, see :func:`grow_pass`), measured on a
+    coordinate-hash sample.
 
     In a sample of a fraction f of the cloud, the radius of the (w f)-th neighbour
     estimates the radius of the w-th in the whole cloud (the density scales by f,
@@ -216,8 +217,8 @@ def estimate_halo(sc: Scan, params: Parameters) -> float:
         return float(np.quantile(r, HALO_QUANTILE))
 
     reach = radius(width) + (iters * radius(max(params.filter_neighbors, 1)) if iters else 0.0)
-    if params.method == "robust":  # the growth may see denoised neighbours: see grow_pass
-        reach += radius(width) + radius(min(DENOISE_K_MAX, params.k_max))
+    if denoise_k:
+        reach += radius(width) + radius(denoise_k)
     return 1.2 * reach
 
 
@@ -790,6 +791,13 @@ def detect_tiled(source, *, output=None, memory_limit=None, tile_points: int | N
             nn_all = np.concatenate(nn) if nn else np.zeros(0)
             g.denoise_k, noise_sigma, g.plane_tau = sample_globals(params, nv, _mean_spacing(nn_all))
             since("noise", t0)
+            if g.denoise_k:  # the growth will see projected neighbours: cut the tiles again, wider
+                t0 = (time.perf_counter(), time.process_time())
+                halo = estimate_halo(sc, params, g.denoise_k)
+                old = os.path.join(base, "tiles")
+                tileset = TileSet(src, boxes, halo, os.path.join(base, "denoise"), chunk)
+                shutil.rmtree(old, ignore_errors=True)
+                since("replan", t0)
 
         bucket = chunk
         sink = ArraySink(src.count) if output is None else BucketSink(src.count, os.path.join(base, "out"), bucket)

@@ -55,6 +55,7 @@ def test_outliers_and_density_contrast_fetch_balls_and_stay_exact(method):
     assert ref.noise_sigma == run.result.noise_sigma
     assert ref.denoise_neighbors == run.result.denoise_neighbors == run.denoise_neighbors
     assert (ref.denoise_neighbors >= 8) == (method == "robust")  # noise 0.3: the growth ran on projected points
+    assert ("replan" in run.seconds) == (method == "robust")  # tiles cut again with the denoising reach
 
 
 def test_scatter_vote_without_filter_passes_stays_exact():
