@@ -215,7 +215,7 @@ def sample_globals(params, nv, sample_spacing):
     tau = 0.0
     if params.distance_estimate == "plane":  # against the noise left after denoising, if any
         tau = max(PLANE_TOL * sample_spacing, PLANE_Z * sigma / (math.sqrt(k + 1) if k else 1.0))
-    return k, sigma, tau
+    return k, (sigma if params.method == "robust" else 0.0), tau
 
 
 def denoise_neighbors(params, sigma):
