@@ -93,7 +93,7 @@ def main(argv=None):
         q = np.arange(n)
 
         def grow_only():
-            grow(spts, q, idx, d2, cnt, 8, k, 1, 0.1, 0, False, 0.0, *outs)
+            grow(spts, q, idx, d2, cnt, 8, k, 1, 0.1, 0, False, 0.0, *outs, 0, 1.0, np.empty(0, bool))
         t_grow, _ = _median(grow_only, args.repeat)
         steps = int(outs[1].sum() - 0)  # neighbours added = k_stop per point
         add("fastfeat growing-PCA kernel alone", "every k from 8 to 64, early stop", t_grow,

@@ -109,6 +109,8 @@ def _grow_all(spts, rows, params, timer, progress=None, plane_tau=0.0, reach=Fal
     g = _Grown(n, nf, reach, filter_rows)
     if params.distance_estimate == "plane":
         g.plane = np.empty(n, np.float64)
+    # the scatter test reads the growth's own running sums, unless the growth sees moved points
+    fold = gpts is spts and scatter_width(params) > 0
     for start in range(0, n, CHUNK):
         q = np.arange(start, min(n, start + CHUNK))
         with timer.stage("neighbors"):
@@ -119,7 +121,8 @@ def _grow_all(spts, rows, params, timer, progress=None, plane_tau=0.0, reach=Fal
                  float(params.ratio_threshold), _RATIO_KIND[params.ratio], params.center == "mean",
                  float(params.derivative_weight),
                  g.radius[sl], g.k_stop[sl], g.fired[sl],
-                 g.normal[sl], g.eig[sl])
+                 g.normal[sl], g.eig[sl], scatter_width(params) if fold else 0, float(params.scatter_threshold),
+                 g.scatter[sl])
             if gpts is not spts:  # h measured where the growth saw the points
                 far = idx[np.arange(q.size), g.k_stop[sl] - 1]
                 g.radius[sl] = np.sqrt(((gpts[far] - gpts[q]) ** 2).sum(axis=1))
@@ -133,7 +136,8 @@ def _grow_all(spts, rows, params, timer, progress=None, plane_tau=0.0, reach=Fal
                 g.reach2[sl] = np.where(cnt >= width, d2[:, width - 1], np.inf)
             if g.plane is not None:
                 plane_distance(gpts, q, idx, d2, cnt, params.k_min, params.k_max, plane_tau, g.plane[sl])
-            g.scatter[sl] = scatter_mask(spts, q, idx, d2, cnt, params)
+            if not fold:
+                g.scatter[sl] = scatter_mask(spts, q, idx, d2, cnt, params)
         if progress is not None:
             progress("grow", start + q.size, n)
     return g
@@ -155,10 +159,12 @@ def _nearest_distinct(d2):
     Exact duplicates would otherwise pull the mean spacing, and with it every
     length in spacing units, towards zero.
     """
-    pos = d2 > 0.0
-    first = np.argmax(pos, axis=1)
-    out = np.sqrt(d2[np.arange(d2.shape[0]), first])
-    out[~pos.any(axis=1)] = 0.0
+    out = np.sqrt(d2[:, 0]) if d2.shape[1] else np.zeros(d2.shape[0])
+    dup = np.flatnonzero(out == 0.0)  # rows starting with a duplicate: the slow way, only for them
+    if dup.size:
+        pos = d2[dup] > 0.0
+        first = np.argmax(pos, axis=1)
+        out[dup] = np.where(pos.any(axis=1), np.sqrt(d2[dup, first]), 0.0)
     return out
 
 
@@ -337,7 +343,7 @@ def _eigenvalues_at(spts, q, idx, d2, cnt, k):
     """
     m = q.size
     out = (np.empty(m), np.empty(m, np.int32), np.empty(m, np.bool_), np.empty((m, 3)), np.empty((m, 3)))
-    grow(spts, q, idx, d2, cnt, k, k, 1, 2.0, 0, True, 0.0, *out)
+    grow(spts, q, idx, d2, cnt, k, k, 1, 2.0, 0, True, 0.0, *out, 0, 1.0, np.empty(0, np.bool_))
     return out[4]
 
 

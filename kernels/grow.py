@@ -28,7 +28,7 @@ def _centered(s00, s01, s02, s11, s12, s22, sx, sy, sz, k, center_mean):
 @njit(parallel=True, cache=True)
 def grow(pts, query, nbr, d2, count, k_min, k_max, k_step, threshold, kind,
          center_mean, deriv_weight, out_radius, out_kstop, out_fired,
-         out_normal, out_eig):
+         out_normal, out_eig, scatter_k, scatter_t, out_scatter):
     """Grow each query's neighbourhood until the flatness ratio exceeds ``threshold``.
 
     Parameters
@@ -62,6 +62,10 @@ def grow(pts, query, nbr, d2, count, k_min, k_max, k_step, threshold, kind,
         Unit eigenvector of the smallest eigenvalue at the stopping size.
     out_eig : (m, 3) float64
         Eigenvalues ``a <= b <= c`` at the stopping size (unnormalised sums).
+    scatter_k, scatter_t, out_scatter : int, float, (m,) bool
+        With ``scatter_k > 0``: whether the first ``min(scatter_k, count)``
+        neighbours, about their mean, have ``max(a, 0) > scatter_t * c``
+        (volumetric scatter), from the same running sums as the growth.
     """
     m = query.shape[0]
     for r in prange(m):
@@ -87,6 +91,8 @@ def grow(pts, query, nbr, d2, count, k_min, k_max, k_step, threshold, kind,
         # normal estimate v as the products (vx^2, vy^2, vz^2, 2vxvy, 2vxvz, 2vyvz) of v^T M v
         need_v = True
         w00 = w11 = w22 = w01 = w02 = w12 = 0.0
+        sk = min(scatter_k, count[r])
+        t00 = t01 = t02 = t11 = t12 = t22 = tx = ty = tz = 0.0  # the sums at size sk
         for j in range(kmax):
             c = nbr[r, j]
             dx = np.float64(pts[c, 0]) - px
@@ -102,6 +108,8 @@ def grow(pts, query, nbr, d2, count, k_min, k_max, k_step, threshold, kind,
             sy += dy
             sz += dz
             k = j + 1
+            if k == sk:
+                t00, t01, t02, t11, t12, t22, tx, ty, tz = s00, s01, s02, s11, s12, s22, sx, sy, sz
             if k != next_k and k != kmax:
                 continue
             next_k += k_step
@@ -146,3 +154,23 @@ def grow(pts, query, nbr, d2, count, k_min, k_max, k_step, threshold, kind,
         out_eig[r, 0] = a
         out_eig[r, 1] = b
         out_eig[r, 2] = cc
+        if sk > 0:
+            if sk > stop:  # the growth stopped first: carry its sums on to size sk
+                t00, t01, t02, t11, t12, t22, tx, ty, tz = s00, s01, s02, s11, s12, s22, sx, sy, sz
+                for j in range(stop, sk):
+                    c = nbr[r, j]
+                    dx = np.float64(pts[c, 0]) - px
+                    dy = np.float64(pts[c, 1]) - py
+                    dz = np.float64(pts[c, 2]) - pz
+                    t00 += dx * dx
+                    t01 += dx * dy
+                    t02 += dx * dz
+                    t11 += dy * dy
+                    t12 += dy * dz
+                    t22 += dz * dz
+                    tx += dx
+                    ty += dy
+                    tz += dz
+            m00, m01, m02, m11, m12, m22 = _centered(t00, t01, t02, t11, t12, t22, tx, ty, tz, sk, True)
+            a, b, cc = eigvalsh3(m00, m01, m02, m11, m12, m22)
+            out_scatter[r] = max(a, 0.0) > scatter_t * cc

@@ -134,3 +134,27 @@ def test_plane_estimate_keeps_the_zero_set_and_the_k_max_cap():
     _, dist = fastfeat.neighbors(pts, 64)
     assert np.all(b.distance <= dist[:, -1] + 1e-12)
     assert np.array_equal(a.k_stop, b.k_stop) and np.array_equal(a.radius, b.radius)
+
+
+@pytest.mark.parametrize("name", ["cube", "box_cylinder_noisy", "volume"])
+@pytest.mark.parametrize("k_max", [12, 40, 64])
+def test_scatter_from_the_growth_sums_equals_its_own_pass(name, k_max):
+    # the growth folds the scatter test into its running sums: bit for bit the separate pass
+    from fastfeat.kernels.grow import grow
+    from fastfeat.pipeline import scatter_mask
+
+    pts = CLOUDS[name]
+    params = fastfeat.Parameters(k_max=k_max, k_min=min(8, k_max))
+    idx, dist = fastfeat.neighbors(pts, 64)
+    q = np.arange(len(pts))
+    cnt = np.full(len(pts), 64)
+    cnt[::7] = 20  # short rows: the scatter size is then the row's count
+    d2 = dist ** 2
+    outs = (np.empty(len(pts)), np.empty(len(pts), np.int32), np.empty(len(pts), bool),
+            np.empty((len(pts), 3)), np.empty((len(pts), 3)))
+    folded = np.empty(len(pts), bool)
+    grow(pts, q, idx.astype(np.int32), d2, cnt, params.k_min, k_max, 1, 0.1, 0, False, 0.0, *outs, 32, 0.3, folded)
+    sep = scatter_mask(np.ascontiguousarray(pts, np.float64), q, idx.astype(np.int32), d2, cnt, params)
+    np.testing.assert_array_equal(folded, sep)
+    if name == "volume":
+        assert folded.mean() > 0.5
