@@ -348,8 +348,12 @@ def _eigenvalues_at(spts, q, idx, d2, cnt, k):
 
 
 def _mean_spacing(nn_dist):
-    # fsum is exactly rounded, so the value depends neither on the point order nor on tiling
-    return math.fsum(nn_dist.tolist()) / nn_dist.size if nn_dist.size else 0.0
+    # exactly rounded (== math.fsum), so the value depends neither on the point order nor on tiling
+    if not nn_dist.size:
+        return 0.0
+    total = ExactSum()
+    total.add(nn_dist)
+    return total.value() / nn_dist.size
 
 
 def _raw_distance(g, params):

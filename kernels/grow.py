@@ -14,6 +14,7 @@ from numba import njit, prange
 
 from .eig3 import (approx_normal3, eigvalsh3, ratio_at_most, ratio_from_eigvals, rayleigh_at_most,
                    smallest_eigvec3)
+from .moments import add_moments
 
 
 @njit(cache=True)
@@ -156,21 +157,8 @@ def grow(pts, query, nbr, d2, count, k_min, k_max, k_step, threshold, kind,
         out_eig[r, 2] = cc
         if sk > 0:
             if sk > stop:  # the growth stopped first: carry its sums on to size sk
-                t00, t01, t02, t11, t12, t22, tx, ty, tz = s00, s01, s02, s11, s12, s22, sx, sy, sz
-                for j in range(stop, sk):
-                    c = nbr[r, j]
-                    dx = np.float64(pts[c, 0]) - px
-                    dy = np.float64(pts[c, 1]) - py
-                    dz = np.float64(pts[c, 2]) - pz
-                    t00 += dx * dx
-                    t01 += dx * dy
-                    t02 += dx * dz
-                    t11 += dy * dy
-                    t12 += dy * dz
-                    t22 += dz * dz
-                    tx += dx
-                    ty += dy
-                    tz += dz
+                t00, t01, t02, t11, t12, t22, tx, ty, tz = add_moments(
+                    pts, nbr, r, stop, sk, px, py, pz, s00, s01, s02, s11, s12, s22, sx, sy, sz)
             m00, m01, m02, m11, m12, m22 = _centered(t00, t01, t02, t11, t12, t22, tx, ty, tz, sk, True)
             a, b, cc = eigvalsh3(m00, m01, m02, m11, m12, m22)
             out_scatter[r] = max(a, 0.0) > scatter_t * cc

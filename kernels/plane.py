@@ -4,35 +4,15 @@ import numpy as np
 from numba import njit, prange
 
 from .eig3 import eigvalsh3, smallest_eigvec3
+from .moments import add_moments
 
 
 @njit(cache=True)
 def _fit_plane(pts, nbr, r, px, py, pz, kp):
     """Mean (relative to p) and unit normal of p and its first ``kp`` neighbours in row ``r``."""
-    # moments about p (small numbers, no cancellation), then about the mean
-    s00 = 0.0
-    s01 = 0.0
-    s02 = 0.0
-    s11 = 0.0
-    s12 = 0.0
-    s22 = 0.0
-    sx = 0.0
-    sy = 0.0
-    sz = 0.0
-    for j in range(kp):
-        c = nbr[r, j]
-        dx = np.float64(pts[c, 0]) - px
-        dy = np.float64(pts[c, 1]) - py
-        dz = np.float64(pts[c, 2]) - pz
-        s00 += dx * dx
-        s01 += dx * dy
-        s02 += dx * dz
-        s11 += dy * dy
-        s12 += dy * dz
-        s22 += dz * dz
-        sx += dx
-        sy += dy
-        sz += dz
+    # moments about p, then about the mean of p and its neighbours
+    s00, s01, s02, s11, s12, s22, sx, sy, sz = add_moments(
+        pts, nbr, r, 0, kp, px, py, pz, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     n = kp + 1.0
     mx = sx / n
     my = sy / n
