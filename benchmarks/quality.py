@@ -6,8 +6,9 @@ For every model of ../shared/data and two random convex polyhedra (Poisson-disk 
 mean spacings) and four detectors — the paper's method at default parameters,
 method='robust', Pauly et al.'s multi-scale surface variation (mean over
 k = 8..64) and a single-scale surface variation (k = 16), the last two from
-fastfeat.surface_variation — plus both growths with distance_estimate='plane'
-(Th 2.15 spacings) — it prints F1 at default parameters (baselines: threshold 0.05),
+fastfeat.surface_variation — plus method='robust' with each distance estimate forced
+('radius' everywhere, or 'plane' also where it denoises; the default 'auto' takes the
+plane where nothing is denoised) — it prints F1 at default parameters (baselines: threshold 0.05),
 F1 at the best threshold, and for the distance functions the RMSE against the
 true edge distance over points within their own k_max radius of an edge (both
 truncated there, in mean spacings). Then median and pooled F1 and the median
@@ -33,12 +34,11 @@ NOISE = [0.0, 0.1, 0.2, 0.4, 0.6]
 BASELINE_T = 0.05
 
 
-# detectors: name -> detect() keywords ('plane' is nearly unbiased, so its Th sits near the band:
-# 2.15 spacings, the best threshold on five of the six CAD models clean)
-# (method named explicitly: the default is 'robust', and "paper" must stay the paper's test)
-PLANE = {"distance_estimate": "plane", "feature_threshold": 2.15}
+# detectors: name -> detect() keywords (method named explicitly: "paper" must stay the paper's test;
+# the default Th follows the estimate: 3.25 spacings for the radius, 2.15 for the plane)
 DETECTORS = {"paper": {"method": "paper"}, "robust": {"method": "robust"},
-             "paper+plane": {"method": "paper", **PLANE}, "robust+plane": {"method": "robust", **PLANE}}
+             "robust+radius": {"method": "robust", "distance_estimate": "radius"},
+             "robust+plane": {"method": "robust", "distance_estimate": "plane"}}
 
 
 def evaluate(sample, band):

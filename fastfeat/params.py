@@ -16,7 +16,7 @@ METHODS = ("paper", "robust")
 RATIOS = ("a/c", "a/(a+b+c)")
 CENTERS = ("point", "mean")
 THRESHOLD_UNITS = ("spacing", "relative", "absolute")
-DISTANCE_ESTIMATES = ("radius", "plane")
+DISTANCE_ESTIMATES = ("auto", "radius", "plane")
 
 
 def _p(default, help, paper="", choices=None):
@@ -52,12 +52,19 @@ class Parameters:
     derivative_weight: float = _p(0.0, "alpha of the criterion f + alpha*f' (f' per neighbour, backward difference); "
                                        "0 = off", "Sec. 3, Fig. 1")
     # clean fandisk 100k, RMSE vs the true edge distance over points within their k_max radius:
-    # radius 1.41 spacings (bias +1.0), plane 0.42 (bias ~0); best-F1 Th for 'plane' is ~2.1 spacings
-    distance_estimate: str = _p("radius", "h where the test did not fire at k_min: 'radius' of the stopping "
-                                          "neighbourhood (paper), or 'plane': in-plane distance to the nearest of "
-                                          "the k_max neighbours off the k_min tangent plane by more than "
-                                          "max(0.2 spacings, 3.5 noise sigmas left after denoising), its full "
-                                          "distance if it is over 45 degrees off the plane", "Sec. 3, h(p)",
+    # radius 1.41 spacings (bias +1.0), plane 0.44; benchmarks/quality.py, seven models, median F1:
+    # plane 0.957 vs radius 0.857 clean (convex polyhedra 0.96 vs 0.63), but on real scans (noise
+    # 0.08-0.13 spacings) the plane test flags rough ground: hence 'auto'
+    distance_estimate: str = _p("auto", "h where the test did not fire at k_min: 'radius' of the stopping "
+                                        "neighbourhood (paper); 'plane': in-plane distance to the nearest of "
+                                        "the k_max neighbours off the k_min tangent plane by more than "
+                                        "max(0.2 spacings, 3.5 noise sigmas left after denoising) (its full "
+                                        "distance if it is over 45 degrees off the plane), or to the line "
+                                        "where the plane fitted to the off-plane neighbours beyond meets the "
+                                        "tangent plane, if that fit is planar and over 30 degrees steep; "
+                                        "'auto': 'plane' where method 'robust' reads less noise than the plane "
+                                        "test's base tolerance allows (3.5 sigma <= 0.2 spacings: clean models), "
+                                        "else 'radius' (real scans, noisy clouds)", "Sec. 3, h(p)",
                                 choices=DISTANCE_ESTIMATES)
     # ahn3 (Delft): 59% of the vegetation points exceed 0.3 at 32 neighbours, 2% of buildings, 1% of
     # ground; on the six CAD models F1 changed by -0.002..+0.013 (casting's thin parts gain)
@@ -76,9 +83,12 @@ class Parameters:
     filter_sigma_range: float = _p(1.0, "range sigma of the bilateral filter, in mean spacings", "Sec. 3, g_b")
     filter_neighbors: int = _p(16, "neighbours (besides the point) in the bilateral filter", "Sec. 3, n")
     filter_iterations: int = _p(1, "bilateral filter passes; 0 = no filtering")
-    # best-F1 threshold against "within 2 spacings of a sharp edge" was 3.25 spacings on all six
-    # test models (h overshoots the true distance: the ball must reach well past the edge)
-    feature_threshold: float = _p(3.25, "Th: a point is a feature when its filtered h <= Th", "Sec. 3, Th")
+    # best-F1 threshold against "within 2 spacings of a sharp edge": 3.25 spacings for the radius on
+    # all six CAD models (h overshoots the true distance: the ball must reach well past the edge),
+    # 2.05-2.15 for 'plane' (nearly unbiased)
+    feature_threshold: float | None = _p(None, "Th: a point is a feature when its filtered h <= Th; default "
+                                               "(None) 3.25 spacings where h is the radius, 2.15 where it is "
+                                               "the plane estimate (threshold_unit 'spacing' only)", "Sec. 3, Th")
     threshold_unit: str = _p("spacing", "unit of Th: 'spacing' (mean spacings), 'relative' (fraction of max h, "
                                         "as in the paper's figures) or 'absolute' (input units)",
                              "Fig. 3", choices=THRESHOLD_UNITS)
@@ -98,7 +108,12 @@ class Parameters:
         _check_real("filter_sigma_range", self.filter_sigma_range, 0.0, math.inf, low_open=True)
         _check_int("scatter_neighbors", self.scatter_neighbors, 3)
         _check_real("scatter_threshold", self.scatter_threshold, 0.0, 1.0, low_open=True)
-        _check_real("feature_threshold", self.feature_threshold, -math.inf, math.inf)
+        if self.feature_threshold is None:
+            if self.threshold_unit != "spacing":
+                raise ValueError(f"feature_threshold must be given with threshold_unit={self.threshold_unit!r} "
+                                 "(its default is in mean spacings)")
+        else:
+            _check_real("feature_threshold", self.feature_threshold, -math.inf, math.inf)
         if not isinstance(self.replace_zeros, (bool,)) and not _is_np_bool(self.replace_zeros):
             raise TypeError(f"replace_zeros must be a bool, got {type(self.replace_zeros).__name__}")
         for name in ("method", "ratio", "center", "threshold_unit", "distance_estimate"):

@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 import time
 from contextlib import contextmanager
+from typing import NamedTuple
 
 import numpy as np
 
@@ -97,7 +98,7 @@ def _denoised(spts, rows, search, params, k, timer):
         return denoise_points(spts, rows, k)[0]
 
 
-def _grow_all(spts, rows, params, timer, progress=None, plane_tau=0.0, reach=False, filter_rows=True,
+def _grow_all(spts, rows, params, timer, progress=None, plane=None, reach=False, filter_rows=True,
               gpts=None):
     """Grow every point of ``spts`` (processing order).  ``gpts``: the coordinates the growth
     sees (denoised, see :func:`denoise_points`; default ``spts``); the rows, radii, spacing
@@ -107,7 +108,7 @@ def _grow_all(spts, rows, params, timer, progress=None, plane_tau=0.0, reach=Fal
     nf = params.filter_neighbors
     width = grow_width(params)
     g = _Grown(n, nf, reach, filter_rows)
-    if params.distance_estimate == "plane":
+    if plane is not None and plane.active:
         g.plane = np.empty(n, np.float64)
     # the scatter test reads the growth's own running sums, unless the growth sees moved points
     fold = gpts is spts and scatter_width(params) > 0
@@ -135,7 +136,8 @@ def _grow_all(spts, rows, params, timer, progress=None, plane_tau=0.0, reach=Fal
             if reach:
                 g.reach2[sl] = np.where(cnt >= width, d2[:, width - 1], np.inf)
             if g.plane is not None:
-                plane_distance(gpts, q, idx, d2, cnt, params.k_min, params.k_max, plane_tau, g.plane[sl])
+                plane_distance(gpts, q, idx, d2, cnt, params.k_min, params.k_max, plane.tau, plane.far_radius,
+                               plane.far_rms, _SIN_MIN, g.plane[sl])
             if not fold:
                 g.scatter[sl] = scatter_mask(spts, q, idx, d2, cnt, params)
         if progress is not None:
@@ -197,12 +199,21 @@ DENOISE_K_MAX = 32
 
 PLANE_TOL = 0.2  # 'plane' distance: off-plane tolerance in mean spacings ...
 PLANE_Z = 3.5  # ... or this many noise sigmas, whichever is larger
+# crease-line estimate (kernels.plane._crease_line): the far face fitted within 2.5 spacings of the
+# nearest off-plane neighbour must be a plane to within max(0.03 spacings, 1.2 noise sigmas left) --
+# curved faces are not -- and meet the tangent plane at more than 30 degrees (the sharp-edge angle of
+# fastfeat.datasets). Measured on the six CAD models, clean and at 0.1 spacings of noise.
+PLANE_FAR_RADIUS = 2.5
+PLANE_FAR_RMS = 0.03
+PLANE_FAR_Z = 1.2
+PLANE_MIN_ANGLE = 30.0
+_SIN_MIN = math.sin(math.radians(PLANE_MIN_ANGLE))
 
 
 def _sample_estimates(spts, rows, params):
-    """(denoising neighbours K (0 = none: the paper's growth), estimated sigma, plane tolerance)."""
+    """(denoising neighbours K (0 = none: the paper's growth), estimated sigma, PlaneTolerance)."""
     if params.method != "robust" and params.distance_estimate != "plane":
-        return 0, 0.0, 0.0
+        return 0, 0.0, PlaneTolerance()  # the paper's method: nothing to estimate
     nv, spacing = _noise_variance(spts, rows, params)
     return sample_globals(params, nv, spacing)
 
@@ -210,18 +221,47 @@ def _sample_estimates(spts, rows, params):
 def sample_globals(params, nv, sample_spacing):
     """From the sample's noise variances (at NOISE_K and NOISE_K_SMALL neighbours, see
     :func:`noise_statistic`) and mean spacing: (denoising neighbours K, 0 for none;
-    noise sigma; plane tolerance tau)."""
+    noise sigma; :class:`PlaneTolerance`)."""
     nv, nv_small = nv
     sigma = float(np.sqrt(nv))
-    k = 0
+    # the noise read at 12 neighbours, in spacings (curvature adds almost nothing there)
     # (coincident points have no spacing: the growth's extent check reports them)
-    if params.method == "robust" and sample_spacing > 0 and \
-            np.sqrt(nv_small) / _SMALL_BIAS >= _ROBUST_MIN_NOISE * sample_spacing:
+    small = np.sqrt(nv_small) / _SMALL_BIAS / sample_spacing if sample_spacing > 0 else 0.0
+    k = 0
+    if params.method == "robust" and sample_spacing > 0 and small >= _ROBUST_MIN_NOISE:
         k = denoise_neighbors(params, sigma / sample_spacing)
-    tau = 0.0
-    if params.distance_estimate == "plane":  # against the noise left after denoising, if any
-        tau = max(PLANE_TOL * sample_spacing, PLANE_Z * sigma / (math.sqrt(k + 1) if k else 1.0))
-    return k, (sigma if params.method == "robust" else 0.0), tau
+    plane = PlaneTolerance()
+    if uses_plane(params, small):  # against the noise left after denoising, if any
+        left = sigma / (math.sqrt(k + 1) if k else 1.0)
+        plane = PlaneTolerance(max(PLANE_TOL * sample_spacing, PLANE_Z * left),
+                               PLANE_FAR_RADIUS * sample_spacing,
+                               max(PLANE_FAR_RMS * sample_spacing, PLANE_FAR_Z * left))
+    return k, (sigma if params.method == "robust" else 0.0), plane
+
+
+def uses_plane(params, noise):
+    """Whether h is the 'plane' estimate: asked for, or 'auto' with method 'robust' on a cloud
+    whose noise (read at 12 neighbours, in spacings) leaves the plane test its base tolerance,
+    3.5 sigma <= 0.2 spacings (about 0.057 spacings of noise: clean models, remeshed or
+    synthetic samples). Above that (real scans read 0.08-0.13, noisy clouds more) 'auto' is the
+    radius: the plane test then reads rough ground and low vegetation as creases (autzen_trim
+    flagged 23% instead of 14%, the ground 12% instead of 5%). The paper's method keeps the
+    paper's radius."""
+    return params.distance_estimate == "plane" or (
+        params.distance_estimate == "auto" and params.method == "robust" and PLANE_Z * noise <= PLANE_TOL)
+
+
+class PlaneTolerance(NamedTuple):
+    """Tolerances of the 'plane' distance estimate (input units; see
+    :func:`fastfeat.kernels.plane.plane_distance`)."""
+    tau: float = 0.0  # off-plane tolerance
+    far_radius: float = 0.0  # radius of the far-face fit around the nearest off-plane neighbour
+    far_rms: float = 0.0  # largest RMS residual of that fit
+
+    @property
+    def active(self) -> bool:
+        """Whether h is the plane estimate (else the radius)."""
+        return self.tau > 0.0
 
 
 def denoise_neighbors(params, sigma):
@@ -467,14 +507,24 @@ def _expand(arr, mask, fill):
     return out
 
 
-def resolve_threshold(params: Parameters, spacing: float, max_distance: float) -> float:
+# default Th in mean spacings: the best-F1 threshold against "within 2 spacings of a sharp edge"
+TH_RADIUS = 3.25
+TH_PLANE = 2.15
+
+
+def resolve_threshold(params: Parameters, spacing: float, max_distance: float, plane: bool = False) -> float:
     """Absolute threshold Th (input units) for ``params.feature_threshold``.
 
     ``threshold_unit`` 'spacing' multiplies by the mean spacing, 'relative' by
-    max(h), 'absolute' takes the value as is.
+    max(h), 'absolute' takes the value as is.  ``feature_threshold`` None is
+    3.25 spacings, or 2.15 where ``plane`` (h is the plane estimate, which does
+    not overshoot the way the radius does).
     """
     scale = {"spacing": spacing, "relative": max_distance, "absolute": 1.0}[params.threshold_unit]
-    return float(params.feature_threshold) * scale
+    th = params.feature_threshold
+    if th is None:
+        th = TH_PLANE if plane else TH_RADIUS
+    return float(th) * scale
 
 
 def distance_field(points, *, neighbors=None, nn_ptr=None, params: Parameters | None = None,
@@ -513,10 +563,10 @@ def distance_field(points, *, neighbors=None, nn_ptr=None, params: Parameters | 
     points, keep = _finite_rows(points, nonfinite, neighbors)
     with using_threads(threads):
         spts, perm, rows, search = _prepare(points, params, neighbors, nn_ptr)
-        k_denoise, _, tau = _sample_estimates(spts, rows, params)
+        k_denoise, _, plane = _sample_estimates(spts, rows, params)
         timer = _Timer()
         gpts = _denoised(spts, rows, search, params, k_denoise, timer)
-        g = _grow_all(spts, rows, params, timer, progress, tau, filter_rows=False, gpts=gpts)
+        g = _grow_all(spts, rows, params, timer, progress, plane, filter_rows=False, gpts=gpts)
         del gpts
     h = _raw_distance(g, params)
     spacing = g.nn_sum.value() / h.size if h.size else 0.0
@@ -684,9 +734,9 @@ def detect(points, *, neighbors=None, nn_ptr=None, params: Parameters | None = N
         with timer.stage("order"):
             spts, perm, rows, search = _prepare(points, params, neighbors, nn_ptr)
         with timer.stage("noise"):
-            k_denoise, noise_sigma, tau = _sample_estimates(spts, rows, params)
+            k_denoise, noise_sigma, plane = _sample_estimates(spts, rows, params)
         gpts = _denoised(spts, rows, search, params, k_denoise, timer)
-        g = _grow_all(spts, rows, params, timer, progress, tau, gpts=gpts)
+        g = _grow_all(spts, rows, params, timer, progress, plane, gpts=gpts)
         rows = search = gpts = None  # the search (Morton codes, cell tables) is not needed past the growth
         with timer.stage("filter"):
             h = _raw_distance(g, params)
@@ -703,7 +753,7 @@ def detect(points, *, neighbors=None, nn_ptr=None, params: Parameters | None = N
             del vals
             g.f_rows = spts = None  # free before the outputs are un-permuted
         with timer.stage("extract"):
-            th = resolve_threshold(params, spacing, max_h)
+            th = resolve_threshold(params, spacing, max_h, plane.active)
             is_feature, feature_type = classify(filtered, th, g.scatter)
             g.scatter = None
             # one array at a time, each sorted copy dropped once restored: the peak holds one extra
@@ -724,4 +774,5 @@ def detect(points, *, neighbors=None, nn_ptr=None, params: Parameters | None = N
     return FeatureResult(distance=h, filtered=filtered, is_feature=is_feature, feature_type=feature_type,
                          k_stop=k_stop, normal=normal,
                          eigenvalues=eig, params=params, spacing=spacing, max_distance=max_h, threshold=th,
-                         noise_sigma=noise_sigma, denoise_neighbors=int(k_denoise), timings=dict(timer))
+                         noise_sigma=noise_sigma, denoise_neighbors=int(k_denoise),
+                         distance_estimate="plane" if plane.active else "radius", timings=dict(timer))

@@ -79,6 +79,9 @@ class FeatureResult:
         Method 'robust': the K of the plane projection the growth ran on
         (0 = none: the noise read at 12 neighbours, where curvature adds almost
         nothing, was below 0.15 mean spacings, so the paper's method ran unchanged).
+    distance_estimate : str
+        What h is: 'radius' (of the stopping neighbourhood) or 'plane' (see
+        ``Parameters.distance_estimate``; 'auto' resolves to one of them).
     timings : dict
         ``{stage: (wall seconds, cpu seconds)}``.
     """
@@ -96,6 +99,7 @@ class FeatureResult:
     threshold: float
     noise_sigma: float = 0.0
     denoise_neighbors: int = 0
+    distance_estimate: str = "radius"
     timings: dict = field(default_factory=dict, compare=False)
 
     @property

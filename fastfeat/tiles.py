@@ -38,7 +38,7 @@ from fastfeat.io.base import atomic_output
 from fastfeat.kernels.balls import in_any_ball
 from fastfeat.knn import neighbors, sorted_search
 from fastfeat.params import Parameters
-from fastfeat.pipeline import (NOISE_K, sample_globals, denoise_points, _grow_all,
+from fastfeat.pipeline import (NOISE_K, PlaneTolerance, sample_globals, denoise_points, _grow_all,
                                _mean_spacing, _nearest_distinct, _raw_distance, _Timer, filter_hops, filter_stage,
                                classify, noise_sample, noise_statistic, noise_values, resolve_threshold,
                                noise_width, scatter_mask, scatter_width)
@@ -334,7 +334,7 @@ class Globals:
 
     total: int  # finite points in the cloud
     denoise_k: int = 0  # plane neighbours of the denoising projection (0 = none)
-    plane_tau: float = 0.0
+    plane: PlaneTolerance = PlaneTolerance()  # 'plane' distance estimate's tolerances
     spacing: float = 0.0
     max_h: float = 0.0
     threshold: float = 0.0
@@ -383,7 +383,7 @@ def grow_pass(tile, points, params, g: Globals, h_path, threads=None):
         gpts = k_reach2 = None
         if g.denoise_k:
             gpts, k_reach2 = denoise_points(spts, search.rows, g.denoise_k, reach=True)
-        grown = _grow_all(spts, search.rows, params, _Timer(), None, g.plane_tau, reach=True, gpts=gpts)
+        grown = _grow_all(spts, search.rows, params, _Timer(), None, g.plane, reach=True, gpts=gpts)
     core = _in_box(spts, tile.box, 0.0)
     need = _closure(grown, core, filter_hops(params))
     ext = _exterior(spts, s_gi, tile)
@@ -654,6 +654,7 @@ class TiledRun:
     spacing, max_distance, threshold, noise_sigma : float
         The global quantities, as in :class:`fastfeat.FeatureResult`.
     denoise_neighbors : int
+    distance_estimate : str
         As in :class:`fastfeat.FeatureResult`.
     tiles : int
         Number of tiles.
@@ -681,6 +682,7 @@ class TiledRun:
     threshold: float
     noise_sigma: float
     denoise_neighbors: int
+    distance_estimate: str
     tiles: int
     tile_points: int
     halo: float
@@ -789,7 +791,7 @@ def detect_tiled(source, *, output=None, memory_limit=None, tile_points: int | N
             rounds["noise"] = run_pass(executor, tileset, noise_pass, params, g, on_result=keep_noise)
             nv = noise_statistic(np.concatenate(vals), np.concatenate(scat)) if vals else (0.0, 0.0)
             nn_all = np.concatenate(nn) if nn else np.zeros(0)
-            g.denoise_k, noise_sigma, g.plane_tau = sample_globals(params, nv, _mean_spacing(nn_all))
+            g.denoise_k, noise_sigma, g.plane = sample_globals(params, nv, _mean_spacing(nn_all))
             since("noise", t0)
             if g.denoise_k:  # the growth will see projected neighbours: cut the tiles again, wider
                 t0 = (time.perf_counter(), time.process_time())
@@ -822,7 +824,7 @@ def detect_tiled(source, *, output=None, memory_limit=None, tile_points: int | N
                              "neighbourhood); there is no surface to analyse")
         g.spacing = spacing
         g.max_h = float(sink.max_radius)
-        g.threshold = resolve_threshold(params, spacing, g.max_h)
+        g.threshold = resolve_threshold(params, spacing, g.max_h, g.plane.active)
         t0 = (time.perf_counter(), time.process_time())
         tick = ticker("filter")
 
@@ -834,6 +836,7 @@ def detect_tiled(source, *, output=None, memory_limit=None, tile_points: int | N
         since("filter", t0)
         t0 = (time.perf_counter(), time.process_time())
         result = None
+        estimate = "plane" if g.plane.active else "radius"
         if output is None:
             a = sink.arrays
             counts = np.bincount(a["feature_type"], minlength=3)
@@ -842,7 +845,7 @@ def detect_tiled(source, *, output=None, memory_limit=None, tile_points: int | N
                                    k_stop=a["k_stop"], normal=a["normal"], eigenvalues=a["eigenvalues"],
                                    params=params, spacing=spacing, max_distance=g.max_h, threshold=g.threshold,
                                    noise_sigma=noise_sigma, denoise_neighbors=g.denoise_k,
-                                   timings=dict(timer))
+                                   distance_estimate=estimate, timings=dict(timer))
         else:
             from fastfeat.tiled_output import write_streamed
 
@@ -850,7 +853,7 @@ def detect_tiled(source, *, output=None, memory_limit=None, tile_points: int | N
         since("write", t0)
         return TiledRun(points=src.count, features=int(counts[1]), scatter=int(counts[2]), spacing=spacing,
                         max_distance=g.max_h, threshold=g.threshold, noise_sigma=noise_sigma,
-                        denoise_neighbors=g.denoise_k, tiles=n_tiles, tile_points=int(tile_points),
+                        denoise_neighbors=g.denoise_k, distance_estimate=estimate, tiles=n_tiles, tile_points=int(tile_points),
                         halo=float(halo), loaded=loaded[0], rounds=rounds,
                         seconds={k: w for k, (w, _) in timer.items()}, result=result,
                         output=None if output is None else os.fspath(output))

@@ -29,8 +29,9 @@ def _fit_plane(pts, nbr, r, px, py, pz, kp):
 
 
 @njit(parallel=True, cache=True)
-def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, out):
-    """In-plane distance from each query to the nearest neighbour that leaves its tangent plane.
+def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, far_rms, sin_min, out):
+    """In-plane distance from each query to the nearest neighbour that leaves its tangent plane,
+    or to the crease line where the surface beyond is a plane.
 
     The plane is fitted (about the mean) to the query and its first
     ``k_plane`` neighbours.  Among the first ``k_max`` neighbours, those whose
@@ -41,6 +42,16 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, out):
     degrees off the plane counts with its full distance: that is another sheet
     (the far wall of a thin part), whose in-plane distance would be about 0,
     not a crease, beyond which the surface leaves the plane gradually.
+
+    That nearest off-plane neighbour q lies past the crease by its height
+    over the slope of the far face: for a 35 degree crease and ``tau`` = 0.2
+    spacings about 0.3 spacings, plus the sampling gap, against about 0 for a
+    90 degree one.  So where the off-plane neighbours within ``far_radius`` of
+    q (at least 5 of them) fit a plane with an RMS residual below ``far_rms``
+    that meets the tangent plane at more than asin(``sin_min``), the distance
+    is instead the in-plane distance to the two planes' intersection line, if
+    that is smaller.  Curved surfaces fit no plane that well and keep the
+    nearest-neighbour distance.
 
     Parameters
     ----------
@@ -54,6 +65,11 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, out):
         Neighbours fitting the plane; neighbours searched.
     tau : float
         Off-plane tolerance (input units).
+    far_radius, far_rms : float
+        Radius around q of the far-face fit, and its largest RMS residual
+        (input units); ``far_radius`` 0 turns the crease-line estimate off.
+    sin_min : float
+        Sine of the smallest angle between the planes for the crease-line estimate.
     out : (m,) float64
     """
     m = query.shape[0]
@@ -64,22 +80,98 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, out):
         pz = np.float64(pts[q, 2])
         kmax = min(k_max, count[r])
         mx, my, mz, nx, ny, nz = _fit_plane(pts, nbr, r, px, py, pz, min(k_plane, count[r]))
+        off0 = mx * nx + my * ny + mz * nz  # the plane's offset from p along the normal
         best = d2[r, kmax - 1] if kmax > 0 else 0.0
+        bj = -1  # the nearest off-plane neighbour, if it is not on another sheet
         for j in range(kmax):
             c = nbr[r, j]
             dx = np.float64(pts[c, 0]) - px
             dy = np.float64(pts[c, 1]) - py
             dz = np.float64(pts[c, 2]) - pz
             along = dx * nx + dy * ny + dz * nz  # offset from p along the normal
-            if abs(along - (mx * nx + my * ny + mz * nz)) > tau:
-                ip2 = d2[r, j] - along * along
-                if along * along > ip2:  # steeper than 45 deg: another sheet, not a crease
+            ip2 = d2[r, j] - along * along
+            if abs(along - off0) > tau:
+                sheet = along * along > ip2  # steeper than 45 deg: another sheet, not a crease
+                if sheet:
                     ip2 = d2[r, j]
                 if ip2 < 0.0:
                     ip2 = 0.0
                 if ip2 < best:
                     best = ip2
-        out[r] = np.sqrt(best)
+                    bj = -1 if sheet else j
+        h = np.sqrt(best)
+        if bj >= 0 and far_radius > 0.0:
+            h = min(h, _crease_line(pts, nbr, d2, r, kmax, px, py, pz, nx, ny, nz, off0, tau, bj,
+                                    far_radius, far_rms, sin_min))
+        out[r] = h
+
+
+@njit(cache=True)
+def _crease_line(pts, nbr, d2, r, kmax, px, py, pz, nx, ny, nz, off0, tau, bj, far_radius, far_rms, sin_min):
+    """In-plane distance from p to where the plane of the off-plane, not-another-sheet neighbours
+    within ``far_radius`` of neighbour ``bj`` meets p's tangent plane (normal n, offset off0
+    from p); infinity where that far face is no plane or too parallel (see plane_distance)."""
+    q = nbr[r, bj]
+    qx = np.float64(pts[q, 0])
+    qy = np.float64(pts[q, 1])
+    qz = np.float64(pts[q, 2])
+    fr2 = far_radius * far_radius
+    # moments of the far face about q (small offsets)
+    s00 = s01 = s02 = s11 = s12 = s22 = sx = sy = sz = 0.0
+    cnt = 0
+    for j in range(kmax):
+        c = nbr[r, j]
+        ex = np.float64(pts[c, 0]) - qx
+        ey = np.float64(pts[c, 1]) - qy
+        ez = np.float64(pts[c, 2]) - qz
+        if ex * ex + ey * ey + ez * ez >= fr2:
+            continue
+        dx = np.float64(pts[c, 0]) - px
+        dy = np.float64(pts[c, 1]) - py
+        dz = np.float64(pts[c, 2]) - pz
+        along = dx * nx + dy * ny + dz * nz
+        ip2 = d2[r, j] - along * along
+        if abs(along - off0) <= tau or along * along > ip2:
+            continue
+        s00 += ex * ex
+        s01 += ex * ey
+        s02 += ex * ez
+        s11 += ey * ey
+        s12 += ey * ez
+        s22 += ez * ez
+        sx += ex
+        sy += ey
+        sz += ez
+        cnt += 1
+    if cnt < 5:
+        return np.inf
+    mx = sx / cnt
+    my = sy / cnt
+    mz = sz / cnt
+    m00 = s00 - cnt * mx * mx
+    m01 = s01 - cnt * mx * my
+    m02 = s02 - cnt * mx * mz
+    m11 = s11 - cnt * my * my
+    m12 = s12 - cnt * my * mz
+    m22 = s22 - cnt * mz * mz
+    a, b, cc = eigvalsh3(m00, m01, m02, m11, m12, m22)
+    if a > far_rms * far_rms * cnt:  # not a plane: a curved surface, a corner
+        return np.inf
+    fx, fy, fz = smallest_eigvec3(m00, m01, m02, m11, m12, m22, a)
+    # u: the far normal's part within p's plane; |u| = sine of the angle between the planes
+    cos = fx * nx + fy * ny + fz * nz
+    ux = fx - cos * nx
+    uy = fy - cos * ny
+    uz = fz - cos * nz
+    sin = np.sqrt(ux * ux + uy * uy + uz * uz)
+    if sin <= sin_min:
+        return np.inf
+    # p projected onto its plane, its height over the far plane (offsets from p: no cancellation
+    # at UTM-sized coordinates), and the slope along u
+    hx = off0 * nx - ((qx - px) + mx)
+    hy = off0 * ny - ((qy - py) + my)
+    hz = off0 * nz - ((qz - pz) + mz)
+    return abs(hx * fx + hy * fy + hz * fz) / sin
 
 
 @njit(parallel=True, cache=True)

@@ -125,10 +125,14 @@ def detect(points, k_min=8, k_max=64, k_step=1, ratio_threshold=0.1, ratio_kind=
     return h, filtered, k_stop, spacing, max_h
 
 
-def plane_distance(points, k_plane, k_max, tau):
+def plane_distance(points, k_plane, k_max, tau, far_radius=0.0, far_rms=0.0, sin_min=0.5):
     """In-plane distance to the nearest of the k_max neighbours farther than tau from the
     plane fitted (about the mean) to the point and its k_plane neighbours, or the full distance
-    for a neighbour more than 45 degrees off the plane; at most the k_max radius."""
+    for a neighbour more than 45 degrees off the plane; at most the k_max radius.  Where that
+    nearest neighbour q is no such sheet and the off-plane, non-sheet neighbours within
+    far_radius of q (5 or more) fit a plane with RMS residual <= far_rms at more than
+    asin(sin_min) to the tangent plane: the smaller of that and the in-plane distance from the
+    point to the planes' intersection line."""
     idx, d2 = knn(points, k_max)
     dist = np.sqrt(d2)
     out = np.empty(len(points))
@@ -140,8 +144,25 @@ def plane_distance(points, k_plane, k_max, tau):
         q = points[idx[i]]
         off = np.abs((q - c) @ n) > tau
         along2 = ((q - p) @ n) ** 2
-        inplane = np.sqrt(np.where(along2 > dist[i] ** 2 - along2, dist[i] ** 2, np.maximum(dist[i] ** 2 - along2, 0.0)))
+        sheet = along2 > dist[i] ** 2 - along2
+        inplane = np.sqrt(np.where(sheet, dist[i] ** 2, np.maximum(dist[i] ** 2 - along2, 0.0)))
         out[i] = min(dist[i, -1], inplane[off].min()) if off.any() else dist[i, -1]
+        if not off.any() or far_radius <= 0:
+            continue
+        j = np.flatnonzero(off)[np.argmin(inplane[off])]
+        if sheet[j] or inplane[j] >= dist[i, -1]:
+            continue
+        far = q[off & ~sheet & (((q - q[j]) ** 2).sum(axis=1) < far_radius ** 2)]
+        if len(far) < 5:
+            continue
+        m = far.mean(axis=0)
+        w2, v2 = np.linalg.eigh((far - m).T @ (far - m))
+        f = v2[:, 0]
+        u = f - (f @ n) * n  # the far normal within the tangent plane, length sin(angle)
+        if w2[0] > far_rms ** 2 * len(far) or np.linalg.norm(u) <= sin_min:
+            continue
+        p0 = p + ((c - p) @ n) * n  # the point on its tangent plane
+        out[i] = min(out[i], abs((p0 - m) @ f) / np.linalg.norm(u))
     return out
 
 

@@ -50,6 +50,8 @@ def test_threshold_units():
     (dict(filter_alpha=1.5), ValueError, "filter_alpha"),
     (dict(filter_sigma_range=0), ValueError, "filter_sigma_range"),
     (dict(threshold_unit="percent"), ValueError, "threshold_unit"),
+    (dict(threshold_unit="relative"), ValueError, "feature_threshold must be given"),
+    (dict(distance_estimate="normal"), ValueError, "distance_estimate"),
     (dict(replace_zeros="yes"), TypeError, "replace_zeros"),
     (dict(kmax=3), TypeError, "unknown parameter"),
     (dict(threads=0), ValueError, "threads"),

@@ -44,7 +44,9 @@ def test_robust_survives_noise(fandisk_sample):
     s = datasets.sample_mesh(v, f, 40000, seed=5, noise=0.4)
     truth = s.edge_distance <= 2 * s.spacing
     paper = f1_score(fastfeat.detect(s.points, method="paper").is_feature, truth)
-    robust = f1_score(fastfeat.detect(s.points, method="robust").is_feature, truth)
+    res = fastfeat.detect(s.points, method="robust")
+    assert res.denoise_neighbors > 0 and res.distance_estimate == "radius"  # 'auto' after denoising
+    robust = f1_score(res.is_feature, truth)
     assert robust >= 0.8 and robust >= paper + 0.4, (paper, robust)
     clean = f1_score(fastfeat.detect(fandisk_sample.points, method="robust").is_feature,
                      fandisk_sample.edge_distance <= 2 * fandisk_sample.spacing)
@@ -57,7 +59,16 @@ def test_robust_is_the_papers_test_without_real_noise_on_curved_parts(noise):
     v, f = datasets.load_mesh(__import__("conftest").shared_file("casting.off"))
     s = datasets.sample_mesh(v, f, 30000, seed=1, noise=noise)
     paper = fastfeat.detect(s.points, method="paper")
-    robust = fastfeat.detect(s.points, method="robust")
+    robust = fastfeat.detect(s.points, method="robust", distance_estimate="radius")
     assert robust.noise_sigma > 0.05 * s.spacing and robust.denoise_neighbors == 0
     np.testing.assert_array_equal(robust.k_stop, paper.k_stop)
     np.testing.assert_array_equal(robust.is_feature, paper.is_feature)
+    # 'auto' (the default): the same growth; h from the plane estimate where the noise leaves the
+    # plane test its base tolerance (clean: casting reads 0.027 spacings), else the radius
+    auto = fastfeat.detect(s.points, method="robust")
+    assert paper.distance_estimate == "radius"
+    assert auto.distance_estimate == ("plane" if noise == 0 else "radius")
+    np.testing.assert_array_equal(auto.k_stop, paper.k_stop)
+    np.testing.assert_array_equal(auto.distance == 0, paper.distance == 0)
+    if noise:
+        np.testing.assert_array_equal(auto.is_feature, paper.is_feature)

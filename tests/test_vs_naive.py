@@ -114,16 +114,47 @@ def test_surface_variation_matches_eigvalsh():
 
 @pytest.mark.parametrize("name", ["cube", "box_cylinder_noisy", "volume"])
 @pytest.mark.parametrize("tau", [0.01, 0.05, 0.2])
-def test_plane_distance_kernel_matches_naive(name, tau):
+@pytest.mark.parametrize("far", [(0.0, 0.0), (2.5, 0.03), (2.5, 0.3)])
+def test_plane_distance_kernel_matches_naive(name, tau, far):
     from fastfeat.kernels.plane import plane_distance
 
     pts = CLOUDS[name]
     idx, dist = fastfeat.neighbors(pts, 30)
     out = np.empty(len(pts))
-    t = tau * np.sqrt(naive.knn(pts, 1)[1]).mean()
-    plane_distance(pts, np.arange(len(pts)), idx.astype(np.int32), dist ** 2, np.full(len(pts), 30), 8, 30, t, out)
-    ref = naive.plane_distance(pts, 8, 30, t)
+    sp = np.sqrt(naive.knn(pts, 1)[1]).mean()
+    t, fr, frms = tau * sp, far[0] * sp, far[1] * sp
+    plane_distance(pts, np.arange(len(pts)), idx.astype(np.int32), dist ** 2, np.full(len(pts), 30), 8, 30, t,
+                   fr, frms, 0.5, out)
+    ref = naive.plane_distance(pts, 8, 30, t, fr, frms, 0.5)
     assert np.allclose(out, ref, rtol=1e-7, atol=1e-12)
+    if fr and name == "cube":  # the crease-line estimate fires on the cube's planar faces
+        plain = naive.plane_distance(pts, 8, 30, t)
+        assert (out < plain - 1e-9).mean() > 0.05
+
+
+def test_crease_line_estimate_on_a_dihedral():
+    """Two half-planes meeting at 40 degrees, jittered grids: the crease-line estimate is the
+    in-plane distance to the crease within a few hundredths of a spacing, where the nearest
+    off-plane neighbour overshoots by the far face's height over its slope."""
+    from fastfeat.kernels.plane import plane_distance
+
+    rng = np.random.default_rng(3)
+    g = np.stack(np.meshgrid(np.arange(-12.0, 12.0), np.arange(-12.0, 12.0)), -1).reshape(-1, 2)
+    g = g + rng.uniform(-0.05, 0.05, g.shape) + 0.5
+    left, right = g[g[:, 0] < 0], g[g[:, 0] >= 0]
+    th = np.radians(40.0)
+    pts = np.vstack([np.c_[left, np.zeros(len(left))],
+                     np.c_[right[:, 0] * np.cos(th), right[:, 1], right[:, 0] * np.sin(th)]])
+    idx, dist = fastfeat.neighbors(pts, 64)
+    sel = np.flatnonzero((np.abs(pts[:, 1]) < 4) & (pts[:, 0] > -3.2) & (pts[:, 0] < -1.0))
+    out = np.empty(len(sel))
+    base = np.empty(len(sel))
+    args = (pts, sel, idx[sel].astype(np.int32), dist[sel] ** 2, np.full(len(sel), 64), 8, 64, 0.2)
+    plane_distance(*args, 2.5, 0.03, 0.5, out)
+    plane_distance(*args, 0.0, 0.0, 0.5, base)
+    truth = -pts[sel, 0]
+    assert np.abs(out - truth).max() < 0.05
+    assert np.median(base - truth) > 0.2
 
 
 def test_plane_estimate_keeps_the_zero_set_and_the_k_max_cap():
