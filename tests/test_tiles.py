@@ -33,6 +33,8 @@ def test_million_points_in_eight_or_more_tiles_equal_in_memory(million):
     assert run.tiles >= 8
     assert run.loaded > len(million)  # the halos really were loaded
     assert_same(ref, run.result)
+    # clean: 'auto' is the plane estimate (crease lines included), in tiles too
+    assert ref.distance_estimate == run.result.distance_estimate == run.distance_estimate == "plane"
 
 
 def _noisy_with_outliers(n, seed):
@@ -56,6 +58,7 @@ def test_outliers_and_density_contrast_fetch_balls_and_stay_exact(method):
     assert ref.denoise_neighbors == run.result.denoise_neighbors == run.denoise_neighbors
     assert (ref.denoise_neighbors >= 8) == (method == "robust")  # noise 0.3: the growth ran on projected points
     assert ("replan" in run.seconds) == (method == "robust")  # tiles cut again with the denoising reach
+    assert ref.distance_estimate == run.distance_estimate == "radius"
 
 
 def test_scatter_vote_without_filter_passes_stays_exact():
