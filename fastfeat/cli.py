@@ -212,6 +212,7 @@ def _demo(args) -> int:
     summary = {
         "shape": args.shape, "points": int(len(sample.points)), "features": res.n_features,
         "f1_vs_2_spacings": round(f1, 4), "mean_spacing": res.spacing,
+        "distance_estimate": res.distance_estimate, "threshold_spacings": round(res.threshold / res.spacing, 4),
         "sample_seconds": round(t1 - t0, 3), "detect_seconds": round(t2 - t1, 3),
         "stages": {k: round(w, 3) for k, (w, _) in res.timings.items()},
     }

@@ -28,6 +28,7 @@ def test_detect_fields_equal_api(tmp_path):
     np.testing.assert_allclose(got.fields["feature_distance_filtered"], ref.filtered)
     s = json.loads((tmp_path / "s.json").read_text())
     assert s["features"] == ref.n_features and s["params"]["k_max"] == 32
+    assert s["distance_estimate"] == ref.distance_estimate and s["threshold"] == ref.threshold
 
 
 def test_exit_codes_and_no_partial_output(tmp_path):
@@ -56,7 +57,9 @@ def test_info_and_demo(tmp_path):
     assert info["points"] == 1065 and "intensity" in info["fields"] and info["mean_spacing_estimate"] > 0
     p = run("demo", "--points", 4000, "-o", tmp_path)
     assert p.returncode == 0, p.stderr
-    assert json.loads(p.stdout)["features"] > 0 and (tmp_path / "box_cylinder_features.ply").exists()
+    demo = json.loads(p.stdout)
+    assert demo["features"] > 0 and (tmp_path / "box_cylinder_features.ply").exists()
+    assert demo["distance_estimate"] == "plane" and demo["threshold_spacings"] == 2.15  # clean: 'auto' = plane
 
 
 def test_render_command_on_detect_output(tmp_path):
