@@ -130,9 +130,10 @@ class NeighborSearch:
         return idx, d2, count
 
 
-def sorted_search(pts: np.ndarray):
-    """Morton-sort a validated cloud: ``(float64 sorted copy, permutation, NeighborSearch)``."""
-    order = morton_sort(pts)
+def sorted_search(pts: np.ndarray, width: int | None = None):
+    """Morton-sort a validated cloud: ``(float64 sorted copy, permutation, NeighborSearch)``.
+    ``width``: the row width that matters most (the grid's cells are sized for it)."""
+    order = morton_sort(pts, None if width is None else max(4.0, _CELL_FILL * width))
     spts = np.empty((pts.shape[0], 3), np.float64)
     gather_points(pts, order.perm, spts)
     return spts, order.perm, NeighborSearch(spts, order)
@@ -176,7 +177,7 @@ def neighbors(points, k: int, *, threads: int | None = None):
     if not 1 <= k < pts.shape[0]:
         raise ValueError(f"k must be in [1, N-1] = [1, {pts.shape[0] - 1}], got {k}")
     with using_threads(threads):
-        _, perm, search = sorted_search(pts)
+        _, perm, search = sorted_search(pts, int(k))
         idx, d2, _ = search.rows(np.arange(pts.shape[0]), int(k))
     out_idx = np.empty((pts.shape[0], k), dtype=np.int64)
     out_d = np.empty((pts.shape[0], k), dtype=np.float64)

@@ -67,7 +67,7 @@ def _prepare(points, params, neighbors, nn_ptr):
     pts = as_points(points, min_points=params.k_max + 1 if neighbors is None else params.k_min + 1)
     n = pts.shape[0]
     if neighbors is None:
-        spts, perm, search = sorted_search(pts)
+        spts, perm, search = sorted_search(pts, grow_width(params))
         return spts, perm, search.rows, search
     cand = as_neighbor_table(neighbors, n, nn_ptr)
     spts = np.ascontiguousarray(pts, dtype=np.float64)
@@ -602,7 +602,7 @@ def surface_variation(points, scales=(8, 16, 24, 32, 40, 48, 56, 64), *, threads
     n = pts.shape[0]
     out = np.empty((n, len(ks)))
     with using_threads(threads):
-        spts, perm, search = sorted_search(pts)
+        spts, perm, search = sorted_search(pts, max(ks))
         for start in range(0, n, CHUNK):
             q = np.arange(start, min(n, start + CHUNK))
             idx, d2, cnt = search.rows(q, max(ks))
@@ -657,7 +657,7 @@ def bilateral_filter(points, values, *, alpha: float = 0.5, sigma_spatial: float
         if s is not None and not (np.isfinite(s) and s > 0):
             raise ValueError(f"{name} must be a positive finite number, got {s}")
     with using_threads(threads):
-        spts, perm, search = sorted_search(pts)
+        spts, perm, search = sorted_search(pts, max(n_neighbors, 1))
         idx, d2, cnt = search.rows(np.arange(pts.shape[0]), max(n_neighbors, 1))
         spacing = _mean_spacing(_nearest_distinct(d2))
         ss = spacing if sigma_spatial is None else float(sigma_spatial)

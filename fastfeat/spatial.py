@@ -1,11 +1,13 @@
 """Spatial ordering of a cloud (Morton curve) for cache-friendly neighbour search."""
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numba
 import numpy as np
 
+from fastfeat.kernels.knn_grid import count_cells
 from fastfeat.kernels.order import grid_coords, morton_codes, radix_argsort
 from fastfeat.kernels.sampling import hash_below
 
@@ -32,13 +34,18 @@ class MortonOrder:
     step: float
 
 
-def morton_sort(points: np.ndarray) -> MortonOrder:
+def morton_sort(points: np.ndarray, cell_fill: float | None = None) -> MortonOrder:
     """Sort ``points`` along a 3-D Morton (Z-order) curve.
 
     Parameters
     ----------
     points : (N, 3) float array
         Finite coordinates.
+    cell_fill : float, optional
+        Points per occupied cell a neighbour grid over these codes should hold
+        at its finest sufficient level: the grid step is then stretched by up
+        to 2x so that level's cells hold about 1.2 times this many, whatever
+        the extent (see :func:`_fill_stretch`).  Only speed depends on it.
 
     Returns
     -------
@@ -49,12 +56,43 @@ def morton_sort(points: np.ndarray) -> MortonOrder:
     step = extent / ((1 << 21) - 1)
     if not step > 0.0:  # all points equal, or a subnormal extent that underflows
         step = 1.0
+    elif cell_fill is not None:
+        step *= _fill_stretch(points, lo, step, cell_fill)  # coarser: extent / step stays below 2**21
     grid = grid_coords(points, lo, step)
     perm, codes = radix_argsort(morton_codes(grid), 4 * numba.get_num_threads())
     if perm.size < 2 ** 31:
         perm = perm.astype(np.int32)  # half the memory; indexing works the same
     del grid
     return MortonOrder(perm, codes, lo, step)
+
+
+# cells are powers of two of the step, so at a fixed density the points per cell of the finest
+# sufficient level jump with the extent by up to 4x (surfaces): the 1M "town" of
+# benchmarks/large.py got 55 per cell at 64 neighbours, its 2M-10M versions 84 (k_max rows 30%
+# slower a point). A continuous stretch of the step takes every extent to about FILL_AIM x target.
+FILL_AIM = 1.2
+_STRETCH_SAMPLE = 1 / 8
+_STRETCH_MIN_POINTS = 1 << 16
+
+
+def _fill_stretch(points, lo, step, target):
+    """Factor in [1, 2) for the grid step so that the finest level whose cells hold >= ``target``
+    points holds about FILL_AIM x ``target`` (estimated on a coordinate-hash eighth of the points)."""
+    n = points.shape[0]
+    if n < _STRETCH_MIN_POINTS:
+        return 1.0
+    sample = points[coordinate_sample(points, _STRETCH_SAMPLE)]
+    if sample.shape[0] < 2:
+        return 1.0
+    codes = np.sort(morton_codes(grid_coords(sample, lo, step)))
+    fill = [n / count_cells(codes, np.uint64(3 * (21 - lv))) for lv in range(22)]  # falls as lv grows
+    level = max([lv for lv in range(1, 22) if fill[lv] >= target], default=0)
+    if level == 0 or level == 21 or fill[level] <= FILL_AIM * target:
+        return 1.0
+    dim = math.log2(fill[level] / fill[level + 1])  # ~2 on a surface, ~3 in a volume
+    if not dim > 0.5:
+        return 1.0
+    return float(min(max((FILL_AIM * target / fill[level + 1]) ** (1.0 / dim), 1.0), 1.999))
 
 
 def morton_order(points: np.ndarray) -> np.ndarray:

@@ -38,7 +38,7 @@ from fastfeat.io.base import atomic_output
 from fastfeat.kernels.balls import in_any_ball
 from fastfeat.knn import neighbors, sorted_search
 from fastfeat.params import Parameters
-from fastfeat.pipeline import (NOISE_K, PlaneTolerance, sample_globals, denoise_points, _grow_all,
+from fastfeat.pipeline import (NOISE_K, PlaneTolerance, grow_width, sample_globals, denoise_points, _grow_all,
                                _mean_spacing, _nearest_distinct, _raw_distance, _Timer, filter_hops, filter_stage,
                                classify, noise_sample, noise_statistic, noise_values, resolve_threshold,
                                noise_width, scatter_mask, scatter_width)
@@ -378,7 +378,7 @@ def grow_pass(tile, points, params, g: Globals, h_path, threads=None):
     """
     xyz, gi = load_tile(tile, points)
     with using_threads(threads):
-        spts, perm, search = sorted_search(xyz)
+        spts, perm, search = sorted_search(xyz, grow_width(params))
         s_gi = gi[perm]
         gpts = k_reach2 = None
         if g.denoise_k:

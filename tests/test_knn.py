@@ -70,3 +70,32 @@ def test_count_cells_equals_numpy():
             s = np.uint64(sh)
             ref = (1 + np.count_nonzero((codes[1:] >> s) != (codes[:-1] >> s))) if n else 0
             assert count_cells(codes, s) == ref
+
+
+def _fill(pts, width, stretch):
+    from fastfeat.knn import _CELL_FILL
+
+    target = max(4.0, _CELL_FILL * width)
+    order = morton_sort(pts, target if stretch else None)
+    spts = np.ascontiguousarray(pts[order.perm])
+    search = NeighborSearch(spts, order)
+    _, cells, _ = search._cell_index(width)
+    return len(pts) / len(cells), target, search, spts
+
+
+def test_grid_step_stretch_sizes_cells_for_any_extent_and_keeps_rows_exact():
+    """The same surface density over different extents: without the stretch the cells of the
+    finest sufficient level hold 1x..4x the target (powers of two), with it about 1.2x."""
+    rng = np.random.default_rng(7)
+    base = rng.random((80_000, 2))
+    fills = {}
+    for scale in (1.0, 1.25, 1.5, 1.75):
+        pts = np.c_[base * [scale, 1.0], 0.01 * np.sin(7 * base[:, 0])]  # a gently curved sheet
+        plain, target, _, _ = _fill(pts, 64, False)
+        stretched, _, search, spts = _fill(pts, 64, True)
+        fills[scale] = (plain, stretched)
+        assert target <= stretched <= 1.8 * target, (scale, plain, stretched)
+        q = np.arange(0, len(spts), 17)
+        for a, b in zip(search.rows(q, 64), NeighborSearch(spts).rows(q, 64)):
+            np.testing.assert_array_equal(a, b)
+    assert max(p for p, _ in fills.values()) > 2.0 * target, fills  # the test can fail
