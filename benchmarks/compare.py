@@ -47,7 +47,7 @@ def main(argv=None):
     from fastfeat.pipeline import CHUNK
     from fastfeat.kernels.grow import grow
     from fastfeat.knn import NeighborSearch
-    from fastfeat.spatial import morton_sort
+    from fastfeat.knn import sorted_search
     from fastfeat.threads import using_threads
 
     v, f = datasets.box_cylinder_mesh()
@@ -69,10 +69,7 @@ def main(argv=None):
         "; ".join(f"{st} {w:.2f}s cpu/wall {c / w if w else 0:.2f}" for st, (w, c) in res.timings.items()))
 
     with using_threads(args.threads):
-        order = morton_sort(pts)
-        perm = order.perm
-        spts = np.ascontiguousarray(pts[perm])
-        search = NeighborSearch(spts, order)
+        spts, perm, search = sorted_search(pts, k)  # the grid detect() builds
 
         def knn_only():
             for start in range(0, n, CHUNK):

@@ -32,7 +32,7 @@ def main():
     for noise in (0.0, 0.2, 0.4):
         pts = datasets.sample_mesh(v, f, args.points, sampling="uniform", seed=0, noise=noise).points
         with using_threads(args.threads):
-            spts, _, search = sorted_search(pts)
+            spts, _, search = sorted_search(pts, 64)
             n = len(spts)
             q = np.arange(n)
             idx, d2, cnt = search.rows(q, 64)
