@@ -13,7 +13,15 @@ def _fit_plane(pts, nbr, r, px, py, pz, kp):
     # moments about p, then about the mean of p and its neighbours
     s00, s01, s02, s11, s12, s22, sx, sy, sz = add_moments(
         pts, nbr, r, 0, kp, px, py, pz, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-    n = kp + 1.0
+    mx, my, mz, a, nx, ny, nz = _plane_of_sums(s00, s01, s02, s11, s12, s22, sx, sy, sz, kp + 1.0)
+    return mx, my, mz, nx, ny, nz
+
+
+@njit(cache=True)
+def _plane_of_sums(s00, s01, s02, s11, s12, s22, sx, sy, sz, n):
+    """From the raw sums of n offsets (products and coordinates): their mean, the smallest
+    eigenvalue ``a`` of the scatter about it (the squared residual of the plane fit, summed)
+    and the plane's unit normal."""
     mx = sx / n
     my = sy / n
     mz = sz / n
@@ -25,7 +33,7 @@ def _fit_plane(pts, nbr, r, px, py, pz, kp):
     m22 = s22 - n * mz * mz
     a, b, cc = eigvalsh3(m00, m01, m02, m11, m12, m22)
     nx, ny, nz = smallest_eigvec3(m00, m01, m02, m11, m12, m22, a)
-    return mx, my, mz, nx, ny, nz
+    return mx, my, mz, a, nx, ny, nz
 
 
 @njit(parallel=True, cache=True)
@@ -145,19 +153,9 @@ def _crease_line(pts, nbr, d2, r, kmax, px, py, pz, nx, ny, nz, off0, tau, bj, f
         cnt += 1
     if cnt < 5:
         return np.inf
-    mx = sx / cnt
-    my = sy / cnt
-    mz = sz / cnt
-    m00 = s00 - cnt * mx * mx
-    m01 = s01 - cnt * mx * my
-    m02 = s02 - cnt * mx * mz
-    m11 = s11 - cnt * my * my
-    m12 = s12 - cnt * my * mz
-    m22 = s22 - cnt * mz * mz
-    a, b, cc = eigvalsh3(m00, m01, m02, m11, m12, m22)
+    mx, my, mz, a, fx, fy, fz = _plane_of_sums(s00, s01, s02, s11, s12, s22, sx, sy, sz, float(cnt))
     if a > far_rms * far_rms * cnt:  # not a plane: a curved surface, a corner
         return np.inf
-    fx, fy, fz = smallest_eigvec3(m00, m01, m02, m11, m12, m22, a)
     # u: the far normal's part within p's plane; |u| = sine of the angle between the planes
     cos = fx * nx + fy * ny + fz * nz
     ux = fx - cos * nx
