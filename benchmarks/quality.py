@@ -2,7 +2,8 @@
 
     python benchmarks/quality.py [--points 50000] [--band 2] [--models fandisk,block,...]
 
-For every model of ../shared/data and two random convex polyhedra (Poisson-disk samples, noise along the normal in
+For the CAD models of ../shared/data (fandisk, block, casting, joint, sharp_sphere,
+bumpy-cube, crank, rocker-arm) and two random convex polyhedra (Poisson-disk samples, noise along the normal in
 mean spacings) and four detectors — the paper's method at default parameters,
 method='robust', Pauly et al.'s multi-scale surface variation (mean over
 k = 8..64) and a single-scale surface variation (k = 16), the last two from
@@ -28,7 +29,8 @@ from fastfeat import datasets
 from fastfeat.metrics import best_threshold, distance_rmse, mask_scores
 
 DATA = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "shared", "data")
-MODELS = ["fandisk", "block", "casting", "joint", "sharp_sphere", "bumpy-cube", "convex-1", "convex-2"]
+MODELS = ["fandisk", "block", "casting", "joint", "sharp_sphere", "bumpy-cube", "crank", "rocker-arm",
+          "convex-1", "convex-2"]
 # "convex-<seed>": fastfeat.datasets.convex_polyhedron_mesh(seed=...), 12 faces, needs no file
 NOISE = [0.0, 0.1, 0.2, 0.4, 0.6]
 BASELINE_T = 0.05
@@ -71,9 +73,10 @@ def main():
         if model.startswith("convex-"):
             v, f = datasets.convex_polyhedron_mesh(seed=int(model.split("-", 1)[1]))
         else:
-            path = os.path.join(DATA, model + ".off")
-            if not os.path.exists(path):
-                print(f"skipped {model}: {path} not found")
+            paths = [os.path.join(DATA, model + ext) for ext in (".off", ".obj", ".ply")]
+            path = next((p for p in paths if os.path.exists(p)), None)
+            if path is None:
+                print(f"skipped {model}: none of {', '.join(paths)} found")
                 continue
             v, f = datasets.load_mesh(path)
         if len(datasets.sharp_edges(v, f)) == 0:

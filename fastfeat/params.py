@@ -52,9 +52,9 @@ class Parameters:
     derivative_weight: float = _p(0.0, "alpha of the criterion f + alpha*f' (f' per neighbour, backward difference); "
                                        "0 = off", "Sec. 3, Fig. 1")
     # clean fandisk 100k, RMSE vs the true edge distance over points within their k_max radius:
-    # radius 1.41 spacings (bias +1.0), plane 0.44; benchmarks/quality.py, seven models, median F1:
-    # plane 0.957 vs radius 0.857 clean (convex polyhedra 0.96 vs 0.63), but on real scans (noise
-    # 0.08-0.13 spacings) the plane test flags rough ground: hence 'auto'
+    # radius 1.41 spacings (bias +1.0), plane 0.44; benchmarks/quality.py, nine models, median F1:
+    # plane 0.949 vs radius 0.785 clean (convex polyhedra 0.96 vs 0.63), but on real scans (noise
+    # 0.07-0.14 spacings) the plane test flags rough ground: hence 'auto'
     distance_estimate: str = _p("auto", "h where the test did not fire at k_min: 'radius' of the stopping "
                                         "neighbourhood (paper); 'plane': in-plane distance to the nearest of "
                                         "the k_max neighbours off the k_min tangent plane by more than "

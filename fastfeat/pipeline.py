@@ -243,7 +243,7 @@ def uses_plane(params, noise):
     """Whether h is the 'plane' estimate: asked for, or 'auto' with method 'robust' on a cloud
     whose noise (read at 12 neighbours, in spacings) leaves the plane test its base tolerance,
     3.5 sigma <= 0.2 spacings (about 0.057 spacings of noise: clean models, remeshed or
-    synthetic samples). Above that (real scans read 0.08-0.13, noisy clouds more) 'auto' is the
+    synthetic samples). Above that (real scans read 0.07-0.14, noisy clouds more) 'auto' is the
     radius: the plane test then reads rough ground and low vegetation as creases (autzen_trim
     flagged 23% instead of 14%, the ground 12% instead of 5%). The paper's method keeps the
     paper's radius."""
@@ -515,10 +515,22 @@ TH_PLANE = 2.15
 def resolve_threshold(params: Parameters, spacing: float, max_distance: float, plane: bool = False) -> float:
     """Absolute threshold Th (input units) for ``params.feature_threshold``.
 
-    ``threshold_unit`` 'spacing' multiplies by the mean spacing, 'relative' by
-    max(h), 'absolute' takes the value as is.  ``feature_threshold`` None is
-    3.25 spacings, or 2.15 where ``plane`` (h is the plane estimate, which does
-    not overshoot the way the radius does).
+    Parameters
+    ----------
+    params : Parameters
+        ``threshold_unit`` 'spacing' multiplies ``feature_threshold`` by the
+        mean spacing, 'relative' by max(h), 'absolute' takes it as is.
+    spacing : float
+        Mean nearest-neighbour spacing (input units).
+    max_distance : float
+        max(h) over the cloud (input units).
+    plane : bool, default False
+        Whether h is the plane estimate: ``feature_threshold`` None is then
+        2.15 spacings (it does not overshoot the way the radius does), else 3.25.
+
+    Returns
+    -------
+    float
     """
     scale = {"spacing": spacing, "relative": max_distance, "absolute": 1.0}[params.threshold_unit]
     th = params.feature_threshold
