@@ -137,7 +137,7 @@ def _grow_all(spts, rows, params, timer, progress=None, plane=None, reach=False,
                 g.reach2[sl] = np.where(cnt >= width, d2[:, width - 1], np.inf)
             if g.plane is not None:
                 plane_distance(gpts, q, idx, d2, cnt, params.k_min, params.k_max, plane.tau, plane.far_radius,
-                               plane.far_rms, _SIN_MIN, g.plane[sl])
+                               plane.far_rms, _SIN_MIN, PLANE_MIN_SPREAD, g.plane[sl])
             if not fold:
                 g.scatter[sl] = scatter_mask(spts, q, idx, d2, cnt, params)
         if progress is not None:
@@ -208,6 +208,9 @@ PLANE_FAR_RMS = 0.03
 PLANE_FAR_Z = 1.2
 PLANE_MIN_ANGLE = 30.0
 _SIN_MIN = math.sin(math.radians(PLANE_MIN_ANGLE))
+# a k_min neighbourhood with b/c <= 0.05 is a line, not a surface: no CAD sample has one (the 1st
+# percentile is 0.26); 22% of fullwave.laz (UAV scan lines) and 8% of append-bug.laz do
+PLANE_MIN_SPREAD = 0.05
 
 
 def _sample_estimates(spts, rows, params):

@@ -13,15 +13,15 @@ def _fit_plane(pts, nbr, r, px, py, pz, kp):
     # moments about p, then about the mean of p and its neighbours
     s00, s01, s02, s11, s12, s22, sx, sy, sz = add_moments(
         pts, nbr, r, 0, kp, px, py, pz, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-    mx, my, mz, a, nx, ny, nz = _plane_of_sums(s00, s01, s02, s11, s12, s22, sx, sy, sz, kp + 1.0)
-    return mx, my, mz, nx, ny, nz
+    mx, my, mz, a, b, c, nx, ny, nz = _plane_of_sums(s00, s01, s02, s11, s12, s22, sx, sy, sz, kp + 1.0)
+    return mx, my, mz, nx, ny, nz, b, c
 
 
 @njit(cache=True)
 def _plane_of_sums(s00, s01, s02, s11, s12, s22, sx, sy, sz, n):
-    """From the raw sums of n offsets (products and coordinates): their mean, the smallest
-    eigenvalue ``a`` of the scatter about it (the squared residual of the plane fit, summed)
-    and the plane's unit normal."""
+    """From the raw sums of n offsets (products and coordinates): their mean, the eigenvalues
+    ``a <= b <= c`` of the scatter about it (``a``: the squared residual of the plane fit,
+    summed) and the plane's unit normal."""
     mx = sx / n
     my = sy / n
     mz = sz / n
@@ -33,11 +33,12 @@ def _plane_of_sums(s00, s01, s02, s11, s12, s22, sx, sy, sz, n):
     m22 = s22 - n * mz * mz
     a, b, cc = eigvalsh3(m00, m01, m02, m11, m12, m22)
     nx, ny, nz = smallest_eigvec3(m00, m01, m02, m11, m12, m22, a)
-    return mx, my, mz, a, nx, ny, nz
+    return mx, my, mz, a, b, cc, nx, ny, nz
 
 
 @njit(parallel=True, cache=True)
-def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, far_rms, sin_min, out):
+def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, far_rms, sin_min, min_spread,
+                   out):
     """In-plane distance from each query to the nearest neighbour that leaves its tangent plane,
     or to the crease line where the surface beyond is a plane.
 
@@ -78,6 +79,11 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, 
         (input units); ``far_radius`` 0 turns the crease-line estimate off.
     sin_min : float
         Sine of the smallest angle between the planes for the crease-line estimate.
+    min_spread : float
+        Where the middle eigenvalue of the tangent-plane fit is at most this
+        fraction of the largest (near-collinear neighbours, as along the scan
+        lines of a sparse airborne strip), there is no plane to leave: the
+        result is the ``k_max``-th neighbour's distance.
     out : (m,) float64
     """
     m = query.shape[0]
@@ -87,9 +93,12 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, 
         py = np.float64(pts[q, 1])
         pz = np.float64(pts[q, 2])
         kmax = min(k_max, count[r])
-        mx, my, mz, nx, ny, nz = _fit_plane(pts, nbr, r, px, py, pz, min(k_plane, count[r]))
+        mx, my, mz, nx, ny, nz, b, c = _fit_plane(pts, nbr, r, px, py, pz, min(k_plane, count[r]))
         off0 = mx * nx + my * ny + mz * nz  # the plane's offset from p along the normal
         best = d2[r, kmax - 1] if kmax > 0 else 0.0
+        if not b > min_spread * c:  # neighbours along a line (a scan line): no tangent plane to leave
+            out[r] = np.sqrt(best)
+            continue
         bj = -1  # the nearest off-plane neighbour, if it is not on another sheet
         for j in range(kmax):
             c = nbr[r, j]
@@ -153,7 +162,7 @@ def _crease_line(pts, nbr, d2, r, kmax, px, py, pz, nx, ny, nz, off0, tau, bj, f
         cnt += 1
     if cnt < 5:
         return np.inf
-    mx, my, mz, a, fx, fy, fz = _plane_of_sums(s00, s01, s02, s11, s12, s22, sx, sy, sz, float(cnt))
+    mx, my, mz, a, b, cc, fx, fy, fz = _plane_of_sums(s00, s01, s02, s11, s12, s22, sx, sy, sz, float(cnt))
     if a > far_rms * far_rms * cnt:  # not a plane: a curved surface, a corner
         return np.inf
     # u: the far normal's part within p's plane; |u| = sine of the angle between the planes
@@ -197,7 +206,7 @@ def project_to_plane(pts, query, nbr, count, k, out):
         px = np.float64(pts[q, 0])
         py = np.float64(pts[q, 1])
         pz = np.float64(pts[q, 2])
-        mx, my, mz, nx, ny, nz = _fit_plane(pts, nbr, r, px, py, pz, min(k, count[r]))
+        mx, my, mz, nx, ny, nz, b, c = _fit_plane(pts, nbr, r, px, py, pz, min(k, count[r]))
         off = mx * nx + my * ny + mz * nz  # the plane's offset from p along the normal
         out[r, 0] = px + off * nx
         out[r, 1] = py + off * ny

@@ -125,14 +125,15 @@ def detect(points, k_min=8, k_max=64, k_step=1, ratio_threshold=0.1, ratio_kind=
     return h, filtered, k_stop, spacing, max_h
 
 
-def plane_distance(points, k_plane, k_max, tau, far_radius=0.0, far_rms=0.0, sin_min=0.5):
+def plane_distance(points, k_plane, k_max, tau, far_radius=0.0, far_rms=0.0, sin_min=0.5, min_spread=0.0):
     """In-plane distance to the nearest of the k_max neighbours farther than tau from the
     plane fitted (about the mean) to the point and its k_plane neighbours, or the full distance
     for a neighbour more than 45 degrees off the plane; at most the k_max radius.  Where that
     nearest neighbour q is no such sheet and the off-plane, non-sheet neighbours within
     far_radius of q (5 or more) fit a plane with RMS residual <= far_rms at more than
     asin(sin_min) to the tangent plane: the smaller of that and the in-plane distance from the
-    point to the planes' intersection line."""
+    point to the planes' intersection line.  Where the tangent fit's middle eigenvalue is at most
+    min_spread times its largest (near-collinear neighbours): the k_max radius."""
     idx, d2 = knn(points, k_max)
     dist = np.sqrt(d2)
     out = np.empty(len(points))
@@ -141,6 +142,9 @@ def plane_distance(points, k_plane, k_max, tau, far_radius=0.0, far_rms=0.0, sin
         c = nb.mean(axis=0)
         w, v = np.linalg.eigh((nb - c).T @ (nb - c))
         n = v[:, 0]
+        if not w[1] > min_spread * w[2]:
+            out[i] = dist[i, -1]
+            continue
         q = points[idx[i]]
         off = np.abs((q - c) @ n) > tau
         along2 = ((q - p) @ n) ** 2

@@ -124,12 +124,33 @@ def test_plane_distance_kernel_matches_naive(name, tau, far):
     sp = np.sqrt(naive.knn(pts, 1)[1]).mean()
     t, fr, frms = tau * sp, far[0] * sp, far[1] * sp
     plane_distance(pts, np.arange(len(pts)), idx.astype(np.int32), dist ** 2, np.full(len(pts), 30), 8, 30, t,
-                   fr, frms, 0.5, out)
-    ref = naive.plane_distance(pts, 8, 30, t, fr, frms, 0.5)
+                   fr, frms, 0.5, 0.05, out)
+    ref = naive.plane_distance(pts, 8, 30, t, fr, frms, 0.5, 0.05)
     assert np.allclose(out, ref, rtol=1e-7, atol=1e-12)
     if fr and name == "cube":  # the crease-line estimate fires on the cube's planar faces
         plain = naive.plane_distance(pts, 8, 30, t)
         assert (out < plain - 1e-9).mean() > 0.05
+
+
+def test_plane_distance_has_no_plane_along_a_line():
+    """Points on scan lines (neighbours near-collinear): no tangent plane, so nothing leaves it --
+    h is the k_max radius, however the lines twist (here: thin helices)."""
+    from fastfeat.kernels.plane import plane_distance
+
+    x = np.arange(400, dtype=np.float64) * 0.1
+    lines = [np.c_[x, 30.0 * i + 0.05 * np.sin(3 * x), 0.05 * np.cos(3 * x)] for i in range(3)]
+    pts = np.vstack(lines)
+    idx, dist = fastfeat.neighbors(pts, 30)
+    q = np.arange(len(pts))
+    out = np.empty(len(pts))
+    plane_distance(pts, q, idx.astype(np.int32), dist ** 2, np.full(len(pts), 30), 8, 30, 0.02, 2.5, 0.003,
+                   0.5, 0.05, out)
+    np.testing.assert_array_equal(out, dist[:, -1])
+    np.testing.assert_allclose(out, naive.plane_distance(pts, 8, 30, 0.02, 2.5, 0.003, 0.5, 0.05), rtol=1e-12)
+    loose = np.empty(len(pts))  # without the guard the noisy "plane" of a line is left everywhere
+    plane_distance(pts, q, idx.astype(np.int32), dist ** 2, np.full(len(pts), 30), 8, 30, 0.02, 2.5, 0.003,
+                   0.5, 0.0, loose)
+    assert (loose < out).mean() > 0.5
 
 
 def test_crease_line_estimate_on_a_dihedral():
@@ -150,8 +171,8 @@ def test_crease_line_estimate_on_a_dihedral():
     out = np.empty(len(sel))
     base = np.empty(len(sel))
     args = (pts, sel, idx[sel].astype(np.int32), dist[sel] ** 2, np.full(len(sel), 64), 8, 64, 0.2)
-    plane_distance(*args, 2.5, 0.03, 0.5, out)
-    plane_distance(*args, 0.0, 0.0, 0.5, base)
+    plane_distance(*args, 2.5, 0.03, 0.5, 0.05, out)
+    plane_distance(*args, 0.0, 0.0, 0.5, 0.05, base)
     truth = -pts[sel, 0]
     assert np.abs(out - truth).max() < 0.05
     assert np.median(base - truth) > 0.2
