@@ -38,15 +38,15 @@ def main():
             idx, d2, cnt = search.rows(q, 64)
             p = fastfeat.Parameters(method="robust")
             k_denoise, _, _ = _sample_estimates(spts, search.rows, p)
-            gpts = denoise_points(spts, search.rows, k_denoise)[0] if k_denoise else spts
+            disp = denoise_points(spts, search.rows, k_denoise)[0] if k_denoise else None
             outs = (np.empty(n), np.empty(n, np.int32), np.empty(n, bool), np.empty((n, 3)), np.empty((n, 3)))
-            for name, g in (("paper", spts), ("robust", gpts)):
-                grow(g, q[:1000], idx[:1000], d2[:1000], cnt[:1000], 8, 64, 1, 0.1, 0, False, 0.0,
-                     *(o[:1000] for o in outs), 0, 1.0, np.empty(0, bool))
+            for name, g in (("paper", None), ("robust", disp)):
+                grow(spts, q[:1000], idx[:1000], d2[:1000], cnt[:1000], 8, 64, 1, 0.1, 0, False, 0.0,
+                     *(o[:1000] for o in outs), 0, 1.0, np.empty(0, bool), g)
                 times = []
                 for _ in range(args.repeat):
                     t = time.perf_counter()
-                    grow(g, q, idx, d2, cnt, 8, 64, 1, 0.1, 0, False, 0.0, *outs, 0, 1.0, np.empty(0, bool))
+                    grow(spts, q, idx, d2, cnt, 8, 64, 1, 0.1, 0, False, 0.0, *outs, 0, 1.0, np.empty(0, bool), g)
                     times.append(time.perf_counter() - t)
                 sec = float(np.median(times))
                 steps = int(outs[1].sum())

@@ -88,8 +88,9 @@ def _prepare(points, params, neighbors, nn_ptr):
 
 
 def _denoised(spts, rows, search, params, k, timer):
-    """The growth's coordinates: ``spts`` denoised with ``k`` plane neighbours (None when k = 0).
-    The search then keeps only the cell tables the growth and denoising ask for."""
+    """The growth's displacements: ``spts`` denoised with ``k`` plane neighbours (None when
+    k = 0; see :func:`denoise_points`).  The search then keeps only the cell tables the growth
+    and denoising ask for."""
     if search is not None:
         search.keep_only({grow_width(params)} | ({k} if k else set()))
     if not k:
@@ -99,34 +100,37 @@ def _denoised(spts, rows, search, params, k, timer):
 
 
 def _grow_all(spts, rows, params, timer, progress=None, plane=None, reach=False, filter_rows=True,
-              gpts=None):
-    """Grow every point of ``spts`` (processing order).  ``gpts``: the coordinates the growth
-    sees (denoised, see :func:`denoise_points`; default ``spts``); the rows, radii, spacing
-    and scatter test stay those of ``spts``."""
-    gpts = spts if gpts is None else gpts
+              disp=None):
+    """Grow every point of ``spts`` (processing order).  ``disp``: float32 displacements the
+    growth sees the points moved by (denoised, see :func:`denoise_points`; default none); the
+    rows, spacing and scatter test stay those of ``spts``, h is measured between moved points."""
     n = spts.shape[0]
     nf = params.filter_neighbors
     width = grow_width(params)
     g = _Grown(n, nf, reach, filter_rows)
+    gpts = spts  # the coordinates the plane estimate reads: a moved copy only when both run
     if plane is not None and plane.active:
         g.plane = np.empty(n, np.float64)
+        if disp is not None:
+            gpts = spts + disp
     # the scatter test reads the growth's own running sums, unless the growth sees moved points
-    fold = gpts is spts and scatter_width(params) > 0
+    fold = disp is None and scatter_width(params) > 0
     for start in range(0, n, CHUNK):
         q = np.arange(start, min(n, start + CHUNK))
         with timer.stage("neighbors"):
             idx, d2, cnt = rows(q, width)
         with timer.stage("grow"):
             sl = slice(start, start + q.size)
-            grow(gpts, q, idx, d2, cnt, params.k_min, params.k_max, params.k_step,
+            grow(spts, q, idx, d2, cnt, params.k_min, params.k_max, params.k_step,
                  float(params.ratio_threshold), _RATIO_KIND[params.ratio], params.center == "mean",
                  float(params.derivative_weight),
                  g.radius[sl], g.k_stop[sl], g.fired[sl],
                  g.normal[sl], g.eig[sl], scatter_width(params) if fold else 0, float(params.scatter_threshold),
-                 g.scatter[sl])
-            if gpts is not spts:  # h measured where the growth saw the points
+                 g.scatter[sl], disp)
+            if disp is not None:  # h measured where the growth saw the points
                 far = idx[np.arange(q.size), g.k_stop[sl] - 1]
-                g.radius[sl] = np.sqrt(((gpts[far] - gpts[q]) ** 2).sum(axis=1))
+                off = (spts[far] - spts[q]) + (disp[far].astype(np.float64) - disp[q].astype(np.float64))
+                g.radius[sl] = np.sqrt((off ** 2).sum(axis=1))
             nn = _nearest_distinct(d2)
             g.nn_sum.add(nn)
             if g.nn_dist is not None:
@@ -275,15 +279,15 @@ def denoise_neighbors(params, sigma):
 
 
 def denoise_points(spts, rows, k, reach=False):
-    """Every point moved along its normal onto the plane fitted to it and its ``k`` nearest
-    neighbours (:func:`fastfeat.kernels.plane.project_to_plane`), in processing order.
+    """How far every point moves along its normal onto the plane fitted to it and its ``k``
+    nearest neighbours (:func:`fastfeat.kernels.plane.project_to_plane`), in processing order.
 
-    Returns the (N, 3) projected coordinates and, with ``reach``, the squared
-    distance of each point's k-th neighbour (inf where it has fewer): a tile
-    proves its projections exact with it.
+    Returns the (N, 3) float32 displacements (the moved points are ``spts + disp``; 12 bytes
+    a point instead of a 24-byte moved copy) and, with ``reach``, the squared distance of each
+    point's k-th neighbour (inf where it has fewer): a tile proves its projections exact with it.
     """
     n = spts.shape[0]
-    out = np.empty((n, 3), np.float64)
+    out = np.empty((n, 3), np.float32)
     reach2 = np.empty(n, np.float64) if reach else None
     for start in range(0, n, CHUNK):
         q = np.arange(start, min(n, start + CHUNK))
@@ -580,9 +584,9 @@ def distance_field(points, *, neighbors=None, nn_ptr=None, params: Parameters | 
         spts, perm, rows, search = _prepare(points, params, neighbors, nn_ptr)
         k_denoise, _, plane = _sample_estimates(spts, rows, params)
         timer = _Timer()
-        gpts = _denoised(spts, rows, search, params, k_denoise, timer)
-        g = _grow_all(spts, rows, params, timer, progress, plane, filter_rows=False, gpts=gpts)
-        del gpts
+        disp = _denoised(spts, rows, search, params, k_denoise, timer)
+        g = _grow_all(spts, rows, params, timer, progress, plane, filter_rows=False, disp=disp)
+        del disp
     h = _raw_distance(g, params)
     spacing = g.nn_sum.value() / h.size if h.size else 0.0
     _check_extent(spacing)
@@ -750,9 +754,9 @@ def detect(points, *, neighbors=None, nn_ptr=None, params: Parameters | None = N
             spts, perm, rows, search = _prepare(points, params, neighbors, nn_ptr)
         with timer.stage("noise"):
             k_denoise, noise_sigma, plane = _sample_estimates(spts, rows, params)
-        gpts = _denoised(spts, rows, search, params, k_denoise, timer)
-        g = _grow_all(spts, rows, params, timer, progress, plane, gpts=gpts)
-        rows = search = gpts = None  # the search (Morton codes, cell tables) is not needed past the growth
+        disp = _denoised(spts, rows, search, params, k_denoise, timer)
+        g = _grow_all(spts, rows, params, timer, progress, plane, disp=disp)
+        rows = search = disp = None  # the search (Morton codes, cell tables) is not needed past the growth
         with timer.stage("filter"):
             h = _raw_distance(g, params)
             spacing = g.nn_sum.value() / h.size if h.size else 0.0

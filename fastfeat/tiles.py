@@ -380,10 +380,10 @@ def grow_pass(tile, points, params, g: Globals, h_path, threads=None):
     with using_threads(threads):
         spts, perm, search = sorted_search(xyz, grow_width(params))
         s_gi = gi[perm]
-        gpts = k_reach2 = None
+        disp = k_reach2 = None
         if g.denoise_k:
-            gpts, k_reach2 = denoise_points(spts, search.rows, g.denoise_k, reach=True)
-        grown = _grow_all(spts, search.rows, params, _Timer(), None, g.plane, reach=True, gpts=gpts)
+            disp, k_reach2 = denoise_points(spts, search.rows, g.denoise_k, reach=True)
+        grown = _grow_all(spts, search.rows, params, _Timer(), None, g.plane, reach=True, disp=disp)
     core = _in_box(spts, tile.box, 0.0)
     need = _closure(grown, core, filter_hops(params))
     ext = _exterior(spts, s_gi, tile)

@@ -29,13 +29,14 @@ def _centered(s00, s01, s02, s11, s12, s22, sx, sy, sz, k, center_mean):
 @njit(parallel=True, cache=True)
 def grow(pts, query, nbr, d2, count, k_min, k_max, k_step, threshold, kind,
          center_mean, deriv_weight, out_radius, out_kstop, out_fired,
-         out_normal, out_eig, scatter_k, scatter_t, out_scatter):
+         out_normal, out_eig, scatter_k, scatter_t, out_scatter, disp=None):
     """Grow each query's neighbourhood until the flatness ratio exceeds ``threshold``.
 
     Parameters
     ----------
     pts : (N, 3) float array
-        Points; neighbour indices refer to it.
+        Points; neighbour indices refer to it.  The growth sees ``pts + disp``
+        where ``disp`` is given.
     query : (m,) int array
         Query point of each row.
     nbr, d2 : (m, W) arrays
@@ -66,7 +67,13 @@ def grow(pts, query, nbr, d2, count, k_min, k_max, k_step, threshold, kind,
     scatter_k, scatter_t, out_scatter : int, float, (m,) bool
         With ``scatter_k > 0``: whether the first ``min(scatter_k, count)``
         neighbours, about their mean, have ``max(a, 0) > scatter_t * c``
-        (volumetric scatter), from the same running sums as the growth.
+        (volumetric scatter), from the same running sums as the growth
+        (only without ``disp``).
+    disp : (N, 3) float32 array, optional
+        Per-point displacement (the denoising projection, see
+        :func:`fastfeat.kernels.plane.project_to_plane`): offsets are taken as
+        ``(pts[c] - pts[q]) + (disp[c] - disp[q])``, small numbers whatever the
+        coordinates' magnitude.  None (the default) compiles without it.
     """
     m = query.shape[0]
     for r in prange(m):
@@ -75,6 +82,11 @@ def grow(pts, query, nbr, d2, count, k_min, k_max, k_step, threshold, kind,
         py = np.float64(pts[q, 1])
         pz = np.float64(pts[q, 2])
         kmax = min(k_max, count[r])
+        qdx = qdy = qdz = 0.0
+        if disp is not None:
+            qdx = np.float64(disp[q, 0])
+            qdy = np.float64(disp[q, 1])
+            qdz = np.float64(disp[q, 2])
         s00 = 0.0
         s01 = 0.0
         s02 = 0.0
@@ -99,6 +111,10 @@ def grow(pts, query, nbr, d2, count, k_min, k_max, k_step, threshold, kind,
             dx = np.float64(pts[c, 0]) - px
             dy = np.float64(pts[c, 1]) - py
             dz = np.float64(pts[c, 2]) - pz
+            if disp is not None:
+                dx += np.float64(disp[c, 0]) - qdx
+                dy += np.float64(disp[c, 1]) - qdy
+                dz += np.float64(disp[c, 2]) - qdz
             s00 += dx * dx
             s01 += dx * dy
             s02 += dx * dz

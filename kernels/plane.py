@@ -183,9 +183,9 @@ def _crease_line(pts, nbr, d2, r, kmax, px, py, pz, nx, ny, nz, off0, tau, bj, f
 
 @njit(parallel=True, cache=True)
 def project_to_plane(pts, query, nbr, count, k, out):
-    """Each query point moved along its normal onto the plane fitted to it and its
-    first ``k`` neighbours (about their mean): the noise along the normal shrinks
-    by about the square root of ``k + 1``.
+    """How far each query point moves along its normal onto the plane fitted to it and
+    its first ``k`` neighbours (about their mean): the noise along the normal shrinks
+    by about the square root of ``k + 1``.  The moved point is ``pts[q] + out[r]``.
 
     Parameters
     ----------
@@ -197,8 +197,9 @@ def project_to_plane(pts, query, nbr, count, k, out):
         Valid neighbours per row (at most ``k`` are used).
     k : int
         Neighbours fitting the plane.
-    out : (m, 3) float64
-        Projected coordinates.
+    out : (m, 3) float32 (or float64)
+        Displacement vectors (a fraction of the noise each: float32 keeps them
+        to ~1e-8 of the noise and halves the memory of a moved copy).
     """
     m = query.shape[0]
     for r in prange(m):
@@ -208,6 +209,6 @@ def project_to_plane(pts, query, nbr, count, k, out):
         pz = np.float64(pts[q, 2])
         mx, my, mz, nx, ny, nz, b, c = _fit_plane(pts, nbr, r, px, py, pz, min(k, count[r]))
         off = mx * nx + my * ny + mz * nz  # the plane's offset from p along the normal
-        out[r, 0] = px + off * nx
-        out[r, 1] = py + off * ny
-        out[r, 2] = pz + off * nz
+        out[r, 0] = off * nx
+        out[r, 1] = off * ny
+        out[r, 2] = off * nz

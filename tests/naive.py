@@ -42,10 +42,20 @@ def distance_field(points, k_min=8, k_max=64, k_step=1, ratio_threshold=0.1, rat
     """Per point: (h, radius, k_stop, fired) from eigvalsh at every tested k.
 
     Neighbours are ordered by ``points`` (or ``table``); ``positions`` (default
-    ``points``) are the coordinates the covariances and radii are computed from.
+    ``points``) are the coordinates the covariances and radii are computed from, or a
+    ``(base, displacement)`` pair (see :func:`denoise`) whose offsets are taken as
+    ``(base_j - base_i) + (disp_j - disp_i)``.
     """
     idx, d2 = knn(points, k_max) if table is None else table
-    p = np.asarray(points if positions is None else positions, dtype=np.float64)
+    if isinstance(positions, tuple):
+        base, disp = (np.asarray(a, dtype=np.float64) for a in positions)
+    else:
+        base = np.asarray(points if positions is None else positions, dtype=np.float64)
+        disp = np.zeros_like(base)
+
+    def offsets(i, j):
+        return (base[j] - base[i]) + (disp[j] - disp[i])
+    p = base
     n = p.shape[0]
     h = np.empty(n)
     radius = np.empty(n)
@@ -56,7 +66,7 @@ def distance_field(points, k_min=8, k_max=64, k_step=1, ratio_threshold=0.1, rat
         stop = k_max
         f_prev, k_prev = None, None
         for k in ks:
-            d = p[idx[i, :k]] - p[i]
+            d = offsets(i, idx[i, :k])
             if center == "mean":
                 d = d - d.mean(axis=0)
             f = ratio(np.linalg.eigvalsh(d.T @ d), ratio_kind)
@@ -69,14 +79,15 @@ def distance_field(points, k_min=8, k_max=64, k_step=1, ratio_threshold=0.1, rat
                 fired[i] = True
                 break
         k_stop[i] = stop
-        radius[i] = np.sqrt(d2[i, stop - 1]) if positions is None else np.linalg.norm(p[idx[i, stop - 1]] - p[i])
+        radius[i] = np.sqrt(d2[i, stop - 1]) if positions is None else np.linalg.norm(offsets(i, idx[i, stop - 1]))
         h[i] = 0.0 if (fired[i] and stop == k_min) else radius[i]
     return h, radius, k_stop, fired
 
 
 def denoise(points, k):
     """Each point projected onto the plane (eigh, smallest eigenvector) of it and its k
-    nearest neighbours about their mean."""
+    nearest neighbours about their mean, as (point, float32 displacement): the moved point
+    is their sum (fastfeat keeps the displacement in float32)."""
     p = np.asarray(points, dtype=np.float64)
     idx, _ = knn(p, k)
     out = np.empty_like(p)
@@ -84,8 +95,8 @@ def denoise(points, k):
         nb = np.vstack([p[i], p[idx[i]]])
         mu = nb.mean(axis=0)
         n = np.linalg.eigh((nb - mu).T @ (nb - mu))[1][:, 0]
-        out[i] = p[i] - np.dot(p[i] - mu, n) * n
-    return out
+        out[i] = -np.dot(p[i] - mu, n) * n
+    return p, out.astype(np.float32)
 
 
 def bilateral(points, values, nbr, sigma_spatial, sigma_range, alpha, iterations=1):
