@@ -6,10 +6,10 @@ import dataclasses
 import numpy as np
 from pykdtree.kdtree import KDTree
 
-from fastfeat.kernels.knn_grid import count_cells, grid_rows
+from fastfeat.kernels.knn_grid import grid_rows
 from fastfeat.kernels.order import gather_points
 from fastfeat.kernels.rows import prepare_rows
-from fastfeat.spatial import MortonOrder, morton_sort
+from fastfeat.spatial import MortonOrder, finest_level, morton_sort
 from fastfeat.threads import using_threads
 from fastfeat.validate import as_points
 
@@ -64,19 +64,7 @@ class NeighborSearch:
     def _cell_index(self, width):
         if width not in self._cells:
             codes = self.order.codes
-            target = max(4.0, _CELL_FILL * width)
-            def fill(lv):  # points per occupied cell at level lv: falls as lv (finer) grows
-                return self.n / count_cells(codes, np.uint64(3 * (21 - lv)))
-
-            # the finest level whose cells hold >= target points, by bisection (a pass per probe)
-            lo, hi = 1, 21
-            while lo < hi:
-                mid = (lo + hi + 1) // 2
-                if fill(mid) >= target:
-                    lo = mid
-                else:
-                    hi = mid - 1
-            level = lo
+            level = finest_level(codes, self.n, max(4.0, _CELL_FILL * width))
             s = np.uint64(3 * (21 - level))
             coarse = codes >> s
             starts = np.flatnonzero(np.r_[True, coarse[1:] != coarse[:-1]])

@@ -85,14 +85,34 @@ def _fill_stretch(points, lo, step, target):
     if sample.shape[0] < 2:
         return 1.0
     codes = np.sort(morton_codes(grid_coords(sample, lo, step)))
-    fill = [n / count_cells(codes, np.uint64(3 * (21 - lv))) for lv in range(22)]  # falls as lv grows
-    level = max([lv for lv in range(1, 22) if fill[lv] >= target], default=0)
-    if level == 0 or level == 21 or fill[level] <= FILL_AIM * target:
+    level = finest_level(codes, n, target)
+    here = cell_fill(codes, n, level)
+    if level == 21 or not FILL_AIM * target < here:  # (level 1 may hold fewer than target)
         return 1.0
-    dim = math.log2(fill[level] / fill[level + 1])  # ~2 on a surface, ~3 in a volume
+    finer = cell_fill(codes, n, level + 1)
+    dim = math.log2(here / finer)  # ~2 on a surface, ~3 in a volume
     if not dim > 0.5:
         return 1.0
-    return float(min(max((FILL_AIM * target / fill[level + 1]) ** (1.0 / dim), 1.0), 1.999))
+    return float(min(max((FILL_AIM * target / finer) ** (1.0 / dim), 1.0), 1.999))
+
+
+def cell_fill(codes, n, level):
+    """Points per occupied cell at grid ``level`` (1..21) of ascending Morton ``codes`` standing
+    for ``n`` points (a sample's codes stand for the whole cloud)."""
+    return n / count_cells(codes, np.uint64(3 * (21 - level)))
+
+
+def finest_level(codes, n, target):
+    """The finest grid level (1..21) whose occupied cells hold >= ``target`` points on average
+    (1 if none does), by bisection: the fill only falls as the level grows."""
+    lo, hi = 1, 21
+    while lo < hi:
+        mid = (lo + hi + 1) // 2
+        if cell_fill(codes, n, mid) >= target:
+            lo = mid
+        else:
+            hi = mid - 1
+    return lo
 
 
 def morton_order(points: np.ndarray) -> np.ndarray:

@@ -14,7 +14,7 @@ from numba import njit, prange
 
 from .eig3 import (approx_normal3, eigvalsh3, ratio_at_most, ratio_from_eigvals, rayleigh_at_most,
                    smallest_eigvec3)
-from .moments import add_moments
+from .moments import add_moments, add_offset
 
 
 @njit(cache=True)
@@ -115,15 +115,8 @@ def grow(pts, query, nbr, d2, count, k_min, k_max, k_step, threshold, kind,
                 dx += np.float64(disp[c, 0]) - qdx
                 dy += np.float64(disp[c, 1]) - qdy
                 dz += np.float64(disp[c, 2]) - qdz
-            s00 += dx * dx
-            s01 += dx * dy
-            s02 += dx * dz
-            s11 += dy * dy
-            s12 += dy * dz
-            s22 += dz * dz
-            sx += dx
-            sy += dy
-            sz += dz
+            s00, s01, s02, s11, s12, s22, sx, sy, sz = add_offset(
+                s00, s01, s02, s11, s12, s22, sx, sy, sz, dx, dy, dz)
             k = j + 1
             if k == sk:
                 t00, t01, t02, t11, t12, t22, tx, ty, tz = s00, s01, s02, s11, s12, s22, sx, sy, sz

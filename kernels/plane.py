@@ -4,7 +4,7 @@ import numpy as np
 from numba import njit, prange
 
 from .eig3 import eigvalsh3, smallest_eigvec3
-from .moments import add_moments
+from .moments import add_moments, add_offset
 
 
 @njit(cache=True)
@@ -150,15 +150,7 @@ def _crease_line(pts, nbr, d2, r, kmax, px, py, pz, nx, ny, nz, off0, tau, bj, f
         ip2 = d2[r, j] - along * along
         if abs(along - off0) <= tau or along * along > ip2:
             continue
-        s00 += ex * ex
-        s01 += ex * ey
-        s02 += ex * ez
-        s11 += ey * ey
-        s12 += ey * ez
-        s22 += ez * ez
-        sx += ex
-        sy += ey
-        sz += ez
+        s00, s01, s02, s11, s12, s22, sx, sy, sz = add_offset(s00, s01, s02, s11, s12, s22, sx, sy, sz, ex, ey, ez)
         cnt += 1
     if cnt < 5:
         return np.inf
