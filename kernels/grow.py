@@ -7,7 +7,9 @@ is exceeded stops the growth.  Most tests are settled by a Rayleigh
 quotient with a normal estimate kept from an earlier size
 (:func:`rayleigh_at_most`, a few flops), the rest by the matrix invariants
 (:func:`ratio_at_most`); the closed-form eigenvalues are computed only when
-neither bound can decide.
+neither bound can decide.  Where the surface is flat, one Rayleigh bound at the
+end of a block of ``BLOCK`` sizes settles them all (the sums only grow), so the
+neighbours in between are added with no test at all.
 """
 import numpy as np
 from numba import njit, prange
@@ -24,6 +26,22 @@ def _centered(s00, s01, s02, s11, s12, s22, sx, sy, sz, k, center_mean):
     ik = 1.0 / k
     return (s00 - sx * sx * ik, s01 - sx * sy * ik, s02 - sx * sz * ik,
             s11 - sy * sy * ik, s12 - sy * sz * ik, s22 - sz * sz * ik)
+
+
+BLOCK = 16  # tested sizes settled by one Rayleigh bound when the surface is flat (see grow)
+
+
+@njit(cache=True)
+def _offset(pts, disp, c, px, py, pz, qdx, qdy, qdz):
+    """Offset of neighbour ``c`` from the query point, displacements included where given."""
+    dx = np.float64(pts[c, 0]) - px
+    dy = np.float64(pts[c, 1]) - py
+    dz = np.float64(pts[c, 2]) - pz
+    if disp is not None:
+        dx += np.float64(disp[c, 0]) - qdx
+        dy += np.float64(disp[c, 1]) - qdy
+        dz += np.float64(disp[c, 2]) - qdz
+    return dx, dy, dz
 
 
 @njit(parallel=True, cache=True)
@@ -106,18 +124,14 @@ def grow(pts, query, nbr, d2, count, k_min, k_max, k_step, threshold, kind,
         w00 = w11 = w22 = w01 = w02 = w12 = 0.0
         sk = min(scatter_k, count[r])
         t00 = t01 = t02 = t11 = t12 = t22 = tx = ty = tz = 0.0  # the sums at size sk
-        for j in range(kmax):
-            c = nbr[r, j]
-            dx = np.float64(pts[c, 0]) - px
-            dy = np.float64(pts[c, 1]) - py
-            dz = np.float64(pts[c, 2]) - pz
-            if disp is not None:
-                dx += np.float64(disp[c, 0]) - qdx
-                dy += np.float64(disp[c, 1]) - qdy
-                dz += np.float64(disp[c, 2]) - qdz
+        resume = 0  # no block is tried before this size (one failed block, then single steps)
+        j = 0
+        while j < kmax:
+            dx, dy, dz = _offset(pts, disp, nbr[r, j], px, py, pz, qdx, qdy, qdz)
             s00, s01, s02, s11, s12, s22, sx, sy, sz = add_offset(
                 s00, s01, s02, s11, s12, s22, sx, sy, sz, dx, dy, dz)
-            k = j + 1
+            j += 1
+            k = j
             if k == sk:
                 t00, t01, t02, t11, t12, t22, tx, ty, tz = s00, s01, s02, s11, s12, s22, sx, sy, sz
             if k != next_k and k != kmax:
@@ -131,8 +145,30 @@ def grow(pts, query, nbr, d2, count, k_min, k_max, k_step, threshold, kind,
                     w00, w11, w22 = vx * vx, vy * vy, vz * vz
                     w01, w02, w12 = 2.0 * vx * vy, 2.0 * vx * vz, 2.0 * vy * vz
                     need_v = False
+                tr = m00 + m11 + m22
                 qv = w00 * m00 + w11 * m11 + w22 * m22 + w01 * m01 + w02 * m02 + w12 * m12
-                if rayleigh_at_most(qv, m00 + m11 + m22, threshold, kind, 0.0):
+                if rayleigh_at_most(qv, tr, threshold, kind, 0.0):
+                    if k >= resume and k < kmax:
+                        # Settle the next BLOCK tested sizes at once: for k <= k1 the moment matrix
+                        # grows by positive semi-definite terms (about p, and about the mean too), so
+                        # a_k <= v^T M_k1 v and c_k >= (tr_k - a_k) / 2 >= (tr_now - v^T M_k1 v) / 2.
+                        k1 = min(next_k + (BLOCK - 1) * k_step, kmax)
+                        u00, u01, u02, u11, u12, u22, ux, uy, uz = s00, s01, s02, s11, s12, s22, sx, sy, sz
+                        for jj in range(k, k1):
+                            ex, ey, ez = _offset(pts, disp, nbr[r, jj], px, py, pz, qdx, qdy, qdz)
+                            u00, u01, u02, u11, u12, u22, ux, uy, uz = add_offset(
+                                u00, u01, u02, u11, u12, u22, ux, uy, uz, ex, ey, ez)
+                            if jj + 1 == sk:
+                                t00, t01, t02, t11, t12, t22, tx, ty, tz = u00, u01, u02, u11, u12, u22, ux, uy, uz
+                        m00, m01, m02, m11, m12, m22 = _centered(
+                            u00, u01, u02, u11, u12, u22, ux, uy, uz, k1, center_mean)
+                        qv = w00 * m00 + w11 * m11 + w22 * m22 + w01 * m01 + w02 * m02 + w12 * m12
+                        if rayleigh_at_most(qv, tr, threshold, kind, 0.0):
+                            s00, s01, s02, s11, s12, s22, sx, sy, sz = u00, u01, u02, u11, u12, u22, ux, uy, uz
+                            j = k1
+                            next_k = k1 + k_step
+                        else:  # single steps from k (they retake a snapshot at sk if it fell inside)
+                            resume = k1
                     continue
                 need_v = True  # the normal has turned: estimate it afresh at the next test
                 if ratio_at_most(m00, m01, m02, m11, m12, m22, threshold, kind, 0.0):
