@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .kernels.rows import pack_offsets
+
 _FAR = 32767
 
 
@@ -44,18 +46,13 @@ class CompactRows:
     def put(self, start: int, idx: np.ndarray, count: np.ndarray) -> None:
         """Store rows ``start .. start + len(idx) - 1`` (``idx`` at least ``width`` wide)."""
         m, w = idx.shape[0], self.width
-        rows = idx[:, :w]
-        own = np.arange(start, start + m, dtype=np.int64)[:, None]
-        d = rows - own
-        used = np.arange(w)[None, :] < np.minimum(count, w)[:, None]
-        far = used & (np.abs(d) > _FAR)
-        d[~used | far] = 0
-        self.delta[start:start + m] = d
-        self.count[start:start + m] = np.minimum(count, w)
-        if far.any():
-            pos = np.flatnonzero(far)  # row-major, so keys stay ascending across chunks
+        far = np.empty(m * w, np.int64)
+        nfar = pack_offsets(idx, count, start, w, _FAR, self.delta[start:start + m],
+                            self.count[start:start + m], far)
+        if nfar:
+            pos = far[:nfar]  # row-major, so keys stay ascending across chunks
             self._keys.append(start * w + pos)
-            self._vals.append(rows.reshape(-1)[pos].astype(np.int64))
+            self._vals.append(idx[pos // w, pos % w].astype(np.int64))
             self._far = None
 
     def _far_entries(self):

@@ -2,9 +2,10 @@
 
 The points are sorted by their Morton code, so every grid cell whose size is a
 power-of-two multiple of the Morton step is a contiguous run of the array.
-Each query gathers the 3x3x3 block of cells around its own cell, keeps the
-candidates inside a distance bound and sorts them by ``(d2, x, y, z, index)``
-(the same order as :mod:`kernels.rows`).  A row is exact when its last kept
+Each query gathers the 3x3x3 block of cells around its own cell (skipping
+cells wholly beyond a distance bound), keeps the candidates inside the bound
+and sorts them by ``(d2, x, y, z, index)`` (the same order as
+:mod:`kernels.rows`; a bucket sort on d2, see :func:`_bucket_sort`).  A row is exact when its last kept
 distance is strictly inside the block (no unseen point can be nearer); rows
 where that is not proven are flagged for the kd-tree.
 """
@@ -103,6 +104,63 @@ def _sort_pairs(bd, bi, n, pts, stack):
             bi[b + 1] = ix
 
 
+@njit(cache=True)
+def _bucket_sort(bd, bi, n, top, pts, slot, td, ti, stack):
+    """Sort the first ``n`` (d2, index) pairs, all d2 in [0, top], like :func:`_sort_pairs`.
+
+    Around a point of a surface the number of neighbours within r grows as r^2, so their d2
+    spread evenly over [0, top]: n buckets of equal width hold about one pair each.  A
+    counting sort by bucket (monotone in d2) then an insertion sort by the full key, which
+    only reorders within a bucket, gives the exact order at a few branches per pair where a
+    quicksort mispredicts half its comparisons.  Where one bucket holds more than 32 pairs
+    (many equal distances: duplicates, a regular grid's shells) the quicksort runs instead.
+    """
+    scale = n / top
+    for b in range(n + 1):
+        slot[b] = 0
+    for t in range(n):
+        b = min(int(bd[t] * scale), n - 1)
+        slot[b + 1] += 1
+    most = 0
+    for b in range(n):
+        most = max(most, slot[b + 1])
+        slot[b + 1] += slot[b]
+    if most > 32:
+        _sort_pairs(bd, bi, n, pts, stack)
+        return
+    for t in range(n):
+        b = min(int(bd[t] * scale), n - 1)
+        u = slot[b]
+        td[u] = bd[t]
+        ti[u] = bi[t]
+        slot[b] = u + 1
+    for a in range(n):
+        d = td[a]
+        ix = ti[a]
+        b = a - 1
+        while b >= 0 and _less(d, ix, bd[b], bi[b], pts):
+            bd[b + 1] = bd[b]
+            bi[b + 1] = bi[b]
+            b -= 1
+        bd[b + 1] = d
+        bi[b + 1] = ix
+
+
+@njit(cache=True)
+def _box_d2(corner, t, cw, px, py, pz):
+    """Squared distance from (px, py, pz) to block cell ``t`` (lower corner ``corner[t]``, width
+    ``cw``), the cell widened by 1e-7 of its width: a lower bound whatever the rounding of the
+    points' cell assignment."""
+    eps = 1e-7 * cw
+    s = 0.0
+    for a, pa in ((0, px), (1, py), (2, pz)):
+        below = corner[t, a] - eps - pa
+        above = pa - (corner[t, a] + cw + eps)
+        d = max(below, above, 0.0)
+        s += d * d
+    return s
+
+
 @njit(parallel=True, cache=True)
 def grid_rows(pts, cell_codes, cell_start, level, lo, fine, queries, width,
               out_idx, out_d2, out_count, out_ok):
@@ -150,7 +208,11 @@ def grid_rows(pts, cell_codes, cell_start, level, lo, fine, queries, width,
     for b in prange(nblocks):
         bd = np.empty(cap, np.float64)
         bi = np.empty(cap, np.int64)
+        td = np.empty(cap, np.float64)
+        ti = np.empty(cap, np.int64)
+        slot = np.empty(cap + 1, np.int64)
         ranges = np.empty((27, 2), np.int64)
+        corner = np.empty((27, 3), np.float64)  # each block cell's lower corner
         stack = np.empty((64, 2), np.int64)
         nr = 0
         crowded = False
@@ -186,6 +248,9 @@ def grid_rows(pts, cell_codes, cell_start, level, lo, fine, queries, width,
                     if c >= 0:
                         ranges[nr, 0] = cell_start[c]
                         ranges[nr, 1] = cell_start[c + 1]
+                        corner[nr, 0] = lo[0] + x * cw
+                        corner[nr, 1] = lo[1] + y * cw
+                        corner[nr, 2] = lo[2] + z * cw
                         nr += 1
                 pcx, pcy, pcz = cx, cy, cz
                 total = 0
@@ -213,6 +278,8 @@ def grid_rows(pts, cell_codes, cell_start, level, lo, fine, queries, width,
             for attempt in range(3):
                 size = 0
                 for t in range(nr):
+                    if tau < np.inf and _box_d2(corner, t, cw, px, py, pz) > tau:
+                        continue  # the whole cell lies beyond the bound
                     for j in range(ranges[t, 0], ranges[t, 1]):
                         ddx = pts[j, 0] - px
                         ddy = pts[j, 1] - py
@@ -226,7 +293,10 @@ def grid_rows(pts, cell_codes, cell_start, level, lo, fine, queries, width,
                     break
                 tau = tau_safe if tau < tau_safe else np.inf
             if size > 1:
-                _sort_pairs(bd, bi, size, pts, stack)
+                if 0.0 < tau < np.inf:
+                    _bucket_sort(bd, bi, size, tau, pts, slot, td, ti, stack)
+                else:
+                    _sort_pairs(bd, bi, size, pts, stack)
             keep = min(size, width)
             for t in range(keep):
                 out_idx[r, t] = bi[t]

@@ -97,3 +97,31 @@ def prepare_rows(pts, query, cand, width, exhaustive, out_idx, out_d2, out_count
         out_count[r] = n
         out_open[r] = (not exhaustive and n == width and out_d2[r, width - 1] > 0.0
                        and out_d2[r, width - 1] >= last_d2)
+
+
+@njit(cache=True)
+def pack_offsets(idx, count, start, width, limit, delta, out_count, far_pos):
+    """Rows as small offsets from their own point (the compact filter rows of
+    :class:`fastfeat.rowstore.CompactRows`).
+
+    Row ``r`` (point ``start + r``) keeps its first ``min(count[r], width)``
+    entries as ``idx - (start + r)`` in ``delta[r]``; an offset beyond
+    ``+-limit`` is stored as 0 and its flat position ``r * width + j`` goes to
+    ``far_pos`` (in ascending order).  Unused entries are 0.  Returns the number
+    of far positions written.
+    """
+    nfar = 0
+    for r in range(idx.shape[0]):
+        own = start + r
+        used = min(count[r], width)
+        out_count[r] = used
+        for j in range(width):
+            d = 0
+            if j < used:
+                d = idx[r, j] - own
+                if d > limit or d < -limit:
+                    far_pos[nfar] = r * width + j
+                    nfar += 1
+                    d = 0
+            delta[r, j] = d
+    return nfar

@@ -16,10 +16,15 @@ def _clouds():
     g = np.arange(60, dtype=np.float64)
     grid = np.array(np.meshgrid(g, g, [0.0, 1.0])).reshape(3, -1).T  # exact distance ties everywhere
     dup = np.repeat(rng.random((3000, 3)), 3, axis=0)
-    return {"surface": surface, "mixed": mixed, "grid": grid, "duplicates": dup}
+    # 40 copies of each point: equal distances fill one bucket of the rows' bucket sort
+    stacked = np.repeat(rng.random((400, 3)), 40, axis=0)
+    # a line: d2 crowds towards 0 (r spreads evenly, not r^2)
+    line = np.column_stack([np.sort(rng.random(20000)) * 1000, np.zeros(20000), np.zeros(20000)])
+    return {"surface": surface, "mixed": mixed, "grid": grid, "duplicates": dup, "stacked": stacked,
+            "line": line}
 
 
-@pytest.mark.parametrize("name", ["surface", "mixed", "grid", "duplicates"])
+@pytest.mark.parametrize("name", ["surface", "mixed", "grid", "duplicates", "stacked", "line"])
 @pytest.mark.parametrize("width", [8, 64])
 def test_grid_rows_equal_tree_rows(name, width):
     pts = _clouds()[name]
@@ -31,7 +36,10 @@ def test_grid_rows_equal_tree_rows(name, width):
     got = []
     for start in range(0, len(spts), 7000):  # chunked, as detect() does
         got.append(fast.rows(q[start:start + 7000], width))
-    for a, b in zip((np.concatenate(x) for x in zip(*got)), ref):
+    got = [np.concatenate(x) for x in zip(*got)]
+    if name == "stacked":  # which copies of a point fill a row is not specified: they are identical
+        got[0], ref = spts[got[0]], (spts[ref[0]],) + ref[1:]
+    for a, b in zip(got, ref):
         np.testing.assert_array_equal(a, b)
     if name == "mixed":
         assert fast.fallback_rows > 0  # the kd-tree fallback was exercised
