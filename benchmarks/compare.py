@@ -39,6 +39,10 @@ def main(argv=None):
     ap.add_argument("--naive-subset", type=int, default=300)
     args = ap.parse_args(argv)
     os.environ.setdefault("OMP_NUM_THREADS", str(args.threads))
+    # pykdtree (and other peers) bring their own OpenMP runtime, whose threads otherwise spin for
+    # a while after each parallel region and steal both cores from whatever is timed next
+    # (measured: the growth kernel 0.34 s right after pykdtree queries, 0.23 s a second later)
+    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
     import numba
 
@@ -176,7 +180,8 @@ def main(argv=None):
     grow_rows = [r for r in rows if r[0].startswith("pgeof compute")]
     for name, _, sec, _ in grow_rows:
         print(f"growing-PCA kernel vs {name}: {sec / t_grow:.1f}x faster")
-    print(f"numba {numba.__version__}, threading layer {numba.threading_layer()}")
+    print(f"numba {numba.__version__}, threading layer {numba.threading_layer()}, "
+          f"OMP_WAIT_POLICY={os.environ.get('OMP_WAIT_POLICY')}")
 
 
 if __name__ == "__main__":
