@@ -24,6 +24,17 @@ _TIE_MARGIN = 1
 # 9.7 -> 6.3 s, 10M 27.1 -> 20.6 s) and a noisy 1M cloud (0.4 spacings) from dropping a
 # level (4.1 -> 2.3 s, no fallback rows left); clean 1M is unchanged
 _CELL_FILL = 0.5
+# rows the grid cannot prove exact try the same grid one level finer (crowded blocks: dense
+# parts of a cloud whose median density set the level), then up to this many levels coarser
+# (sparse parts: the last neighbour beyond the 3x3x3 block), before the kd-tree
+_COARSER = 2
+
+
+def _cell_table(codes, level, n):
+    """(level, sorted codes of the occupied cells at ``level``, start of each cell's run + [n])."""
+    coarse = codes >> np.uint64(3 * (21 - level))
+    starts = np.flatnonzero(np.r_[True, coarse[1:] != coarse[:-1]])
+    return level, coarse[starts], np.r_[starts, n].astype(np.int64)
 
 
 class NeighborSearch:
@@ -43,7 +54,8 @@ class NeighborSearch:
         self.leafsize = leafsize
         self._tree = None
         self._cells = {}
-        self.fallback_rows = 0
+        self.fallback_rows = 0  # rows answered by the kd-tree
+        self.level_rows = 0  # rows answered by the grid one level finer or coarser
 
     @property
     def tree(self):
@@ -65,10 +77,9 @@ class NeighborSearch:
         if width not in self._cells:
             codes = self.order.codes
             level = finest_level(codes, self.n, max(4.0, _CELL_FILL * width))
-            s = np.uint64(3 * (21 - level))
-            coarse = codes >> s
-            starts = np.flatnonzero(np.r_[True, coarse[1:] != coarse[:-1]])
-            self._cells[width] = (level, coarse[starts], np.r_[starts, self.n].astype(np.int64))
+            self._cells[width] = _cell_table(codes, level, self.n)
+            if level < 21:  # one level finer, for the crowded blocks (needs the codes: built now)
+                self._cells[(width, -1)] = _cell_table(codes, level + 1, self.n)
         return self._cells[width]
 
     def rows(self, query: np.ndarray, width: int):
@@ -88,10 +99,40 @@ class NeighborSearch:
         grid_rows(self.points, cell_codes, cell_start, level, self.order.lo, self.order.step,
                   np.ascontiguousarray(query, dtype=np.int64), width, idx, d2, count, ok)
         bad = np.flatnonzero(~ok)
+        for up in (-1,) + tuple(range(1, _COARSER + 1)):
+            if bad.size == 0 or up > level:
+                break
+            if up == -1 and (width, -1) not in self._cells:  # already the finest level
+                continue
+            # crowded blocks (dense parts: cells 2x narrower), then sparse parts (cells 2**up wider)
+            c_level, c_codes, c_start = self._level_table(width, up)
+            sub = np.ascontiguousarray(query[bad], dtype=np.int64)
+            s_idx = np.empty((bad.size, width), dtype=np.int32)
+            s_d2 = np.empty((bad.size, width), dtype=np.float64)
+            s_cnt = np.empty(bad.size, dtype=np.int64)
+            s_ok = np.empty(bad.size, dtype=np.bool_)
+            grid_rows(self.points, c_codes, c_start, c_level, self.order.lo, self.order.step, sub, width,
+                      s_idx, s_d2, s_cnt, s_ok)
+            done = bad[s_ok]
+            idx[done], d2[done], count[done] = s_idx[s_ok], s_d2[s_ok], s_cnt[s_ok]
+            self.level_rows += done.size
+            bad = bad[~s_ok]
         if bad.size:
             self.fallback_rows += bad.size
             idx[bad], d2[bad], count[bad] = self._tree_rows(query[bad], width)
         return idx, d2, count
+
+    def _level_table(self, width, up):
+        """The cell table of rows ``width`` at ``up`` levels coarser (cells 2**up times wider),
+        from the finer table alone (the Morton codes may be gone); ``up = -1``: the table one
+        level finer, built with the main one."""
+        key = (width, up)
+        if key not in self._cells:
+            level, codes, starts = self._cell_index(width)
+            coarse = codes >> np.uint64(3 * up)
+            first = np.flatnonzero(np.r_[True, coarse[1:] != coarse[:-1]])
+            self._cells[key] = (level - up, coarse[first], np.r_[starts[first], self.n].astype(np.int64))
+        return self._cells[key]
 
     def _tree_rows(self, query: np.ndarray, width: int):
         m = query.shape[0]

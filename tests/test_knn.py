@@ -41,8 +41,8 @@ def test_grid_rows_equal_tree_rows(name, width):
         got[0], ref = spts[got[0]], (spts[ref[0]],) + ref[1:]
     for a, b in zip(got, ref):
         np.testing.assert_array_equal(a, b)
-    if name == "mixed":
-        assert fast.fallback_rows > 0  # the kd-tree fallback was exercised
+    if name == "mixed":  # the finer / coarser grid levels and the kd-tree fallback were exercised
+        assert fast.level_rows > 0 and fast.fallback_rows > 0
 
 
 @pytest.mark.parametrize("level", [18, 19, 20, 21])
