@@ -48,6 +48,19 @@ def _less(da, ia, db, ib, pts):
     return _key_less(da, ia, db, ib, pts)
 
 
+@njit(cache=True, inline="always")
+def _insert(bd, bi, lo, a, d, ix, pts):
+    """Insertion step: put the pair (d, ix) into the sorted run ``lo .. a - 1`` of (bd, bi),
+    shifting the greater pairs up one (slot ``a`` is free to take them)."""
+    b = a - 1
+    while b >= lo and _less(d, ix, bd[b], bi[b], pts):
+        bd[b + 1] = bd[b]
+        bi[b + 1] = bi[b]
+        b -= 1
+    bd[b + 1] = d
+    bi[b + 1] = ix
+
+
 @njit(cache=True)
 def _sort_pairs(bd, bi, n, pts, stack):
     """Sort the first ``n`` (d2, index) pairs by (d2, x, y, z): quicksort + insertion sort."""
@@ -93,15 +106,7 @@ def _sort_pairs(bd, bi, n, pts, stack):
                 top += 1
                 lo = i + 1
         for a in range(lo + 1, hi + 1):
-            d = bd[a]
-            ix = bi[a]
-            b = a - 1
-            while b >= lo and _less(d, ix, bd[b], bi[b], pts):
-                bd[b + 1] = bd[b]
-                bi[b + 1] = bi[b]
-                b -= 1
-            bd[b + 1] = d
-            bi[b + 1] = ix
+            _insert(bd, bi, lo, a, bd[a], bi[a], pts)
 
 
 @njit(cache=True)
@@ -135,15 +140,7 @@ def _bucket_sort(bd, bi, n, top, pts, slot, td, ti, stack):
         ti[u] = bi[t]
         slot[b] = u + 1
     for a in range(n):
-        d = td[a]
-        ix = ti[a]
-        b = a - 1
-        while b >= 0 and _less(d, ix, bd[b], bi[b], pts):
-            bd[b + 1] = bd[b]
-            bi[b + 1] = bi[b]
-            b -= 1
-        bd[b + 1] = d
-        bi[b + 1] = ix
+        _insert(bd, bi, 0, a, td[a], ti[a], pts)
 
 
 @njit(cache=True)
