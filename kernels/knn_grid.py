@@ -144,6 +144,40 @@ def _bucket_sort(bd, bi, n, top, pts, slot, td, ti, stack):
 
 
 @njit(cache=True)
+def _kth_smallest(a, n, k):
+    """The ``k``-th smallest (0-based) of ``a[:n]``, which it reorders (quickselect)."""
+    lo = 0
+    hi = n - 1
+    while lo < hi:
+        mid = (lo + hi) >> 1
+        if a[mid] < a[lo]:
+            a[mid], a[lo] = a[lo], a[mid]
+        if a[hi] < a[lo]:
+            a[hi], a[lo] = a[lo], a[hi]
+        if a[hi] < a[mid]:
+            a[hi], a[mid] = a[mid], a[hi]
+        pivot = a[mid]
+        i = lo
+        j = hi
+        while i <= j:
+            while a[i] < pivot:
+                i += 1
+            while a[j] > pivot:
+                j -= 1
+            if i <= j:
+                a[i], a[j] = a[j], a[i]
+                i += 1
+                j -= 1
+        if k <= j:
+            hi = j
+        elif k >= i:
+            lo = i
+        else:
+            return a[k]
+    return a[k]
+
+
+@njit(cache=True)
 def _box_d2(corner, t, cw, px, py, pz):
     """Squared distance from (px, py, pz) to block cell ``t`` (lower corner ``corner[t]``, width
     ``cw``), the cell widened by 1e-7 of its width: a lower bound whatever the rounding of the
@@ -289,6 +323,19 @@ def grid_rows(pts, cell_codes, cell_start, level, lo, fine, queries, width,
                 if size >= width or tau == np.inf:
                     break
                 tau = tau_safe if tau < tau_safe else np.inf
+            if tau == np.inf and size > 2 * width:
+                # no bound yet (a block's first query, or after a row left to the kd-tree): the
+                # width-th smallest d2 is one, and keeps every pair the row can hold
+                for t in range(size):
+                    td[t] = bd[t]
+                tau = _kth_smallest(td, size, width - 1)
+                kept = 0
+                for t in range(size):
+                    if bd[t] <= tau:
+                        bd[kept] = bd[t]
+                        bi[kept] = bi[t]
+                        kept += 1
+                size = kept
             if size > 1:
                 if 0.0 < tau < np.inf:
                     _bucket_sort(bd, bi, size, tau, pts, slot, td, ti, stack)

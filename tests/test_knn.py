@@ -1,6 +1,7 @@
 """The Morton-grid kNN gives exactly the kd-tree's rows (same order, same ties), on any density."""
 import numpy as np
 import pytest
+from hypothesis import given, strategies as st
 
 from fastfeat import datasets
 from fastfeat.knn import NeighborSearch
@@ -41,6 +42,8 @@ def test_grid_rows_equal_tree_rows(name, width):
         got[0], ref = spts[got[0]], (spts[ref[0]],) + ref[1:]
     for a, b in zip(got, ref):
         np.testing.assert_array_equal(a, b)
+    if name == "surface":  # the grid answers every row of a surface (a wrong bound would not show)
+        assert fast.fallback_rows == 0 and fast.level_rows < len(spts) // 1000
     if name == "mixed":  # the finer / coarser grid levels and the kd-tree fallback were exercised
         assert fast.level_rows > 0 and fast.fallback_rows > 0
 
@@ -107,3 +110,12 @@ def test_grid_step_stretch_sizes_cells_for_any_extent_and_keeps_rows_exact():
         for a, b in zip(search.rows(q, 64), NeighborSearch(spts).rows(q, 64)):
             np.testing.assert_array_equal(a, b)
     assert max(p for p, _ in fills.values()) > 2.0 * target, fills  # the test can fail
+
+
+@given(st.lists(st.floats(0, 10, allow_nan=False), min_size=1, max_size=300), st.data())
+def test_kth_smallest_equals_numpy_partition(values, data):
+    # the grid's first bound for a row (a wrong one would only send rows to the kd-tree)
+    from fastfeat.kernels.knn_grid import _kth_smallest
+    a = np.array(values + [values[0]] * (len(values) // 3))  # with ties
+    k = data.draw(st.integers(0, len(a) - 1))
+    assert _kth_smallest(a.copy(), len(a), k) == np.partition(a, k)[k]
