@@ -30,11 +30,17 @@ _CELL_FILL = 0.5
 _COARSER = 2
 
 
+def _merge_cells(codes, shift, starts, n):
+    """Ascending cell ``codes`` (each starting its run at ``starts``; None: one point each) merged
+    into the cells of ``codes >> shift``: (their codes, the start of each one's run + [n])."""
+    coarse = codes >> np.uint64(shift)
+    first = np.flatnonzero(np.r_[True, coarse[1:] != coarse[:-1]])
+    return coarse[first], np.r_[first if starts is None else starts[first], n].astype(np.int64)
+
+
 def _cell_table(codes, level, n):
     """(level, sorted codes of the occupied cells at ``level``, start of each cell's run + [n])."""
-    coarse = codes >> np.uint64(3 * (21 - level))
-    starts = np.flatnonzero(np.r_[True, coarse[1:] != coarse[:-1]])
-    return level, coarse[starts], np.r_[starts, n].astype(np.int64)
+    return (level,) + _merge_cells(codes, 3 * (21 - level), None, n)
 
 
 class NeighborSearch:
@@ -87,17 +93,12 @@ class NeighborSearch:
 
         Returns ``(idx int32 (m, width), d2 float64 (m, width), count int64 (m,))``.
         """
-        m = query.shape[0]
-        if (self.order is None or m == 0 or width + 1 > self.n
+        if (self.order is None or query.shape[0] == 0 or width + 1 > self.n
                 or (self.order.codes is None and width not in self._cells)):
             return self._tree_rows(query, width)
-        level, cell_codes, cell_start = self._cell_index(width)
-        idx = np.empty((m, width), dtype=np.int32)
-        d2 = np.empty((m, width), dtype=np.float64)
-        count = np.empty(m, dtype=np.int64)
-        ok = np.empty(m, dtype=np.bool_)
-        grid_rows(self.points, cell_codes, cell_start, level, self.order.lo, self.order.step,
-                  np.ascontiguousarray(query, dtype=np.int64), width, idx, d2, count, ok)
+        table = self._cell_index(width)
+        level = table[0]
+        idx, d2, count, ok = self._grid_rows(table, query, width)
         bad = np.flatnonzero(~ok)
         for up in (-1,) + tuple(range(1, _COARSER + 1)):
             if bad.size == 0 or up > level:
@@ -105,14 +106,7 @@ class NeighborSearch:
             if up == -1 and (width, -1) not in self._cells:  # already the finest level
                 continue
             # crowded blocks (dense parts: cells 2x narrower), then sparse parts (cells 2**up wider)
-            c_level, c_codes, c_start = self._level_table(width, up)
-            sub = np.ascontiguousarray(query[bad], dtype=np.int64)
-            s_idx = np.empty((bad.size, width), dtype=np.int32)
-            s_d2 = np.empty((bad.size, width), dtype=np.float64)
-            s_cnt = np.empty(bad.size, dtype=np.int64)
-            s_ok = np.empty(bad.size, dtype=np.bool_)
-            grid_rows(self.points, c_codes, c_start, c_level, self.order.lo, self.order.step, sub, width,
-                      s_idx, s_d2, s_cnt, s_ok)
+            s_idx, s_d2, s_cnt, s_ok = self._grid_rows(self._level_table(width, up), query[bad], width)
             done = bad[s_ok]
             idx[done], d2[done], count[done] = s_idx[s_ok], s_d2[s_ok], s_cnt[s_ok]
             self.level_rows += done.size
@@ -122,6 +116,18 @@ class NeighborSearch:
             idx[bad], d2[bad], count[bad] = self._tree_rows(query[bad], width)
         return idx, d2, count
 
+    def _grid_rows(self, table, query, width):
+        """``(idx, d2, count, ok)`` of ``query`` on the cell table ``(level, codes, starts)``."""
+        level, cell_codes, cell_start = table
+        m = query.shape[0]
+        idx = np.empty((m, width), dtype=np.int32)
+        d2 = np.empty((m, width), dtype=np.float64)
+        count = np.empty(m, dtype=np.int64)
+        ok = np.empty(m, dtype=np.bool_)
+        grid_rows(self.points, cell_codes, cell_start, level, self.order.lo, self.order.step,
+                  np.ascontiguousarray(query, dtype=np.int64), width, idx, d2, count, ok)
+        return idx, d2, count, ok
+
     def _level_table(self, width, up):
         """The cell table of rows ``width`` at ``up`` levels coarser (cells 2**up times wider),
         from the finer table alone (the Morton codes may be gone); ``up = -1``: the table one
@@ -129,9 +135,7 @@ class NeighborSearch:
         key = (width, up)
         if key not in self._cells:
             level, codes, starts = self._cell_index(width)
-            coarse = codes >> np.uint64(3 * up)
-            first = np.flatnonzero(np.r_[True, coarse[1:] != coarse[:-1]])
-            self._cells[key] = (level - up, coarse[first], np.r_[starts[first], self.n].astype(np.int64))
+            self._cells[key] = (level - up,) + _merge_cells(codes, 3 * up, starts, self.n)
         return self._cells[key]
 
     def _tree_rows(self, query: np.ndarray, width: int):

@@ -16,7 +16,7 @@ from numba import njit, prange
 
 from .eig3 import (approx_normal3, eigvalsh3, ratio_at_most, ratio_from_eigvals, rayleigh_at_most,
                    smallest_eigvec3)
-from .moments import add_moments, add_offset
+from .moments import add_moments, add_offset, offset
 
 
 @njit(cache=True)
@@ -28,15 +28,19 @@ def _centered(s00, s01, s02, s11, s12, s22, sx, sy, sz, k, center_mean):
             s11 - sy * sy * ik, s12 - sy * sz * ik, s22 - sz * sz * ik)
 
 
+@njit(cache=True)
+def _quad(w00, w11, w22, w01, w02, w12, m00, m01, m02, m11, m12, m22):
+    """v^T M v from the products (vx^2, vy^2, vz^2, 2vxvy, 2vxvz, 2vyvz) of v."""
+    return w00 * m00 + w11 * m11 + w22 * m22 + w01 * m01 + w02 * m02 + w12 * m12
+
+
 BLOCK = 16  # tested sizes settled by one Rayleigh bound when the surface is flat (see grow)
 
 
 @njit(cache=True)
 def _offset(pts, disp, c, px, py, pz, qdx, qdy, qdz):
     """Offset of neighbour ``c`` from the query point, displacements included where given."""
-    dx = np.float64(pts[c, 0]) - px
-    dy = np.float64(pts[c, 1]) - py
-    dz = np.float64(pts[c, 2]) - pz
+    dx, dy, dz = offset(pts, c, px, py, pz)
     if disp is not None:
         dx += np.float64(disp[c, 0]) - qdx
         dy += np.float64(disp[c, 1]) - qdy
@@ -146,7 +150,7 @@ def grow(pts, query, nbr, d2, count, k_min, k_max, k_step, threshold, kind,
                     w01, w02, w12 = 2.0 * vx * vy, 2.0 * vx * vz, 2.0 * vy * vz
                     need_v = False
                 tr = m00 + m11 + m22
-                qv = w00 * m00 + w11 * m11 + w22 * m22 + w01 * m01 + w02 * m02 + w12 * m12
+                qv = _quad(w00, w11, w22, w01, w02, w12, m00, m01, m02, m11, m12, m22)
                 if rayleigh_at_most(qv, tr, threshold, kind, 0.0):
                     if k >= resume and k < kmax:
                         # Settle the next BLOCK tested sizes at once: for k <= k1 the moment matrix
@@ -162,7 +166,7 @@ def grow(pts, query, nbr, d2, count, k_min, k_max, k_step, threshold, kind,
                                 t00, t01, t02, t11, t12, t22, tx, ty, tz = u00, u01, u02, u11, u12, u22, ux, uy, uz
                         m00, m01, m02, m11, m12, m22 = _centered(
                             u00, u01, u02, u11, u12, u22, ux, uy, uz, k1, center_mean)
-                        qv = w00 * m00 + w11 * m11 + w22 * m22 + w01 * m01 + w02 * m02 + w12 * m12
+                        qv = _quad(w00, w11, w22, w01, w02, w12, m00, m01, m02, m11, m12, m22)
                         if rayleigh_at_most(qv, tr, threshold, kind, 0.0):
                             s00, s01, s02, s11, s12, s22, sx, sy, sz = u00, u01, u02, u11, u12, u22, ux, uy, uz
                             j = k1

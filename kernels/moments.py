@@ -4,6 +4,13 @@ from numba import njit
 
 
 @njit(cache=True)
+def offset(pts, c, px, py, pz):
+    """Offset of point ``c`` from ``(px, py, pz)`` in float64 (small numbers whatever the
+    coordinates' magnitude, when the two are near)."""
+    return np.float64(pts[c, 0]) - px, np.float64(pts[c, 1]) - py, np.float64(pts[c, 2]) - pz
+
+
+@njit(cache=True)
 def add_offset(s00, s01, s02, s11, s12, s22, sx, sy, sz, dx, dy, dz):
     """The nine running sums with one offset ``(dx, dy, dz)`` added: its six products and itself
     (a rank-one add to the 3x3 moment matrix)."""
@@ -17,8 +24,7 @@ def add_moments(pts, nbr, r, j0, j1, px, py, pz, s00, s01, s02, s11, s12, s22, s
     of row ``r`` added one at a time, each as its offset from ``(px, py, pz)`` (small
     numbers, no cancellation)."""
     for j in range(j0, j1):
-        c = nbr[r, j]
-        s00, s01, s02, s11, s12, s22, sx, sy, sz = add_offset(
-            s00, s01, s02, s11, s12, s22, sx, sy, sz,
-            np.float64(pts[c, 0]) - px, np.float64(pts[c, 1]) - py, np.float64(pts[c, 2]) - pz)
+        dx, dy, dz = offset(pts, nbr[r, j], px, py, pz)
+        s00, s01, s02, s11, s12, s22, sx, sy, sz = add_offset(s00, s01, s02, s11, s12, s22, sx, sy, sz,
+                                                              dx, dy, dz)
     return s00, s01, s02, s11, s12, s22, sx, sy, sz

@@ -4,7 +4,7 @@ import numpy as np
 from numba import njit, prange
 
 from .eig3 import eigvalsh3, smallest_eigvec3
-from .moments import add_moments, add_offset
+from .moments import add_moments, add_offset, offset
 
 
 @njit(cache=True)
@@ -101,10 +101,7 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, 
             continue
         bj = -1  # the nearest off-plane neighbour, if it is not on another sheet
         for j in range(kmax):
-            c = nbr[r, j]
-            dx = np.float64(pts[c, 0]) - px
-            dy = np.float64(pts[c, 1]) - py
-            dz = np.float64(pts[c, 2]) - pz
+            dx, dy, dz = offset(pts, nbr[r, j], px, py, pz)
             along = dx * nx + dy * ny + dz * nz  # offset from p along the normal
             ip2 = d2[r, j] - along * along
             if abs(along - off0) > tau:
@@ -138,14 +135,10 @@ def _crease_line(pts, nbr, d2, r, kmax, px, py, pz, nx, ny, nz, off0, tau, bj, f
     cnt = 0
     for j in range(kmax):
         c = nbr[r, j]
-        ex = np.float64(pts[c, 0]) - qx
-        ey = np.float64(pts[c, 1]) - qy
-        ez = np.float64(pts[c, 2]) - qz
+        ex, ey, ez = offset(pts, c, qx, qy, qz)
         if ex * ex + ey * ey + ez * ez >= fr2:
             continue
-        dx = np.float64(pts[c, 0]) - px
-        dy = np.float64(pts[c, 1]) - py
-        dz = np.float64(pts[c, 2]) - pz
+        dx, dy, dz = offset(pts, c, px, py, pz)
         along = dx * nx + dy * ny + dz * nz
         ip2 = d2[r, j] - along * along
         if abs(along - off0) <= tau or along * along > ip2:

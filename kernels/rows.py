@@ -9,6 +9,8 @@ never by their index, so results do not depend on the input's point order.
 import numpy as np
 from numba import njit, prange
 
+from .moments import offset
+
 
 @njit(cache=True)
 def _key_less(d2a, pa, d2b, pb, pts):
@@ -71,9 +73,7 @@ def prepare_rows(pts, query, cand, width, exhaustive, out_idx, out_d2, out_count
             if c == q and not self_seen:
                 self_seen = True
                 continue
-            dx = np.float64(pts[c, 0]) - px
-            dy = np.float64(pts[c, 1]) - py
-            dz = np.float64(pts[c, 2]) - pz
+            dx, dy, dz = offset(pts, c, px, py, pz)
             d2 = dx * dx + dy * dy + dz * dz
             if d2 > last_d2:
                 last_d2 = d2
