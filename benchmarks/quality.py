@@ -8,12 +8,12 @@ mean spacings) and four detectors — the paper's method at default parameters,
 method='robust', Pauly et al.'s multi-scale surface variation (mean over
 k = 8..64) and a single-scale surface variation (k = 16), the last two from
 fastfeat.surface_variation — plus method='robust' with each distance estimate forced
-('radius' everywhere, or 'plane' also where it denoises; the default 'auto' takes the
-plane where nothing is denoised) — it prints F1 at default parameters (baselines: threshold 0.05),
-F1 at the best threshold, and for the distance functions the RMSE against the
+('radius' or 'plane' everywhere; the default 'auto' takes the plane on clean clouds and
+where the noise reads alike at every sample, as Gaussian noise does) — it prints F1 at
+default parameters (baselines: threshold 0.05), F1 at the best threshold, and for the distance functions the RMSE against the
 true edge distance over points within their own k_max radius of an edge (both
-truncated there, in mean spacings). Then median and pooled F1 and the median
-RMSE over models.
+truncated there, in mean spacings). Then median and pooled F1, the models where the
+default is more than 0.03 below its best threshold, and the median RMSE over models.
 Truth: "within --band mean spacings of a sharp edge (dihedral > 30 deg)".
 """
 from __future__ import annotations
@@ -37,7 +37,8 @@ BASELINE_T = 0.05
 
 
 # detectors: name -> detect() keywords (method named explicitly: "paper" must stay the paper's test;
-# the default Th follows the estimate: 3.25 spacings for the radius, 2.15 for the plane)
+# the default Th follows the estimate: 3.25 spacings for the radius, 2.15 for the plane, lowered
+# above 0.2 spacings of noise)
 DETECTORS = {"paper": {"method": "paper"}, "robust": {"method": "robust"},
              "robust+radius": {"method": "robust", "distance_estimate": "radius"},
              "robust+plane": {"method": "robust", "distance_estimate": "plane"}}
@@ -110,6 +111,11 @@ def main():
             pooled = 2 * tp / max(2 * tp + fp + fn, 1)
             cells.append(f"{med:.3f} / {medb:.3f} / {pooled:.3f}")
         print(f"| {m} | " + " | ".join(cells) + " |")
+    print("\nmodels where 'robust' at default parameters is more than 0.03 below its best threshold")
+    for n in noises:
+        off = [f"{r[0]} {r[3]['f1']:.3f}/{r[4]:.3f}" for r in rows if r[2] == "robust" and r[1] == n
+               and r[3]["f1"] < r[4] - 0.03]
+        print(f"noise {n}: " + (", ".join(off) if off else "none"))
     print("\nmedian distance RMSE over models (mean spacings)")
     print("| method | " + " | ".join(f"noise {n}" for n in noises) + " |")
     print("|---|" + "---|" * len(noises))

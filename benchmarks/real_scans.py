@@ -3,8 +3,8 @@
     python benchmarks/real_scans.py [--methods paper,robust] [--min-points 10000]
 
 For every LAS/LAZ file with at least --min-points points: points, mean spacing, estimated
-noise (robust), the fraction flagged as features, and for the classified files the fraction
-flagged per class (ASPRS: 1 unclassified - mostly vegetation in AHN, 2 ground, 5 high
+noise (robust), which distance estimate h is, the fraction flagged as features, and for the
+classified files the fraction flagged per class (ASPRS: 1 unclassified - mostly vegetation in AHN, 2 ground, 5 high
 vegetation, 6 building, 9 water, 26 reserved/bridges in AHN).  Volumetric scatter
 (vegetation) is not a sharp edge, so a high fraction there is a false positive; points whose
 neighbourhood is volumetric (feature_type 2, "scatter", never flagged) are counted apart.
@@ -45,7 +45,7 @@ def main():
                             f" (+{scatter[cls == k].mean():.0%} scatter)"
                             for k in np.unique(cls) if np.mean(cls == k) >= 0.01)
             print(f"{os.path.basename(path):28s} {len(c):8,d} pts  {method:6s} spacing {r.spacing:.3g}  "
-                  f"noise {r.noise_sigma / r.spacing:.2f} sp  flagged {r.is_feature.mean():.1%} "
+                  f"noise {r.noise_sigma / r.spacing:.2f} sp  h {r.distance_estimate}  flagged {r.is_feature.mean():.1%} "
                   f"(+{scatter.mean():.0%} scatter)  | {per}", flush=True)
 
 

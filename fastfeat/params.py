@@ -53,8 +53,9 @@ class Parameters:
                                        "0 = off", "Sec. 3, Fig. 1")
     # clean fandisk 100k, RMSE vs the true edge distance over points within their k_max radius:
     # radius 1.41 spacings (bias +1.0), plane 0.44; benchmarks/quality.py, nine models, median F1:
-    # plane 0.949 vs radius 0.785 clean (convex polyhedra 0.96 vs 0.63), but on real scans (noise
-    # 0.07-0.14 spacings) the plane test flags rough ground: hence 'auto'
+    # plane 0.949 vs radius 0.785 clean (convex polyhedra 0.96 vs 0.63) and ahead under Gaussian
+    # noise, but on real scans (0.07-0.14 spacings of uneven roughness) the plane test flags rough
+    # ground: hence 'auto'
     distance_estimate: str = _p("auto", "h where the test did not fire at k_min: 'radius' of the stopping "
                                         "neighbourhood (paper); 'plane': in-plane distance to the nearest of "
                                         "the k_max neighbours off the k_min tangent plane by more than "
@@ -63,8 +64,11 @@ class Parameters:
                                         "where the plane fitted to the off-plane neighbours beyond meets the "
                                         "tangent plane, if that fit is planar and over 30 degrees steep; "
                                         "'auto': 'plane' where method 'robust' reads less noise than the plane "
-                                        "test's base tolerance allows (3.5 sigma <= 0.2 spacings: clean models), "
-                                        "else 'radius' (real scans, noisy clouds)", "Sec. 3, h(p)",
+                                        "test's base tolerance allows (3.5 sigma <= 0.2 spacings: clean models) "
+                                        "or noise that reads alike at every sample (Gaussian noise: the 10th "
+                                        "percentile of the 12-neighbour noise >= 0.78 of the 25th, that >= 0.74 "
+                                        "of the median), else 'radius' (real scans: uneven roughness)",
+                                "Sec. 3, h(p)",
                                 choices=DISTANCE_ESTIMATES)
     # ahn3 (Delft): 59% of the vegetation points exceed 0.3 at 32 neighbours, 2% of buildings, 1% of
     # ground; on the six CAD models F1 changed by -0.002..+0.013 (casting's thin parts gain)
@@ -88,7 +92,8 @@ class Parameters:
     # 2.05-2.15 for 'plane' (nearly unbiased)
     feature_threshold: float | None = _p(None, "Th: a point is a feature when its filtered h <= Th; default "
                                                "(None) 3.25 spacings where h is the radius, 2.15 where it is "
-                                               "the plane estimate (threshold_unit 'spacing' only)", "Sec. 3, Th")
+                                               "the plane estimate, less 1.2x the noise above 0.2 spacings, "
+                                               "down to 1.9 (threshold_unit 'spacing' only)", "Sec. 3, Th")
     threshold_unit: str = _p("spacing", "unit of Th: 'spacing' (mean spacings), 'relative' (fraction of max h, "
                                         "as in the paper's figures) or 'absolute' (input units)",
                              "Fig. 3", choices=THRESHOLD_UNITS)

@@ -226,44 +226,54 @@ def _sample_estimates(spts, rows, params):
 
 
 def sample_globals(params, nv, sample_spacing):
-    """From the sample's noise variances (at NOISE_K and NOISE_K_SMALL neighbours, see
-    :func:`noise_statistic`) and mean spacing: (denoising neighbours K, 0 for none;
-    noise sigma; :class:`PlaneTolerance`)."""
-    nv, nv_small = nv
-    sigma = float(np.sqrt(nv))
+    """From the sample's :class:`NoiseReading` ``nv`` (see :func:`noise_statistic`) and mean
+    spacing: (denoising neighbours K, 0 for none; noise sigma; :class:`PlaneTolerance`)."""
+    sigma = float(np.sqrt(nv.variance))
     # the noise read at 12 neighbours, in spacings (curvature adds almost nothing there)
     # (coincident points have no spacing: the growth's extent check reports them)
-    small = np.sqrt(nv_small) / _SMALL_BIAS / sample_spacing if sample_spacing > 0 else 0.0
+    small = np.sqrt(nv.variance_small) / _SMALL_BIAS / sample_spacing if sample_spacing > 0 else 0.0
     k = 0
     if params.method == "robust" and sample_spacing > 0 and small >= _ROBUST_MIN_NOISE:
         k = denoise_neighbors(params, sigma / sample_spacing)
     plane = PlaneTolerance()
-    if uses_plane(params, small):  # against the noise left after denoising, if any
+    if uses_plane(params, small, nv.homogeneous):  # against the noise left after denoising, if any
         left = sigma / (math.sqrt(k + 1) if k else 1.0)
         plane = PlaneTolerance(max(PLANE_TOL * sample_spacing, PLANE_Z * left),
                                PLANE_FAR_RADIUS * sample_spacing,
-                               max(PLANE_FAR_RMS * sample_spacing, PLANE_FAR_Z * left))
+                               max(PLANE_FAR_RMS * sample_spacing, PLANE_FAR_Z * left), small)
     return k, (sigma if params.method == "robust" else 0.0), plane
 
 
-def uses_plane(params, noise):
+def uses_plane(params, noise, homogeneous=False):
     """Whether h is the 'plane' estimate: asked for, or 'auto' with method 'robust' on a cloud
     whose noise (read at 12 neighbours, in spacings) leaves the plane test its base tolerance,
-    3.5 sigma <= 0.2 spacings (about 0.057 spacings of noise: clean models, remeshed or
-    synthetic samples). Above that (real scans read 0.07-0.14, noisy clouds more) 'auto' is the
-    radius: the plane test then reads rough ground and low vegetation as creases (autzen_trim
-    flagged 23% instead of 14%, the ground 12% instead of 5%). The paper's method keeps the
-    paper's radius."""
+    3.5 sigma <= 0.2 spacings (about 0.057 spacings: clean models, remeshed or synthetic
+    samples), or reads alike at every sample (``homogeneous``, see :func:`noise_statistic`):
+    Gaussian noise, which denoising and the 3.5 sigma tolerance are made for. On real scans
+    (0.07-0.14 spacings, mixed roughness) 'auto' is the radius: there the plane test reads rough
+    ground and low vegetation as creases (autzen_trim flagged 23% instead of 14%, the ground
+    12% instead of 5%). The paper's method keeps the paper's radius."""
     return params.distance_estimate == "plane" or (
-        params.distance_estimate == "auto" and params.method == "robust" and PLANE_Z * noise <= PLANE_TOL)
+        params.distance_estimate == "auto" and params.method == "robust"
+        and (PLANE_Z * noise <= PLANE_TOL or homogeneous))
+
+
+def plane_threshold(noise):
+    """Default Th of the plane estimate, in mean spacings, for a cloud with ``noise`` (read at
+    12 neighbours, in spacings): 2.15, less 1.2x the noise above 0.2 spacings, down to 1.9.
+    The denoising that noise calls for rounds creases off, so the plane test sees the surface
+    leave the plane nearer to them: at 0.4 spacings of noise fandisk 100k scores 0.829 at 2.15
+    and 0.868 at 1.95, the median over nine models 0.763 and 0.760."""
+    return max(PLANE_TH_MIN, TH_PLANE - PLANE_TH_PER_NOISE * max(0.0, noise - PLANE_TH_NOISE))
 
 
 class PlaneTolerance(NamedTuple):
     """Tolerances of the 'plane' distance estimate (input units; see
-    :func:`fastfeat.kernels.plane.plane_distance`)."""
+    :func:`fastfeat.kernels.plane.plane_distance`) and the noise that sets its default threshold."""
     tau: float = 0.0  # off-plane tolerance
     far_radius: float = 0.0  # radius of the far-face fit around the nearest off-plane neighbour
     far_rms: float = 0.0  # largest RMS residual of that fit
+    noise: float = 0.0  # noise read at 12 neighbours, in mean spacings (plane_threshold)
 
     @property
     def active(self) -> bool:
@@ -332,9 +342,26 @@ def noise_values(spts, q, idx, d2, cnt, k):
                             for kk in (k, ks)])
 
 
+class NoiseReading(NamedTuple):
+    """What the noise sample read (see :func:`noise_statistic`)."""
+    variance: float = 0.0  # noise variance per neighbour at NOISE_K (input units squared)
+    variance_small: float = 0.0  # the same at NOISE_K_SMALL
+    homogeneous: bool = False  # whether the samples read alike, as Gaussian sensor noise does
+
+
+# Gaussian noise on a smooth surface reads alike at every sample: at 12 neighbours the 10th percentile
+# of sqrt(a/k) sits at 0.81-0.85 of the 25th, the 25th at 0.75-0.84 of the median (nine models at
+# 0.1-0.4 spacings of noise, along the normal or isotropic, Poisson or uniform samples, 2% outliers).
+# Real scans mix smooth roofs with rough ground and vegetation: every file in ../shared/data/scans
+# but sample_c.las reads q10/q25 <= 0.76 or q25/q50 <= 0.73 (autzen_trim 0.76/0.60, ahn3 0.53/0.51)
+HOMOGENEOUS_Q10 = 0.78  # q10/q25
+HOMOGENEOUS_Q25 = 0.74  # q25/q50
+
+
 def noise_statistic(values, scatter=None):
-    """Noise variances from the pooled per-sample values of :func:`noise_values`: the
-    median of each column, ``(at NOISE_K, at NOISE_K_SMALL)`` ((0, 0) if none).
+    """:class:`NoiseReading` from the pooled per-sample values of :func:`noise_values`: the
+    median of each column, and whether the samples read alike: of the noise at NOISE_K_SMALL,
+    the 10th percentile at least 0.78 of the 25th, the 25th at least 0.74 of the median.
 
     Samples flagged as volumetric scatter (``scatter``) are left out, unless
     every sample is: vegetation would otherwise pass for surface noise.
@@ -342,9 +369,12 @@ def noise_statistic(values, scatter=None):
     if scatter is not None and not scatter.all():
         values = values[~scatter]
     if not values.shape[0]:
-        return 0.0, 0.0
+        return NoiseReading()
     med = np.median(values, axis=0)
-    return float(med[0]), float(med[1])
+    # quantiles of the variances: squared ratios of those of the noise
+    q10, q25, q50 = np.quantile(values[:, 1], [0.1, 0.25, 0.5])
+    homogeneous = bool(q50 > 0.0 and q10 >= HOMOGENEOUS_Q10 ** 2 * q25 and q25 >= HOMOGENEOUS_Q25 ** 2 * q50)
+    return NoiseReading(float(med[0]), float(med[1]), homogeneous)
 
 
 def scatter_width(params):
@@ -517,9 +547,13 @@ def _expand(arr, mask, fill):
 # default Th in mean spacings: the best-F1 threshold against "within 2 spacings of a sharp edge"
 TH_RADIUS = 3.25
 TH_PLANE = 2.15
+PLANE_TH_NOISE = 0.2  # ... lowered by PLANE_TH_PER_NOISE per spacing of noise above this (plane_threshold)
+PLANE_TH_PER_NOISE = 1.2
+PLANE_TH_MIN = 1.9
 
 
-def resolve_threshold(params: Parameters, spacing: float, max_distance: float, plane: bool = False) -> float:
+def resolve_threshold(params: Parameters, spacing: float, max_distance: float, plane: bool = False,
+                      noise: float = 0.0) -> float:
     """Absolute threshold Th (input units) for ``params.feature_threshold``.
 
     Parameters
@@ -534,6 +568,10 @@ def resolve_threshold(params: Parameters, spacing: float, max_distance: float, p
     plane : bool, default False
         Whether h is the plane estimate: ``feature_threshold`` None is then
         2.15 spacings (it does not overshoot the way the radius does), else 3.25.
+    noise : float, default 0
+        Noise the robust method read at 12 neighbours, in mean spacings: with
+        the plane estimate, the default threshold is lowered by 1.2x the noise
+        above 0.2 spacings, down to 1.9 (:func:`plane_threshold`).
 
     Returns
     -------
@@ -542,7 +580,7 @@ def resolve_threshold(params: Parameters, spacing: float, max_distance: float, p
     scale = {"spacing": spacing, "relative": max_distance, "absolute": 1.0}[params.threshold_unit]
     th = params.feature_threshold
     if th is None:
-        th = TH_PLANE if plane else TH_RADIUS
+        th = plane_threshold(noise) if plane else TH_RADIUS
     return float(th) * scale
 
 
@@ -772,7 +810,7 @@ def detect(points, *, neighbors=None, nn_ptr=None, params: Parameters | None = N
             del vals
             g.f_rows = spts = None  # free before the outputs are un-permuted
         with timer.stage("extract"):
-            th = resolve_threshold(params, spacing, max_h, plane.active)
+            th = resolve_threshold(params, spacing, max_h, plane.active, plane.noise)
             is_feature, feature_type = classify(filtered, th, g.scatter)
             g.scatter = None
             # one array at a time, each sorted copy dropped once restored: the peak holds one extra

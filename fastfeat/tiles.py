@@ -38,7 +38,8 @@ from fastfeat.io.base import atomic_output
 from fastfeat.kernels.balls import in_any_ball
 from fastfeat.knn import neighbors, sorted_search
 from fastfeat.params import Parameters
-from fastfeat.pipeline import (NOISE_K, PlaneTolerance, grow_width, sample_globals, denoise_points, _grow_all,
+from fastfeat.pipeline import (NOISE_K, NoiseReading, PlaneTolerance, grow_width, sample_globals, denoise_points,
+                               _grow_all,
                                _mean_spacing, _nearest_distinct, _raw_distance, _Timer, filter_hops, filter_stage,
                                classify, noise_sample, noise_statistic, noise_values, resolve_threshold,
                                noise_width, scatter_mask, scatter_width)
@@ -789,7 +790,7 @@ def detect_tiled(source, *, output=None, memory_limit=None, tile_points: int | N
                 tick(t, res)
 
             rounds["noise"] = run_pass(executor, tileset, noise_pass, params, g, on_result=keep_noise)
-            nv = noise_statistic(np.concatenate(vals), np.concatenate(scat)) if vals else (0.0, 0.0)
+            nv = noise_statistic(np.concatenate(vals), np.concatenate(scat)) if vals else NoiseReading()
             nn_all = np.concatenate(nn) if nn else np.zeros(0)
             g.denoise_k, noise_sigma, g.plane = sample_globals(params, nv, _mean_spacing(nn_all))
             since("noise", t0)
@@ -824,7 +825,7 @@ def detect_tiled(source, *, output=None, memory_limit=None, tile_points: int | N
                              "neighbourhood); there is no surface to analyse")
         g.spacing = spacing
         g.max_h = float(sink.max_radius)
-        g.threshold = resolve_threshold(params, spacing, g.max_h, g.plane.active)
+        g.threshold = resolve_threshold(params, spacing, g.max_h, g.plane.active, g.plane.noise)
         t0 = (time.perf_counter(), time.process_time())
         tick = ticker("filter")
 

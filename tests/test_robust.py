@@ -45,7 +45,10 @@ def test_robust_survives_noise(fandisk_sample):
     truth = s.edge_distance <= 2 * s.spacing
     paper = f1_score(fastfeat.detect(s.points, method="paper").is_feature, truth)
     res = fastfeat.detect(s.points, method="robust")
-    assert res.denoise_neighbors > 0 and res.distance_estimate == "radius"  # 'auto' after denoising
+    # 'auto': Gaussian noise reads alike everywhere, so h is the plane estimate on the denoised points,
+    # with the threshold lowered for the noise (0.4 spacings: 2.15 - 1.2 x 0.2 or so)
+    assert res.denoise_neighbors > 0 and res.distance_estimate == "plane"
+    assert 1.9 * res.spacing <= res.threshold < 2.1 * res.spacing
     robust = f1_score(res.is_feature, truth)
     assert robust >= 0.8 and robust >= paper + 0.4, (paper, robust)
     clean = f1_score(fastfeat.detect(fandisk_sample.points, method="robust").is_feature,
@@ -63,12 +66,56 @@ def test_robust_is_the_papers_test_without_real_noise_on_curved_parts(noise):
     assert robust.noise_sigma > 0.05 * s.spacing and robust.denoise_neighbors == 0
     np.testing.assert_array_equal(robust.k_stop, paper.k_stop)
     np.testing.assert_array_equal(robust.is_feature, paper.is_feature)
-    # 'auto' (the default): the same growth; h from the plane estimate where the noise leaves the
-    # plane test its base tolerance (clean: casting reads 0.027 spacings), else the radius
+    # 'auto' (the default): the same growth; h from the plane estimate, both where the noise leaves the
+    # plane test its base tolerance (clean: casting reads 0.027 spacings) and where it reads alike at
+    # every sample (Gaussian noise; real scans do not: test_auto_keeps_the_radius_on_a_real_scan)
     auto = fastfeat.detect(s.points, method="robust")
     assert paper.distance_estimate == "radius"
-    assert auto.distance_estimate == ("plane" if noise == 0 else "radius")
+    assert auto.distance_estimate == "plane"
     np.testing.assert_array_equal(auto.k_stop, paper.k_stop)
     np.testing.assert_array_equal(auto.distance == 0, paper.distance == 0)
-    if noise:
-        np.testing.assert_array_equal(auto.is_feature, paper.is_feature)
+
+
+def _plane_cloud(n, noise_of_x, seed=0):
+    """n points on z = 0 in a square of side sqrt(n), Gaussian noise along z with standard
+    deviation ``noise_of_x(x)`` (about the unit spacing)."""
+    rng = np.random.default_rng(seed)
+    side = np.sqrt(n)
+    xy = rng.random((n, 2)) * side
+    return np.column_stack([xy, rng.normal(size=n) * noise_of_x(xy[:, 0] / side)])
+
+
+def test_auto_reads_whether_the_noise_is_alike_everywhere():
+    # uniform Gaussian noise of 0.2 units: homogeneous, so 'auto' is the plane estimate ...
+    alike = fastfeat.detect(_plane_cloud(40_000, lambda x: np.full(x.shape, 0.2)))
+    assert alike.denoise_neighbors > 0 and alike.distance_estimate == "plane"
+    # ... a smooth half beside a rough one (as roofs beside ground and low vegetation) is not
+    mixed = fastfeat.detect(_plane_cloud(40_000, lambda x: np.where(x < 0.5, 0.05, 0.3)))
+    assert mixed.distance_estimate == "radius"
+    assert fastfeat.detect(_plane_cloud(40_000, lambda x: np.where(x < 0.5, 0.05, 0.3)),
+                           distance_estimate="plane").distance_estimate == "plane"
+    # the paper's method keeps its radius whatever the noise
+    assert fastfeat.detect(_plane_cloud(20_000, lambda x: np.full(x.shape, 0.2)),
+                           method="paper").distance_estimate == "radius"
+
+
+def test_auto_keeps_the_radius_on_real_scans():
+    from fastfeat.io import read_points
+    conftest = __import__("conftest")
+    for name, estimate in [("autzen_trim.las", "radius"), ("ahn3_cropped_2.laz", "radius"),
+                           ("sample_c.las", "plane")]:  # sample_c: building scans, noise alike
+        res = fastfeat.detect(read_points(conftest.shared_file("scans/" + name)).xyz)
+        assert res.distance_estimate == estimate, name
+
+
+def test_plane_threshold_follows_the_noise():
+    from fastfeat.pipeline import plane_threshold
+    p = fastfeat.Parameters()
+    assert plane_threshold(0.0) == plane_threshold(0.2) == 2.15
+    assert plane_threshold(0.4) == pytest.approx(2.15 - 1.2 * 0.2)
+    assert plane_threshold(5.0) == 1.9
+    assert fastfeat.resolve_threshold(p, 2.0, 9.0, plane=True, noise=0.4) == pytest.approx(2 * (2.15 - 0.24))
+    assert fastfeat.resolve_threshold(p, 2.0, 9.0, plane=False, noise=0.4) == 2 * 3.25
+    # an explicit threshold is what the user asked for, noise or not
+    p = fastfeat.Parameters(feature_threshold=2.5)
+    assert fastfeat.resolve_threshold(p, 2.0, 9.0, plane=True, noise=0.4) == 5.0

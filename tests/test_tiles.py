@@ -58,7 +58,8 @@ def test_outliers_and_density_contrast_fetch_balls_and_stay_exact(method):
     assert ref.denoise_neighbors == run.result.denoise_neighbors == run.denoise_neighbors
     assert (ref.denoise_neighbors >= 8) == (method == "robust")  # noise 0.3: the growth ran on projected points
     assert ("replan" in run.seconds) == (method == "robust")  # tiles cut again with the denoising reach
-    assert ref.distance_estimate == run.distance_estimate == "radius"
+    # Gaussian noise reads alike at every sample: 'auto' is the plane estimate on the projected points
+    assert ref.distance_estimate == run.distance_estimate == ("plane" if method == "robust" else "radius")
 
 
 def test_scatter_vote_without_filter_passes_stays_exact():
