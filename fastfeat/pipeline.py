@@ -108,11 +108,8 @@ def _grow_all(spts, rows, params, timer, progress=None, plane=None, reach=False,
     nf = params.filter_neighbors
     width = grow_width(params)
     g = _Grown(n, nf, reach, filter_rows)
-    gpts = spts  # the coordinates the plane estimate reads: a moved copy only when both run
     if plane is not None and plane.active:
         g.plane = np.empty(n, np.float64)
-        if disp is not None:
-            gpts = spts + disp
     # the scatter test reads the growth's own running sums, unless the growth sees moved points
     fold = disp is None and scatter_width(params) > 0
     for start in range(0, n, CHUNK):
@@ -140,8 +137,8 @@ def _grow_all(spts, rows, params, timer, progress=None, plane=None, reach=False,
             if reach:
                 g.reach2[sl] = np.where(cnt >= width, d2[:, width - 1], np.inf)
             if g.plane is not None:
-                plane_distance(gpts, q, idx, d2, cnt, params.k_min, params.k_max, plane.tau, plane.far_radius,
-                               plane.far_rms, _SIN_MIN, PLANE_MIN_SPREAD, g.plane[sl])
+                plane_distance(spts, q, idx, d2, cnt, params.k_min, params.k_max, plane.tau, plane.far_radius,
+                               plane.far_rms, _SIN_MIN, PLANE_MIN_SPREAD, g.plane[sl], disp)
             if not fold:
                 g.scatter[sl] = scatter_mask(spts, q, idx, d2, cnt, params)
         if progress is not None:
@@ -260,10 +257,12 @@ def uses_plane(params, noise, homogeneous=False):
 
 def plane_threshold(noise):
     """Default Th of the plane estimate, in mean spacings, for a cloud with ``noise`` (read at
-    12 neighbours, in spacings): 2.15, less 1.2x the noise above 0.2 spacings, down to 1.9.
+    12 neighbours, in spacings): 2.15, less 1.5x the noise above 0.1 spacings, down to 1.85.
     The denoising that noise calls for rounds creases off, so the plane test sees the surface
-    leave the plane nearer to them: at 0.4 spacings of noise fandisk 100k scores 0.829 at 2.15
-    and 0.868 at 1.95, the median over nine models 0.763 and 0.760."""
+    leave the plane nearer to them: at 0.4 spacings of noise fandisk 100k scores 0.817 at 2.15
+    and 0.894 at 1.85 (the median over nine models 0.779 and 0.763), at 0.2 spacings 0.855 at
+    2.15 and 0.895 at 2.0 (median 0.838 and 0.825). Gentler creases (crank, the convex
+    polyhedra) would rather keep 2.15."""
     return max(PLANE_TH_MIN, TH_PLANE - PLANE_TH_PER_NOISE * max(0.0, noise - PLANE_TH_NOISE))
 
 
@@ -434,7 +433,9 @@ def _mean_spacing(nn_dist):
 
 
 def _raw_distance(g, params):
-    h = (g.radius if g.plane is None else g.plane).copy()
+    """Raw h, 0 where the test fired at k_min: the plane estimate's own array, changed in place
+    (nothing reads it after: 8 bytes a point less at the peak), or a copy of the radius."""
+    h = g.radius.copy() if g.plane is None else g.plane
     h[g.fired & (g.k_stop == params.k_min)] = 0.0
     return h
 
@@ -547,9 +548,9 @@ def _expand(arr, mask, fill):
 # default Th in mean spacings: the best-F1 threshold against "within 2 spacings of a sharp edge"
 TH_RADIUS = 3.25
 TH_PLANE = 2.15
-PLANE_TH_NOISE = 0.2  # ... lowered by PLANE_TH_PER_NOISE per spacing of noise above this (plane_threshold)
-PLANE_TH_PER_NOISE = 1.2
-PLANE_TH_MIN = 1.9
+PLANE_TH_NOISE = 0.1  # ... lowered by PLANE_TH_PER_NOISE per spacing of noise above this (plane_threshold)
+PLANE_TH_PER_NOISE = 1.5
+PLANE_TH_MIN = 1.85
 
 
 def resolve_threshold(params: Parameters, spacing: float, max_distance: float, plane: bool = False,
@@ -570,8 +571,8 @@ def resolve_threshold(params: Parameters, spacing: float, max_distance: float, p
         2.15 spacings (it does not overshoot the way the radius does), else 3.25.
     noise : float, default 0
         Noise the robust method read at 12 neighbours, in mean spacings: with
-        the plane estimate, the default threshold is lowered by 1.2x the noise
-        above 0.2 spacings, down to 1.9 (:func:`plane_threshold`).
+        the plane estimate, the default threshold is lowered by 1.5x the noise
+        above 0.1 spacings, down to 1.85 (:func:`plane_threshold`).
 
     Returns
     -------

@@ -16,7 +16,7 @@ from numba import njit, prange
 
 from .eig3 import (approx_normal3, eigvalsh3, ratio_at_most, ratio_from_eigvals, rayleigh_at_most,
                    smallest_eigvec3)
-from .moments import add_moments, add_offset, offset
+from .moments import add_moments, add_offset, moved_offset, query_disp
 
 
 @njit(cache=True)
@@ -35,17 +35,6 @@ def _quad(w00, w11, w22, w01, w02, w12, m00, m01, m02, m11, m12, m22):
 
 
 BLOCK = 16  # tested sizes settled by one Rayleigh bound when the surface is flat (see grow)
-
-
-@njit(cache=True)
-def _offset(pts, disp, c, px, py, pz, qdx, qdy, qdz):
-    """Offset of neighbour ``c`` from the query point, displacements included where given."""
-    dx, dy, dz = offset(pts, c, px, py, pz)
-    if disp is not None:
-        dx += np.float64(disp[c, 0]) - qdx
-        dy += np.float64(disp[c, 1]) - qdy
-        dz += np.float64(disp[c, 2]) - qdz
-    return dx, dy, dz
 
 
 @njit(parallel=True, cache=True)
@@ -104,11 +93,7 @@ def grow(pts, query, nbr, d2, count, k_min, k_max, k_step, threshold, kind,
         py = np.float64(pts[q, 1])
         pz = np.float64(pts[q, 2])
         kmax = min(k_max, count[r])
-        qdx = qdy = qdz = 0.0
-        if disp is not None:
-            qdx = np.float64(disp[q, 0])
-            qdy = np.float64(disp[q, 1])
-            qdz = np.float64(disp[q, 2])
+        qdx, qdy, qdz = query_disp(disp, q)
         s00 = 0.0
         s01 = 0.0
         s02 = 0.0
@@ -131,7 +116,7 @@ def grow(pts, query, nbr, d2, count, k_min, k_max, k_step, threshold, kind,
         resume = 0  # no block is tried before this size (one failed block, then single steps)
         j = 0
         while j < kmax:
-            dx, dy, dz = _offset(pts, disp, nbr[r, j], px, py, pz, qdx, qdy, qdz)
+            dx, dy, dz = moved_offset(pts, disp, nbr[r, j], px, py, pz, qdx, qdy, qdz)
             s00, s01, s02, s11, s12, s22, sx, sy, sz = add_offset(
                 s00, s01, s02, s11, s12, s22, sx, sy, sz, dx, dy, dz)
             j += 1
@@ -159,7 +144,7 @@ def grow(pts, query, nbr, d2, count, k_min, k_max, k_step, threshold, kind,
                         k1 = min(next_k + (BLOCK - 1) * k_step, kmax)
                         u00, u01, u02, u11, u12, u22, ux, uy, uz = s00, s01, s02, s11, s12, s22, sx, sy, sz
                         for jj in range(k, k1):
-                            ex, ey, ez = _offset(pts, disp, nbr[r, jj], px, py, pz, qdx, qdy, qdz)
+                            ex, ey, ez = moved_offset(pts, disp, nbr[r, jj], px, py, pz, qdx, qdy, qdz)
                             u00, u01, u02, u11, u12, u22, ux, uy, uz = add_offset(
                                 u00, u01, u02, u11, u12, u22, ux, uy, uz, ex, ey, ez)
                             if jj + 1 == sk:
@@ -207,7 +192,7 @@ def grow(pts, query, nbr, d2, count, k_min, k_max, k_step, threshold, kind,
         if sk > 0:
             if sk > stop:  # the growth stopped first: carry its sums on to size sk
                 t00, t01, t02, t11, t12, t22, tx, ty, tz = add_moments(
-                    pts, nbr, r, stop, sk, px, py, pz, s00, s01, s02, s11, s12, s22, sx, sy, sz)
+                    pts, disp, nbr, r, stop, sk, px, py, pz, qdx, qdy, qdz, s00, s01, s02, s11, s12, s22, sx, sy, sz)
             m00, m01, m02, m11, m12, m22 = _centered(t00, t01, t02, t11, t12, t22, tx, ty, tz, sk, True)
             a, b, cc = eigvalsh3(m00, m01, m02, m11, m12, m22)
             out_scatter[r] = max(a, 0.0) > scatter_t * cc

@@ -11,6 +11,27 @@ def offset(pts, c, px, py, pz):
 
 
 @njit(cache=True)
+def moved_offset(pts, disp, c, px, py, pz, qdx, qdy, qdz):
+    """Offset of point ``c`` from the query ``(px, py, pz)``, both moved by their displacements
+    where ``disp`` is given (``(qdx, qdy, qdz)``: the query's, see :func:`query_disp`):
+    ``(pts[c] - p) + (disp[c] - disp[q])``, small numbers whatever the coordinates."""
+    dx, dy, dz = offset(pts, c, px, py, pz)
+    if disp is not None:
+        dx += np.float64(disp[c, 0]) - qdx
+        dy += np.float64(disp[c, 1]) - qdy
+        dz += np.float64(disp[c, 2]) - qdz
+    return dx, dy, dz
+
+
+@njit(cache=True)
+def query_disp(disp, q):
+    """Displacement of point ``q`` in float64 (zeros without ``disp``)."""
+    if disp is None:
+        return 0.0, 0.0, 0.0
+    return np.float64(disp[q, 0]), np.float64(disp[q, 1]), np.float64(disp[q, 2])
+
+
+@njit(cache=True)
 def add_offset(s00, s01, s02, s11, s12, s22, sx, sy, sz, dx, dy, dz):
     """The nine running sums with one offset ``(dx, dy, dz)`` added: its six products and itself
     (a rank-one add to the 3x3 moment matrix)."""
@@ -19,12 +40,12 @@ def add_offset(s00, s01, s02, s11, s12, s22, sx, sy, sz, dx, dy, dz):
 
 
 @njit(cache=True)
-def add_moments(pts, nbr, r, j0, j1, px, py, pz, s00, s01, s02, s11, s12, s22, sx, sy, sz):
+def add_moments(pts, disp, nbr, r, j0, j1, px, py, pz, qdx, qdy, qdz, s00, s01, s02, s11, s12, s22, sx, sy, sz):
     """The sums ``(s00, s01, s02, s11, s12, s22, sx, sy, sz)`` with neighbours ``j0 .. j1 - 1``
     of row ``r`` added one at a time, each as its offset from ``(px, py, pz)`` (small
-    numbers, no cancellation)."""
+    numbers, no cancellation; moved by ``disp`` where given, see :func:`moved_offset`)."""
     for j in range(j0, j1):
-        dx, dy, dz = offset(pts, nbr[r, j], px, py, pz)
+        dx, dy, dz = moved_offset(pts, disp, nbr[r, j], px, py, pz, qdx, qdy, qdz)
         s00, s01, s02, s11, s12, s22, sx, sy, sz = add_offset(s00, s01, s02, s11, s12, s22, sx, sy, sz,
                                                               dx, dy, dz)
     return s00, s01, s02, s11, s12, s22, sx, sy, sz

@@ -4,15 +4,16 @@ import numpy as np
 from numba import njit, prange
 
 from .eig3 import eigvalsh3, smallest_eigvec3
-from .moments import add_moments, add_offset, offset
+from .moments import add_moments, add_offset, moved_offset, query_disp
 
 
 @njit(cache=True)
-def _fit_plane(pts, nbr, r, px, py, pz, kp):
-    """Mean (relative to p) and unit normal of p and its first ``kp`` neighbours in row ``r``."""
+def _fit_plane(pts, disp, nbr, r, px, py, pz, qdx, qdy, qdz, kp):
+    """Mean (relative to p) and unit normal of p and its first ``kp`` neighbours in row ``r``
+    (moved by ``disp`` where given, see :func:`fastfeat.kernels.moments.moved_offset`)."""
     # moments about p, then about the mean of p and its neighbours
     s00, s01, s02, s11, s12, s22, sx, sy, sz = add_moments(
-        pts, nbr, r, 0, kp, px, py, pz, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        pts, disp, nbr, r, 0, kp, px, py, pz, qdx, qdy, qdz, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     mx, my, mz, a, b, c, nx, ny, nz = _plane_of_sums(s00, s01, s02, s11, s12, s22, sx, sy, sz, kp + 1.0)
     return mx, my, mz, nx, ny, nz, b, c
 
@@ -38,7 +39,7 @@ def _plane_of_sums(s00, s01, s02, s11, s12, s22, sx, sy, sz, n):
 
 @njit(parallel=True, cache=True)
 def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, far_rms, sin_min, min_spread,
-                   out):
+                   out, disp=None):
     """In-plane distance from each query to the nearest neighbour that leaves its tangent plane,
     or to the crease line where the surface beyond is a plane.
 
@@ -85,6 +86,10 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, 
         lines of a sparse airborne strip), there is no plane to leave: the
         result is the ``k_max``-th neighbour's distance.
     out : (m,) float64
+    disp : (N, 3) float32 array, optional
+        Per-point displacement (the denoising projection): the estimate sees
+        ``pts + disp`` (neighbour rows stay those of ``pts``; ``d2`` is then
+        not read but recomputed from the moved offsets).
     """
     m = query.shape[0]
     for r in prange(m):
@@ -92,22 +97,28 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, 
         px = np.float64(pts[q, 0])
         py = np.float64(pts[q, 1])
         pz = np.float64(pts[q, 2])
+        qdx, qdy, qdz = query_disp(disp, q)
         kmax = min(k_max, count[r])
-        mx, my, mz, nx, ny, nz, b, c = _fit_plane(pts, nbr, r, px, py, pz, min(k_plane, count[r]))
+        mx, my, mz, nx, ny, nz, b, c = _fit_plane(pts, disp, nbr, r, px, py, pz, qdx, qdy, qdz,
+                                                  min(k_plane, count[r]))
         off0 = mx * nx + my * ny + mz * nz  # the plane's offset from p along the normal
-        best = d2[r, kmax - 1] if kmax > 0 else 0.0
+        best = 0.0
+        if kmax > 0:
+            dx, dy, dz = moved_offset(pts, disp, nbr[r, kmax - 1], px, py, pz, qdx, qdy, qdz)
+            best = _dist2(d2, r, kmax - 1, disp, dx, dy, dz)
         if not b > min_spread * c:  # neighbours along a line (a scan line): no tangent plane to leave
             out[r] = np.sqrt(best)
             continue
         bj = -1  # the nearest off-plane neighbour, if it is not on another sheet
         for j in range(kmax):
-            dx, dy, dz = offset(pts, nbr[r, j], px, py, pz)
+            dx, dy, dz = moved_offset(pts, disp, nbr[r, j], px, py, pz, qdx, qdy, qdz)
             along = dx * nx + dy * ny + dz * nz  # offset from p along the normal
-            ip2 = d2[r, j] - along * along
+            dd = _dist2(d2, r, j, disp, dx, dy, dz)
+            ip2 = dd - along * along
             if abs(along - off0) > tau:
                 sheet = along * along > ip2  # steeper than 45 deg: another sheet, not a crease
                 if sheet:
-                    ip2 = d2[r, j]
+                    ip2 = dd
                 if ip2 < 0.0:
                     ip2 = 0.0
                 if ip2 < best:
@@ -115,13 +126,23 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, 
                     bj = -1 if sheet else j
         h = np.sqrt(best)
         if bj >= 0 and far_radius > 0.0:
-            h = min(h, _crease_line(pts, nbr, d2, r, kmax, px, py, pz, nx, ny, nz, off0, tau, bj,
-                                    far_radius, far_rms, sin_min))
+            h = min(h, _crease_line(pts, disp, nbr, d2, r, kmax, px, py, pz, qdx, qdy, qdz, nx, ny, nz, off0, tau,
+                                    bj, far_radius, far_rms, sin_min))
         out[r] = h
 
 
 @njit(cache=True)
-def _crease_line(pts, nbr, d2, r, kmax, px, py, pz, nx, ny, nz, off0, tau, bj, far_radius, far_rms, sin_min):
+def _dist2(d2, r, j, disp, dx, dy, dz):
+    """Squared distance of neighbour ``j`` of row ``r``: the row's own, or, for moved points, that
+    of the moved offset ``(dx, dy, dz)``."""
+    if disp is None:
+        return d2[r, j]
+    return dx * dx + dy * dy + dz * dz
+
+
+@njit(cache=True)
+def _crease_line(pts, disp, nbr, d2, r, kmax, px, py, pz, qdx, qdy, qdz, nx, ny, nz, off0, tau, bj, far_radius,
+                 far_rms, sin_min):
     """In-plane distance from p to where the plane of the off-plane, not-another-sheet neighbours
     within ``far_radius`` of neighbour ``bj`` meets p's tangent plane (normal n, offset off0
     from p); infinity where that far face is no plane or too parallel (see plane_distance)."""
@@ -129,18 +150,19 @@ def _crease_line(pts, nbr, d2, r, kmax, px, py, pz, nx, ny, nz, off0, tau, bj, f
     qx = np.float64(pts[q, 0])
     qy = np.float64(pts[q, 1])
     qz = np.float64(pts[q, 2])
+    bdx, bdy, bdz = query_disp(disp, q)
     fr2 = far_radius * far_radius
     # moments of the far face about q (small offsets)
     s00 = s01 = s02 = s11 = s12 = s22 = sx = sy = sz = 0.0
     cnt = 0
     for j in range(kmax):
         c = nbr[r, j]
-        ex, ey, ez = offset(pts, c, qx, qy, qz)
+        ex, ey, ez = moved_offset(pts, disp, c, qx, qy, qz, bdx, bdy, bdz)
         if ex * ex + ey * ey + ez * ez >= fr2:
             continue
-        dx, dy, dz = offset(pts, c, px, py, pz)
+        dx, dy, dz = moved_offset(pts, disp, c, px, py, pz, qdx, qdy, qdz)
         along = dx * nx + dy * ny + dz * nz
-        ip2 = d2[r, j] - along * along
+        ip2 = _dist2(d2, r, j, disp, dx, dy, dz) - along * along
         if abs(along - off0) <= tau or along * along > ip2:
             continue
         s00, s01, s02, s11, s12, s22, sx, sy, sz = add_offset(s00, s01, s02, s11, s12, s22, sx, sy, sz, ex, ey, ez)
@@ -160,9 +182,10 @@ def _crease_line(pts, nbr, d2, r, kmax, px, py, pz, nx, ny, nz, off0, tau, bj, f
         return np.inf
     # p projected onto its plane, its height over the far plane (offsets from p: no cancellation
     # at UTM-sized coordinates), and the slope along u
-    hx = off0 * nx - ((qx - px) + mx)
-    hy = off0 * ny - ((qy - py) + my)
-    hz = off0 * nz - ((qz - pz) + mz)
+    vx, vy, vz = moved_offset(pts, disp, q, px, py, pz, qdx, qdy, qdz)  # q from p
+    hx = off0 * nx - (vx + mx)
+    hy = off0 * ny - (vy + my)
+    hz = off0 * nz - (vz + mz)
     return abs(hx * fx + hy * fy + hz * fz) / sin
 
 
@@ -192,7 +215,7 @@ def project_to_plane(pts, query, nbr, count, k, out):
         px = np.float64(pts[q, 0])
         py = np.float64(pts[q, 1])
         pz = np.float64(pts[q, 2])
-        mx, my, mz, nx, ny, nz, b, c = _fit_plane(pts, nbr, r, px, py, pz, min(k, count[r]))
+        mx, my, mz, nx, ny, nz, b, c = _fit_plane(pts, None, nbr, r, px, py, pz, 0.0, 0.0, 0.0, min(k, count[r]))
         off = mx * nx + my * ny + mz * nz  # the plane's offset from p along the normal
         out[r, 0] = off * nx
         out[r, 1] = off * ny

@@ -136,7 +136,8 @@ def detect(points, k_min=8, k_max=64, k_step=1, ratio_threshold=0.1, ratio_kind=
     return h, filtered, k_stop, spacing, max_h
 
 
-def plane_distance(points, k_plane, k_max, tau, far_radius=0.0, far_rms=0.0, sin_min=0.5, min_spread=0.0):
+def plane_distance(points, k_plane, k_max, tau, far_radius=0.0, far_rms=0.0, sin_min=0.5, min_spread=0.0,
+                   rows_from=None):
     """In-plane distance to the nearest of the k_max neighbours farther than tau from the
     plane fitted (about the mean) to the point and its k_plane neighbours, or the full distance
     for a neighbour more than 45 degrees off the plane; at most the k_max radius.  Where that
@@ -144,8 +145,12 @@ def plane_distance(points, k_plane, k_max, tau, far_radius=0.0, far_rms=0.0, sin
     far_radius of q (5 or more) fit a plane with RMS residual <= far_rms at more than
     asin(sin_min) to the tangent plane: the smaller of that and the in-plane distance from the
     point to the planes' intersection line.  Where the tangent fit's middle eigenvalue is at most
-    min_spread times its largest (near-collinear neighbours): the k_max radius."""
-    idx, d2 = knn(points, k_max)
+    min_spread times its largest (near-collinear neighbours): the k_max radius.
+    ``rows_from``: the points whose nearest neighbours are taken (the same indices; default
+    ``points``), as the pipeline takes the original points' rows for the denoised ones."""
+    idx, d2 = knn(points if rows_from is None else rows_from, k_max)
+    if rows_from is not None:
+        d2 = ((points[idx] - points[:, None, :]) ** 2).sum(axis=2)
     dist = np.sqrt(d2)
     out = np.empty(len(points))
     for i, p in enumerate(points):

@@ -46,9 +46,9 @@ def test_robust_survives_noise(fandisk_sample):
     paper = f1_score(fastfeat.detect(s.points, method="paper").is_feature, truth)
     res = fastfeat.detect(s.points, method="robust")
     # 'auto': Gaussian noise reads alike everywhere, so h is the plane estimate on the denoised points,
-    # with the threshold lowered for the noise (0.4 spacings: 2.15 - 1.2 x 0.2 or so)
+    # with the threshold lowered for the noise (0.4 spacings: 2.15 - 1.5 x 0.3, clipped at 1.85)
     assert res.denoise_neighbors > 0 and res.distance_estimate == "plane"
-    assert 1.9 * res.spacing <= res.threshold < 2.1 * res.spacing
+    assert res.threshold == pytest.approx(1.85 * res.spacing)
     robust = f1_score(res.is_feature, truth)
     assert robust >= 0.8 and robust >= paper + 0.4, (paper, robust)
     clean = f1_score(fastfeat.detect(fandisk_sample.points, method="robust").is_feature,
@@ -111,10 +111,10 @@ def test_auto_keeps_the_radius_on_real_scans():
 def test_plane_threshold_follows_the_noise():
     from fastfeat.pipeline import plane_threshold
     p = fastfeat.Parameters()
-    assert plane_threshold(0.0) == plane_threshold(0.2) == 2.15
-    assert plane_threshold(0.4) == pytest.approx(2.15 - 1.2 * 0.2)
-    assert plane_threshold(5.0) == 1.9
-    assert fastfeat.resolve_threshold(p, 2.0, 9.0, plane=True, noise=0.4) == pytest.approx(2 * (2.15 - 0.24))
+    assert plane_threshold(0.0) == plane_threshold(0.1) == 2.15
+    assert plane_threshold(0.2) == pytest.approx(2.15 - 1.5 * 0.1)
+    assert plane_threshold(0.4) == plane_threshold(5.0) == 1.85
+    assert fastfeat.resolve_threshold(p, 2.0, 9.0, plane=True, noise=0.2) == pytest.approx(2 * 2.0)
     assert fastfeat.resolve_threshold(p, 2.0, 9.0, plane=False, noise=0.4) == 2 * 3.25
     # an explicit threshold is what the user asked for, noise or not
     p = fastfeat.Parameters(feature_threshold=2.5)

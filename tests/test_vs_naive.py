@@ -132,6 +132,29 @@ def test_plane_distance_kernel_matches_naive(name, tau, far):
         assert (out < plain - 1e-9).mean() > 0.05
 
 
+def test_plane_distance_on_moved_points_matches_naive():
+    """With displacements (the denoising projection) the estimate sees the moved points through the
+    original points' rows, as the naive twin does on a moved copy."""
+    from fastfeat.kernels.plane import plane_distance
+
+    pts = CLOUDS["box_cylinder_noisy"]
+    rng = np.random.default_rng(3)
+    sp = np.sqrt(naive.knn(pts, 1)[1]).mean()
+    disp = (rng.normal(size=pts.shape) * 0.2 * sp).astype(np.float32)
+    idx, dist = fastfeat.neighbors(pts, 30)
+    out = np.empty(len(pts))
+    plane_distance(pts, np.arange(len(pts)), idx.astype(np.int32), dist ** 2, np.full(len(pts), 30), 8, 30,
+                   0.1 * sp, 2.5 * sp, 0.3 * sp, 0.5, 0.05, out, disp)
+    moved = pts + disp.astype(np.float64)
+    ref = naive.plane_distance(moved, 8, 30, 0.1 * sp, 2.5 * sp, 0.3 * sp, 0.5, 0.05, rows_from=pts)
+    assert np.allclose(out, ref, rtol=1e-7, atol=1e-12)
+    # the moved points' own distances, not the rows': a moved copy with the rows' d2 differs
+    stale = np.empty(len(pts))
+    plane_distance(moved, np.arange(len(pts)), idx.astype(np.int32), dist ** 2, np.full(len(pts), 30), 8, 30,
+                   0.1 * sp, 2.5 * sp, 0.3 * sp, 0.5, 0.05, stale)
+    assert not np.allclose(stale, ref, rtol=1e-7, atol=1e-12)
+
+
 def test_plane_distance_has_no_plane_along_a_line():
     """Points on scan lines (neighbours near-collinear): no tangent plane, so nothing leaves it --
     h is the k_max radius, however the lines twist (here: thin helices)."""
