@@ -66,7 +66,7 @@ class Parameters:
                                         "'auto': 'plane' where method 'robust' reads less noise than the plane "
                                         "test's base tolerance allows (3.5 sigma <= 0.2 spacings: clean models) "
                                         "or noise that reads alike at every sample (Gaussian noise: the 10th "
-                                        "percentile of the 12-neighbour noise >= 0.78 of the 25th, that >= 0.74 "
+                                        "percentile of the 12-neighbour noise >= 0.78 of the 25th, that >= 0.70 "
                                         "of the median), else 'radius' (real scans: uneven roughness)",
                                 "Sec. 3, h(p)",
                                 choices=DISTANCE_ESTIMATES)

@@ -350,17 +350,18 @@ class NoiseReading(NamedTuple):
 
 # Gaussian noise on a smooth surface reads alike at every sample: at 12 neighbours the 10th percentile
 # of sqrt(a/k) sits at 0.81-0.85 of the 25th, the 25th at 0.75-0.84 of the median (nine models at
-# 0.1-0.4 spacings of noise, along the normal or isotropic, Poisson or uniform samples, 2% outliers).
+# 0.1-0.4 spacings of noise, along the normal or isotropic, Poisson or uniform samples, 2% outliers;
+# curvature lifts the median: crank at 0.1 reads 0.75, hence the looser second bound).
 # Real scans mix smooth roofs with rough ground and vegetation: every file in ../shared/data/scans
-# but sample_c.las reads q10/q25 <= 0.76 or q25/q50 <= 0.73 (autzen_trim 0.76/0.60, ahn3 0.53/0.51)
+# but sample_c.las reads q10/q25 <= 0.76 or q25/q50 <= 0.69 (autzen_trim 0.76/0.60, ahn3 0.53/0.51)
 HOMOGENEOUS_Q10 = 0.78  # q10/q25
-HOMOGENEOUS_Q25 = 0.74  # q25/q50
+HOMOGENEOUS_Q25 = 0.70  # q25/q50
 
 
 def noise_statistic(values, scatter=None):
     """:class:`NoiseReading` from the pooled per-sample values of :func:`noise_values`: the
     median of each column, and whether the samples read alike: of the noise at NOISE_K_SMALL,
-    the 10th percentile at least 0.78 of the 25th, the 25th at least 0.74 of the median.
+    the 10th percentile at least 0.78 of the 25th, the 25th at least 0.70 of the median.
 
     Samples flagged as volumetric scatter (``scatter``) are left out, unless
     every sample is: vegetation would otherwise pass for surface noise.
