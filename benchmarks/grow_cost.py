@@ -37,8 +37,8 @@ def main():
             q = np.arange(n)
             idx, d2, cnt = search.rows(q, 64)
             p = fastfeat.Parameters(method="robust")
-            k_denoise, _, _ = _sample_estimates(spts, search.rows, p)
-            disp = denoise_points(spts, search.rows, k_denoise)[0] if k_denoise else None
+            k_denoise, sigma, _ = _sample_estimates(spts, search.rows, p)
+            disp = denoise_points(spts, search.rows, k_denoise, sigma)[0] if k_denoise else None
             outs = (np.empty(n), np.empty(n, np.int32), np.empty(n, bool), np.empty((n, 3)), np.empty((n, 3)))
             for name, g in (("paper", None), ("robust", disp)):
                 grow(spts, q[:1000], idx[:1000], d2[:1000], cnt[:1000], 8, 64, 1, 0.1, 0, False, 0.0,

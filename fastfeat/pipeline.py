@@ -17,7 +17,7 @@ from fastfeat.exactsum import ExactSum
 from fastfeat.kernels.bilateral import bilateral
 from fastfeat.kernels.grow import grow
 from fastfeat.kernels.order import scatter_back
-from fastfeat.kernels.plane import plane_distance, project_to_plane
+from fastfeat.kernels.plane import plane_distance, project_to_plane, shift_projection
 from fastfeat.kernels.vote import majority
 from fastfeat.knn import sorted_search, table_rows
 from fastfeat.params import Parameters
@@ -87,16 +87,16 @@ def _prepare(points, params, neighbors, nn_ptr):
     return spts, None, rows, None
 
 
-def _denoised(spts, rows, search, params, k, timer):
-    """The growth's displacements: ``spts`` denoised with ``k`` plane neighbours (None when
-    k = 0; see :func:`denoise_points`).  The search then keeps only the cell tables the growth
+def _denoised(spts, rows, search, params, k, sigma, timer):
+    """The growth's displacements: ``spts`` denoised with ``k`` plane neighbours and noise
+    ``sigma`` (None when k = 0; see :func:`denoise_points`).  The search then keeps only the cell tables the growth
     and denoising ask for."""
     if search is not None:
         search.keep_only({grow_width(params)} | ({k} if k else set()))
     if not k:
         return None
     with timer.stage("denoise"):
-        return denoise_points(spts, rows, k)[0]
+        return denoise_points(spts, rows, k, sigma)[0]
 
 
 def _grow_all(spts, rows, params, timer, progress=None, plane=None, reach=False, filter_rows=True,
@@ -259,9 +259,9 @@ def plane_threshold(noise):
     """Default Th of the plane estimate, in mean spacings, for a cloud with ``noise`` (read at
     12 neighbours, in spacings): 2.15, less 1.5x the noise above 0.1 spacings, down to 1.85.
     The denoising that noise calls for rounds creases off, so the plane test sees the surface
-    leave the plane nearer to them: at 0.4 spacings of noise fandisk 100k scores 0.817 at 2.15
-    and 0.894 at 1.85 (the median over nine models 0.779 and 0.763), at 0.2 spacings 0.855 at
-    2.15 and 0.895 at 2.0 (median 0.838 and 0.825). Gentler creases (crank, the convex
+    leave the plane nearer to them: at 0.4 spacings of noise fandisk 100k scores 0.815 at 2.15
+    and 0.893 at 1.85 (the median over nine models 0.778 and 0.762), at 0.2 spacings 0.900 at
+    2.15 and 0.927 at 2.0 (median 0.861 and 0.846). Gentler creases (crank, the convex
     polyhedra) would rather keep 2.15."""
     return max(PLANE_TH_MIN, TH_PLANE - PLANE_TH_PER_NOISE * max(0.0, noise - PLANE_TH_NOISE))
 
@@ -287,23 +287,50 @@ def denoise_neighbors(params, sigma):
     return int(min(k, DENOISE_K_MAX, params.k_max))
 
 
-def denoise_points(spts, rows, k, reach=False):
+# A point whose own K-plane fits worse than the noise explains -- residual sum of squares above
+# SHIFT_GATE x sigma^2 x (K - 2), about 4x its median (K + 1 points, 3 degrees of freedom fitted):
+# the fit straddles a crease -- takes instead the best-fitting of its K neighbours' planes that it
+# lies within SHIFT_TOL sigmas of, so the projection keeps it on its own face rather than rounding
+# the crease off. Nine models at 0.2 spacings of noise: median F1 0.829 -> 0.849, fandisk 100k
+# 0.891 -> 0.926; at 0.4 the same within 0.001 (gate 3x: 0.4 median 0.752; 2x: flat parts lose
+# their noise reduction, 0.2 median 0.794; 6x: 0.834, little shifts).
+SHIFT_GATE = 4.0
+SHIFT_TOL = 2.2
+
+
+def denoise_points(spts, rows, k, sigma=0.0, reach=False):
     """How far every point moves along its normal onto the plane fitted to it and its ``k``
     nearest neighbours (:func:`fastfeat.kernels.plane.project_to_plane`), in processing order.
 
+    With the noise ``sigma`` (input units; 0: off), a point whose own plane fits worse than the
+    noise explains (it straddles a crease) is projected instead onto the best-fitting of its
+    ``k`` neighbours' planes that it lies within 2.2 sigma of
+    (:func:`fastfeat.kernels.plane.shift_projection`).
+
     Returns the (N, 3) float32 displacements (the moved points are ``spts + disp``; 12 bytes
     a point instead of a 24-byte moved copy) and, with ``reach``, the squared distance of each
-    point's k-th neighbour (inf where it has fewer): a tile proves its projections exact with it.
+    point's k-th neighbour (inf where it has fewer): a tile proves its projections exact with it
+    (a projection reads the k-rows of the point's k-row, see :func:`fastfeat.tiles.grow_pass`).
     """
     n = spts.shape[0]
     out = np.empty((n, 3), np.float32)
     reach2 = np.empty(n, np.float64) if reach else None
+    shift = sigma > 0.0
+    fits = np.empty((n if shift else 0, 7), np.float32)  # 28 bytes a point while it runs
     for start in range(0, n, CHUNK):
         q = np.arange(start, min(n, start + CHUNK))
         idx, d2, cnt = rows(q, k)
-        project_to_plane(spts, q, idx, cnt, k, out[start:start + q.size])
+        project_to_plane(spts, q, idx, cnt, k, out[start:start + q.size], fits)
         if reach:
             reach2[start:start + q.size] = np.where(cnt >= k, d2[:, k - 1], np.inf)
+    if shift:
+        straddle = np.flatnonzero(fits[:, 6] > SHIFT_GATE * sigma * sigma * (k - 2))
+        for start in range(0, straddle.size, CHUNK):
+            q = straddle[start:start + CHUNK]
+            idx, _, cnt = rows(q, k)
+            moved = out[q]
+            shift_projection(spts, q, idx, cnt, k, fits, SHIFT_TOL * sigma, moved)
+            out[q] = moved
     return out, reach2
 
 
@@ -622,9 +649,9 @@ def distance_field(points, *, neighbors=None, nn_ptr=None, params: Parameters | 
     points, keep = _finite_rows(points, nonfinite, neighbors)
     with using_threads(threads):
         spts, perm, rows, search = _prepare(points, params, neighbors, nn_ptr)
-        k_denoise, _, plane = _sample_estimates(spts, rows, params)
+        k_denoise, noise_sigma, plane = _sample_estimates(spts, rows, params)
         timer = _Timer()
-        disp = _denoised(spts, rows, search, params, k_denoise, timer)
+        disp = _denoised(spts, rows, search, params, k_denoise, noise_sigma, timer)
         g = _grow_all(spts, rows, params, timer, progress, plane, filter_rows=False, disp=disp)
         del disp
     h = _raw_distance(g, params)
@@ -794,7 +821,7 @@ def detect(points, *, neighbors=None, nn_ptr=None, params: Parameters | None = N
             spts, perm, rows, search = _prepare(points, params, neighbors, nn_ptr)
         with timer.stage("noise"):
             k_denoise, noise_sigma, plane = _sample_estimates(spts, rows, params)
-        disp = _denoised(spts, rows, search, params, k_denoise, timer)
+        disp = _denoised(spts, rows, search, params, k_denoise, noise_sigma, timer)
         g = _grow_all(spts, rows, params, timer, progress, plane, disp=disp)
         rows = search = disp = None  # the search (Morton codes, cell tables) is not needed past the growth
         with timer.stage("filter"):

@@ -218,8 +218,8 @@ def estimate_halo(sc: Scan, params: Parameters, denoise_k: int = 0) -> float:
         return float(np.quantile(r, HALO_QUANTILE))
 
     reach = radius(width) + (iters * radius(max(params.filter_neighbors, 1)) if iters else 0.0)
-    if denoise_k:
-        reach += radius(width) + radius(denoise_k)
+    if denoise_k:  # 4r + 3rk, see grow_pass
+        reach += 3.0 * (radius(width) + radius(denoise_k))
     return 1.2 * reach
 
 
@@ -335,6 +335,7 @@ class Globals:
 
     total: int  # finite points in the cloud
     denoise_k: int = 0  # plane neighbours of the denoising projection (0 = none)
+    denoise_sigma: float = 0.0  # the noise sigma it reads (input units)
     plane: PlaneTolerance = PlaneTolerance()  # 'plane' distance estimate's tolerances
     spacing: float = 0.0
     max_h: float = 0.0
@@ -383,16 +384,18 @@ def grow_pass(tile, points, params, g: Globals, h_path, threads=None):
         s_gi = gi[perm]
         disp = k_reach2 = None
         if g.denoise_k:
-            disp, k_reach2 = denoise_points(spts, search.rows, g.denoise_k, reach=True)
+            disp, k_reach2 = denoise_points(spts, search.rows, g.denoise_k, g.denoise_sigma, reach=True)
         grown = _grow_all(spts, search.rows, params, _Timer(), None, g.plane, reach=True, disp=disp)
     core = _in_box(spts, tile.box, 0.0)
     need = _closure(grown, core, filter_hops(params))
     ext = _exterior(spts, s_gi, tile)
     reach2 = grown.reach2
     if k_reach2 is not None:
-        # a row neighbour j lies within r = reach(p) of p, and j's own k-row within r + rk(p) of j
-        # (p and p's k-row are that close to j): everything p's growth sees is within 2r + rk
-        reach2 = (2.0 * np.sqrt(reach2) + np.sqrt(k_reach2)) ** 2
+        # a row neighbour j lies within r = reach(p) of p, and j's k-th neighbour within
+        # rk(j) <= r + rk(p) of j (p and p's k-row are that close to j); j's projection may take
+        # the plane of any c in its k-row (c within 2r + rk of p), fitted to c's k-row, within
+        # rk(c) <= |c - p| + rk of c: everything p's growth sees is within 4r + 3rk
+        reach2 = (4.0 * np.sqrt(reach2) + 3.0 * np.sqrt(k_reach2)) ** 2
     bad = need & (reach2 >= np.maximum(ext, 0.0) ** 2) & (g.total > spts.shape[0])
     if bad.any():
         return _retry(tile, s_gi, spts, reach2, ext, bad)
@@ -793,6 +796,7 @@ def detect_tiled(source, *, output=None, memory_limit=None, tile_points: int | N
             nv = noise_statistic(np.concatenate(vals), np.concatenate(scat)) if vals else NoiseReading()
             nn_all = np.concatenate(nn) if nn else np.zeros(0)
             g.denoise_k, noise_sigma, g.plane = sample_globals(params, nv, _mean_spacing(nn_all))
+            g.denoise_sigma = noise_sigma
             since("noise", t0)
             if g.denoise_k:  # the growth will see projected neighbours: cut the tiles again, wider
                 t0 = (time.perf_counter(), time.process_time())

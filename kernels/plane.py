@@ -4,7 +4,7 @@ import numpy as np
 from numba import njit, prange
 
 from .eig3 import eigvalsh3, smallest_eigvec3
-from .moments import add_moments, add_offset, moved_offset, query_disp
+from .moments import add_moments, add_offset, moved_offset, offset, query_disp
 
 
 @njit(cache=True)
@@ -15,7 +15,7 @@ def _fit_plane(pts, disp, nbr, r, px, py, pz, qdx, qdy, qdz, kp):
     s00, s01, s02, s11, s12, s22, sx, sy, sz = add_moments(
         pts, disp, nbr, r, 0, kp, px, py, pz, qdx, qdy, qdz, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     mx, my, mz, a, b, c, nx, ny, nz = _plane_of_sums(s00, s01, s02, s11, s12, s22, sx, sy, sz, kp + 1.0)
-    return mx, my, mz, nx, ny, nz, b, c
+    return mx, my, mz, nx, ny, nz, a, b, c
 
 
 @njit(cache=True)
@@ -99,8 +99,8 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, 
         pz = np.float64(pts[q, 2])
         qdx, qdy, qdz = query_disp(disp, q)
         kmax = min(k_max, count[r])
-        mx, my, mz, nx, ny, nz, b, c = _fit_plane(pts, disp, nbr, r, px, py, pz, qdx, qdy, qdz,
-                                                  min(k_plane, count[r]))
+        mx, my, mz, nx, ny, nz, a, b, c = _fit_plane(pts, disp, nbr, r, px, py, pz, qdx, qdy, qdz,
+                                                     min(k_plane, count[r]))
         off0 = mx * nx + my * ny + mz * nz  # the plane's offset from p along the normal
         best = 0.0
         if kmax > 0:
@@ -190,7 +190,7 @@ def _crease_line(pts, disp, nbr, d2, r, kmax, px, py, pz, qdx, qdy, qdz, nx, ny,
 
 
 @njit(parallel=True, cache=True)
-def project_to_plane(pts, query, nbr, count, k, out):
+def project_to_plane(pts, query, nbr, count, k, out, fits):
     """How far each query point moves along its normal onto the plane fitted to it and
     its first ``k`` neighbours (about their mean): the noise along the normal shrinks
     by about the square root of ``k + 1``.  The moved point is ``pts[q] + out[r]``.
@@ -208,6 +208,45 @@ def project_to_plane(pts, query, nbr, count, k, out):
     out : (m, 3) float32 (or float64)
         Displacement vectors (a fraction of the noise each: float32 keeps them
         to ~1e-8 of the noise and halves the memory of a moved copy).
+    fits : (N, 7) float32 array, or a (0, 7) one
+        Where it holds a row per point, each query's plane is kept in it, by
+        point index, for :func:`shift_projection`: the mean's offset from the
+        point, the unit normal, and the residual sum of squares of the fit.
+    """
+    m = query.shape[0]
+    keep = fits.shape[0] > 0
+    for r in prange(m):
+        q = query[r]
+        px = np.float64(pts[q, 0])
+        py = np.float64(pts[q, 1])
+        pz = np.float64(pts[q, 2])
+        mx, my, mz, nx, ny, nz, a, b, c = _fit_plane(pts, None, nbr, r, px, py, pz, 0.0, 0.0, 0.0,
+                                                     min(k, count[r]))
+        off = mx * nx + my * ny + mz * nz  # the plane's offset from p along the normal
+        out[r, 0] = off * nx
+        out[r, 1] = off * ny
+        out[r, 2] = off * nz
+        if keep:
+            fits[q, 0] = mx
+            fits[q, 1] = my
+            fits[q, 2] = mz
+            fits[q, 3] = nx
+            fits[q, 4] = ny
+            fits[q, 5] = nz
+            fits[q, 6] = max(a, 0.0)
+
+
+@njit(parallel=True, cache=True)
+def shift_projection(pts, query, nbr, count, k, fits, tol, out):
+    """Project each query point onto the best-fitting plane among its own and its first ``k``
+    neighbours' (:func:`project_to_plane` with ``fits``): the smallest residual sum among the
+    planes it lies within ``tol`` of (input units), its own if none fits better.
+
+    For the points whose own plane straddles a crease (the caller picks them by
+    their residual): a neighbour's plane that lies wholly on one face keeps the
+    point on that face instead of rounding the crease off.  ``out`` (m, 3)
+    holds the query's own projection (:func:`project_to_plane`) and is
+    overwritten where a neighbour's plane is chosen.
     """
     m = query.shape[0]
     for r in prange(m):
@@ -215,8 +254,20 @@ def project_to_plane(pts, query, nbr, count, k, out):
         px = np.float64(pts[q, 0])
         py = np.float64(pts[q, 1])
         pz = np.float64(pts[q, 2])
-        mx, my, mz, nx, ny, nz, b, c = _fit_plane(pts, None, nbr, r, px, py, pz, 0.0, 0.0, 0.0, min(k, count[r]))
-        off = mx * nx + my * ny + mz * nz  # the plane's offset from p along the normal
-        out[r, 0] = off * nx
-        out[r, 1] = off * ny
-        out[r, 2] = off * nz
+        best = fits[q, 6]
+        e = 0.0
+        bc = -1
+        for j in range(min(k, count[r])):
+            c = nbr[r, j]
+            if fits[c, 6] < best:
+                dx, dy, dz = offset(pts, c, px, py, pz)  # c from p
+                # height of c's plane over p along c's normal
+                ec = (dx + fits[c, 0]) * fits[c, 3] + (dy + fits[c, 1]) * fits[c, 4] + (dz + fits[c, 2]) * fits[c, 5]
+                if abs(ec) <= tol:
+                    best = fits[c, 6]
+                    e = ec
+                    bc = c
+        if bc >= 0:
+            out[r, 0] = e * fits[bc, 3]
+            out[r, 1] = e * fits[bc, 4]
+            out[r, 2] = e * fits[bc, 5]

@@ -84,18 +84,31 @@ def distance_field(points, k_min=8, k_max=64, k_step=1, ratio_threshold=0.1, rat
     return h, radius, k_stop, fired
 
 
-def denoise(points, k):
+def denoise(points, k, sigma=0.0, gate=4.0, tol=2.2):
     """Each point projected onto the plane (eigh, smallest eigenvector) of it and its k
     nearest neighbours about their mean, as (point, float32 displacement): the moved point
-    is their sum (fastfeat keeps the displacement in float32)."""
+    is their sum (fastfeat keeps the displacement in float32).  With ``sigma`` > 0, a point
+    whose plane's residual sum of squares exceeds gate * sigma^2 * (k - 2) is projected instead onto
+    the plane with the smallest residual sum among its own and its k neighbours' planes that it
+    lies within tol * sigma of."""
     p = np.asarray(points, dtype=np.float64)
     idx, _ = knn(p, k)
-    out = np.empty_like(p)
+    mu = np.empty_like(p)
+    normal = np.empty_like(p)
+    res = np.empty(len(p))
     for i in range(p.shape[0]):
         nb = np.vstack([p[i], p[idx[i]]])
-        mu = nb.mean(axis=0)
-        n = np.linalg.eigh((nb - mu).T @ (nb - mu))[1][:, 0]
-        out[i] = -np.dot(p[i] - mu, n) * n
+        mu[i] = nb.mean(axis=0)
+        w, v = np.linalg.eigh((nb - mu[i]).T @ (nb - mu[i]))
+        normal[i], res[i] = v[:, 0], max(w[0], 0.0)
+    out = np.empty_like(p)
+    for i in range(p.shape[0]):
+        best = i
+        if sigma > 0 and res[i] > gate * sigma ** 2 * (k - 2):
+            for c in idx[i]:
+                if res[c] < res[best] and abs((p[i] - mu[c]) @ normal[c]) <= tol * sigma:
+                    best = c
+        out[i] = -np.dot(p[i] - mu[best], normal[best]) * normal[best]
     return p, out.astype(np.float32)
 
 

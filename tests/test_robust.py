@@ -22,13 +22,36 @@ def test_denoised_growth_matches_naive():
     r = fastfeat.detect(s.points, method="robust", k_max=40)
     k = r.denoise_neighbors
     assert 8 <= k <= 32, k  # (the rule itself: test_denoising_neighbours_follow_the_noise)
-    moved = naive.denoise(s.points, k)
+    moved = naive.denoise(s.points, k, r.noise_sigma)
     h, radius, k_stop, fired = naive.distance_field(s.points, k_max=40, positions=moved)
     np.testing.assert_array_equal(r.k_stop, k_stop)
     np.testing.assert_allclose(r.distance, h, rtol=1e-9, atol=0)
     df = fastfeat.distance_field(s.points, method="robust", k_max=40)
     np.testing.assert_array_equal(df.k_stop, k_stop)
     np.testing.assert_allclose(df.radius, radius, rtol=1e-9, atol=0)
+
+
+@pytest.mark.parametrize("k", [8, 12])
+def test_denoising_keeps_points_on_their_face_like_naive(k):
+    """Points whose own plane straddles a crease take a neighbour's plane (the naive twin's rule);
+    on a noisy cube they end nearer their true face than the plain projection leaves them."""
+    from fastfeat.pipeline import denoise_points
+
+    s = datasets.sample_mesh(*datasets.cube_mesh(), 4000, seed=7, noise=0.3)
+    sigma = 0.3 * s.spacing
+    idx, dist = fastfeat.neighbors(s.points, k)
+    disp, _ = denoise_points(s.points, lambda q, w: (idx[q, :w], dist[q, :w] ** 2, np.full(q.size, w)), k, sigma)
+    _, ref = naive.denoise(s.points, k, sigma)
+    _, plain = naive.denoise(s.points, k)
+    shifted = (ref != plain).any(axis=1)
+    assert 0.02 < shifted.mean() < 0.5, shifted.mean()  # the points near edges and corners
+    close = np.abs(disp - ref).max(axis=1) <= 1e-5 * s.spacing  # float32 planes: ties may flip
+    assert close.mean() >= 0.999, close.mean()
+    # the cube [0, 1]^3: distance to the nearest face plane, before and after
+    def off_face(p):
+        return np.minimum(np.abs(p - 0.0), np.abs(p - 1.0)).min(axis=1)
+    moved, flat = s.points + disp, s.points + plain
+    assert off_face(moved[shifted]).mean() < 0.7 * off_face(flat[shifted]).mean()
 
 
 @pytest.mark.parametrize("noise, k", [(0.2, 8), (0.4, 10), (0.6, 14)])
