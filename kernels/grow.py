@@ -16,7 +16,7 @@ from numba import njit, prange
 
 from .eig3 import (approx_normal3, eigvalsh3, ratio_at_most, ratio_from_eigvals, rayleigh_at_most,
                    smallest_eigvec3)
-from .moments import add_moments, add_offset, moved_offset, query_disp
+from .moments import add_moments, add_offset, moved_offset, point, query_disp
 
 
 @njit(cache=True)
@@ -89,9 +89,7 @@ def grow(pts, query, nbr, d2, count, k_min, k_max, k_step, threshold, kind,
     m = query.shape[0]
     for r in prange(m):
         q = query[r]
-        px = np.float64(pts[q, 0])
-        py = np.float64(pts[q, 1])
-        pz = np.float64(pts[q, 2])
+        px, py, pz = point(pts, q)
         kmax = min(k_max, count[r])
         qdx, qdy, qdz = query_disp(disp, q)
         s00 = 0.0

@@ -4,6 +4,12 @@ from numba import njit
 
 
 @njit(cache=True)
+def point(pts, q):
+    """Coordinates of point ``q`` in float64 (the origin of its neighbours' offsets)."""
+    return np.float64(pts[q, 0]), np.float64(pts[q, 1]), np.float64(pts[q, 2])
+
+
+@njit(cache=True)
 def offset(pts, c, px, py, pz):
     """Offset of point ``c`` from ``(px, py, pz)`` in float64 (small numbers whatever the
     coordinates' magnitude, when the two are near)."""

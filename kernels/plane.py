@@ -4,7 +4,7 @@ import numpy as np
 from numba import njit, prange
 
 from .eig3 import eigvalsh3, smallest_eigvec3
-from .moments import add_moments, add_offset, moved_offset, offset, query_disp
+from .moments import add_moments, add_offset, moved_offset, offset, point, query_disp
 
 
 @njit(cache=True)
@@ -94,9 +94,7 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, 
     m = query.shape[0]
     for r in prange(m):
         q = query[r]
-        px = np.float64(pts[q, 0])
-        py = np.float64(pts[q, 1])
-        pz = np.float64(pts[q, 2])
+        px, py, pz = point(pts, q)
         qdx, qdy, qdz = query_disp(disp, q)
         kmax = min(k_max, count[r])
         mx, my, mz, nx, ny, nz, a, b, c = _fit_plane(pts, disp, nbr, r, px, py, pz, qdx, qdy, qdz,
@@ -147,9 +145,7 @@ def _crease_line(pts, disp, nbr, d2, r, kmax, px, py, pz, qdx, qdy, qdz, nx, ny,
     within ``far_radius`` of neighbour ``bj`` meets p's tangent plane (normal n, offset off0
     from p); infinity where that far face is no plane or too parallel (see plane_distance)."""
     q = nbr[r, bj]
-    qx = np.float64(pts[q, 0])
-    qy = np.float64(pts[q, 1])
-    qz = np.float64(pts[q, 2])
+    qx, qy, qz = point(pts, q)
     bdx, bdy, bdz = query_disp(disp, q)
     fr2 = far_radius * far_radius
     # moments of the far face about q (small offsets)
@@ -217,9 +213,7 @@ def project_to_plane(pts, query, nbr, count, k, out, fits):
     keep = fits.shape[0] > 0
     for r in prange(m):
         q = query[r]
-        px = np.float64(pts[q, 0])
-        py = np.float64(pts[q, 1])
-        pz = np.float64(pts[q, 2])
+        px, py, pz = point(pts, q)
         mx, my, mz, nx, ny, nz, a, b, c = _fit_plane(pts, None, nbr, r, px, py, pz, 0.0, 0.0, 0.0,
                                                      min(k, count[r]))
         off = mx * nx + my * ny + mz * nz  # the plane's offset from p along the normal
@@ -251,9 +245,7 @@ def shift_projection(pts, query, nbr, count, k, fits, tol, out):
     m = query.shape[0]
     for r in prange(m):
         q = query[r]
-        px = np.float64(pts[q, 0])
-        py = np.float64(pts[q, 1])
-        pz = np.float64(pts[q, 2])
+        px, py, pz = point(pts, q)
         best = fits[q, 6]
         e = 0.0
         bc = -1

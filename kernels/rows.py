@@ -9,7 +9,7 @@ never by their index, so results do not depend on the input's point order.
 import numpy as np
 from numba import njit, prange
 
-from .moments import offset
+from .moments import offset, point
 
 
 @njit(cache=True)
@@ -60,9 +60,7 @@ def prepare_rows(pts, query, cand, width, exhaustive, out_idx, out_d2, out_count
     npts = pts.shape[0]
     for r in prange(m):
         q = query[r]
-        px = np.float64(pts[q, 0])
-        py = np.float64(pts[q, 1])
-        pz = np.float64(pts[q, 2])
+        px, py, pz = point(pts, q)
         n = 0
         last_d2 = -1.0
         self_seen = False
