@@ -181,9 +181,15 @@ NOISE_K = 24  # neighbourhood size of the noise estimate
 NOISE_SAMPLES = 32768  # expected number of points sampled for it
 
 
-# below this noise (in mean spacings) 'robust' is the paper's method: at 0.1 spacings the paper's
-# test still scored higher on all seven quality models
+# below this noise (in mean spacings) 'robust' does not denoise (its growth is the paper's): with
+# the plain projection, at 0.1 spacings the paper's test still scored higher on all seven quality
+# models of then
 _ROBUST_MIN_NOISE = 0.15
+# ... or from this much where the noise reads alike at every sample (see noise_statistic): there the
+# crease-keeping projection gains at 0.1 spacings (nine models' median 0.906 -> 0.932, every model
+# but sharp_sphere up); at 0.07 it loses a little (0.934 -> 0.928), and curved parts read up to
+# ~0.06 without any noise (crank at 0.04: 0.778 -> 0.725 if denoised)
+_ROBUST_MIN_ALIKE_NOISE = 0.09
 # whether there is noise at all is judged at 12 neighbours, where curvature adds ~nothing (clean
 # casting: 0.024 spacings at 12, 0.074 at 24); a/k there reads low by this factor in sigma
 # (0.84-0.89 on four models at 0.1-0.4 spacings of noise)
@@ -230,7 +236,8 @@ def sample_globals(params, nv, sample_spacing):
     # (coincident points have no spacing: the growth's extent check reports them)
     small = np.sqrt(nv.variance_small) / _SMALL_BIAS / sample_spacing if sample_spacing > 0 else 0.0
     k = 0
-    if params.method == "robust" and sample_spacing > 0 and small >= _ROBUST_MIN_NOISE:
+    if params.method == "robust" and sample_spacing > 0 and (
+            small >= _ROBUST_MIN_NOISE or (nv.homogeneous and small >= _ROBUST_MIN_ALIKE_NOISE)):
         k = denoise_neighbors(params, sigma / sample_spacing)
     plane = PlaneTolerance()
     if uses_plane(params, small, nv.homogeneous):  # against the noise left after denoising, if any

@@ -79,19 +79,17 @@ def test_robust_survives_noise(fandisk_sample):
     assert clean >= 0.88, clean
 
 
-@pytest.mark.parametrize("noise", [0.0, 0.1])
-def test_robust_is_the_papers_test_without_real_noise_on_curved_parts(noise):
+def test_robust_is_the_papers_test_without_real_noise_on_curved_parts():
     # a/k at 24 neighbours reads 0.07 spacings on clean casting (curvature); at 12 it does not
     v, f = datasets.load_mesh(__import__("conftest").shared_file("casting.off"))
-    s = datasets.sample_mesh(v, f, 30000, seed=1, noise=noise)
+    s = datasets.sample_mesh(v, f, 30000, seed=1)
     paper = fastfeat.detect(s.points, method="paper")
     robust = fastfeat.detect(s.points, method="robust", distance_estimate="radius")
     assert robust.noise_sigma > 0.05 * s.spacing and robust.denoise_neighbors == 0
     np.testing.assert_array_equal(robust.k_stop, paper.k_stop)
     np.testing.assert_array_equal(robust.is_feature, paper.is_feature)
-    # 'auto' (the default): the same growth; h from the plane estimate, both where the noise leaves the
-    # plane test its base tolerance (clean: casting reads 0.027 spacings) and where it reads alike at
-    # every sample (Gaussian noise; real scans do not: test_auto_keeps_the_radius_on_a_real_scan)
+    # 'auto' (the default): the same growth; h from the plane estimate where the noise leaves the
+    # plane test its base tolerance (clean: casting reads 0.027 spacings)
     auto = fastfeat.detect(s.points, method="robust")
     assert paper.distance_estimate == "radius"
     assert auto.distance_estimate == "plane"
@@ -120,6 +118,25 @@ def test_auto_reads_whether_the_noise_is_alike_everywhere():
     # the paper's method keeps its radius whatever the noise
     assert fastfeat.detect(_plane_cloud(20_000, lambda x: np.full(x.shape, 0.2)),
                            method="paper").distance_estimate == "radius"
+
+
+def test_light_noise_is_denoised_only_where_it_reads_alike():
+    # ~0.1 spacings of noise either way: alike everywhere, so denoised (the crease-keeping projection
+    # gains there) and the plane estimate ...
+    alike = fastfeat.detect(_plane_cloud(40_000, lambda x: np.full(x.shape, 0.06)))
+    assert 0.09 < alike.noise_sigma / alike.spacing < 0.13
+    assert alike.denoise_neighbors >= 8 and alike.distance_estimate == "plane"
+    # ... a smoother half beside a rougher one is left as it is, with the paper's growth and radius
+    mixed_pts = _plane_cloud(40_000, lambda x: np.where(x < 0.5, 0.02, 0.1))
+    mixed = fastfeat.detect(mixed_pts)
+    assert 0.09 < mixed.noise_sigma / mixed.spacing < 0.13
+    assert mixed.denoise_neighbors == 0 and mixed.distance_estimate == "radius"
+    paper = fastfeat.detect(mixed_pts, method="paper")
+    np.testing.assert_array_equal(mixed.is_feature, paper.is_feature)
+    # Gaussian noise of 0.1 spacings on a CAD part reads alike too
+    v, f = datasets.load_mesh(__import__("conftest").shared_file("casting.off"))
+    light = fastfeat.detect(datasets.sample_mesh(v, f, 30000, seed=1, noise=0.1).points)
+    assert light.denoise_neighbors >= 8 and light.distance_estimate == "plane"
 
 
 def test_auto_keeps_the_radius_on_real_scans():
