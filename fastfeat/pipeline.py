@@ -89,8 +89,8 @@ def _prepare(points, params, neighbors, nn_ptr):
 
 def _denoised(spts, rows, search, params, k, sigma, timer):
     """The growth's displacements: ``spts`` denoised with ``k`` plane neighbours and noise
-    ``sigma`` (None when k = 0; see :func:`denoise_points`).  The search then keeps only the cell tables the growth
-    and denoising ask for."""
+    ``sigma`` (None when k = 0; see :func:`denoise_points`).  The search then keeps only the
+    cell tables the growth and denoising ask for."""
     if search is not None:
         search.keep_only({grow_width(params)} | ({k} if k else set()))
     if not k:
