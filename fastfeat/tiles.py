@@ -39,10 +39,9 @@ from fastfeat.kernels.balls import in_any_ball
 from fastfeat.knn import neighbors, sorted_search
 from fastfeat.params import Parameters
 from fastfeat.pipeline import (NOISE_K, NoiseReading, PlaneTolerance, grow_width, sample_globals, denoise_points,
-                               _grow_all,
-                               _mean_spacing, _nearest_distinct, _raw_distance, _Timer, filter_hops, filter_stage,
-                               classify, noise_sample, noise_statistic, noise_values, resolve_threshold,
-                               noise_width, scatter_mask, scatter_width)
+                               _grow_all, _mean_spacing, _nearest_distinct, _raw_distance, _Timer, filter_hops,
+                               filter_stage, classify, noise_sample, noise_statistic, noise_values,
+                               resolve_threshold, noise_width, scatter_mask, scatter_width)
 from fastfeat.result import FeatureResult
 from fastfeat.sources import ArraySource, open_source
 from fastfeat.spatial import coordinate_sample
