@@ -37,7 +37,8 @@ def main():
             q = np.arange(n)
             idx, d2, cnt = search.rows(q, 64)
             p = fastfeat.Parameters(method="robust")
-            k_denoise, sigma, _ = _sample_estimates(spts, search.rows, p)
+            est = _sample_estimates(spts, search.rows, p)
+            k_denoise, sigma = est.denoise_k, est.noise_sigma
             disp = denoise_points(spts, search.rows, k_denoise, sigma)[0] if k_denoise else None
             outs = (np.empty(n), np.empty(n, np.int32), np.empty(n, bool), np.empty((n, 3)), np.empty((n, 3)))
             for name, g in (("paper", None), ("robust", disp)):

@@ -53,7 +53,7 @@ class _Grown:
         self.eig = np.empty((n, 3), np.float64)
         # per-point nearest distances only where tiles must pick their core's; the mean needs none
         self.nn_dist = np.empty(n, np.float64) if reach else None
-        self.nn_sum = ExactSum()
+        self.nn_sum = SpacingSum()
         self.f_rows = CompactRows(n, n_filter) if filter_rows else None  # first n_filter of each row
         # squared distance of each row's last neighbour (inf if short): tiles prove rows exact with it
         self.reach2 = np.empty(n, np.float64) if reach else None
@@ -100,14 +100,16 @@ def _denoised(spts, rows, search, params, k, sigma, timer):
 
 
 def _grow_all(spts, rows, params, timer, progress=None, plane=None, reach=False, filter_rows=True,
-              disp=None):
+              disp=None, spacing_cut=math.inf):
     """Grow every point of ``spts`` (processing order).  ``disp``: float32 displacements the
     growth sees the points moved by (denoised, see :func:`denoise_points`; default none); the
-    rows, spacing and scatter test stay those of ``spts``, h is measured between moved points."""
+    rows, spacing and scatter test stay those of ``spts``, h is measured between moved points.
+    ``spacing_cut``: see :func:`spacing_cut`."""
     n = spts.shape[0]
     nf = params.filter_neighbors
     width = grow_width(params)
     g = _Grown(n, nf, reach, filter_rows)
+    g.nn_sum.cut = spacing_cut
     if plane is not None and plane.active:
         g.plane = np.empty(n, np.float64)
     # the scatter test reads the growth's own running sums, unless the growth sees moved points
@@ -220,17 +222,36 @@ _SIN_MIN = math.sin(math.radians(PLANE_MIN_ANGLE))
 PLANE_MIN_SPREAD = 0.05
 
 
+# Method 'robust' leaves out of the mean spacing the points whose nearest neighbour is more than
+# SPACING_CUT x the median (of the noise sample) away: isolated outliers, which would otherwise swing
+# it and every length in spacings (fandisk 100k with 2% of its points scattered uniformly over the
+# bounding box: +16% on the mean, +2.8% with the cut). On clean and noisy samples nothing is that
+# far (the largest: 2.1x, Poisson and i.i.d. alike); real scans lose 0-0.8% of their points to it
+# but append-bug.laz (2.8%, far strays: its mean spacing halves). A density that varies smoothly,
+# as a terrestrial scan's falls with range, keeps its tail: 6x the median is a stray, not a range.
+SPACING_CUT = 6.0
+
+
 def _sample_estimates(spts, rows, params):
-    """(denoising neighbours K (0 = none: the paper's growth), estimated sigma, PlaneTolerance)."""
+    """:class:`SampleEstimates` from the noise sample (defaults for the paper's method)."""
     if params.method != "robust" and params.distance_estimate != "plane":
-        return 0, 0.0, PlaneTolerance()  # the paper's method: nothing to estimate
-    nv, spacing = _noise_variance(spts, rows, params)
-    return sample_globals(params, nv, spacing)
+        return SampleEstimates()  # the paper's method: nothing to estimate
+    nv, nn = _noise_variance(spts, rows, params)
+    return sample_globals(params, nv, nn)
 
 
-def sample_globals(params, nv, sample_spacing):
-    """From the sample's :class:`NoiseReading` ``nv`` (see :func:`noise_statistic`) and mean
-    spacing: (denoising neighbours K, 0 for none; noise sigma; :class:`PlaneTolerance`)."""
+def spacing_cut(params, nn_sample):
+    """Nearest distance above which a point is left out of the mean spacing: SPACING_CUT x the
+    median of the sample's ``nn_sample`` for method 'robust', else (or without a sample) inf."""
+    med = float(np.median(nn_sample)) if nn_sample.size else 0.0
+    return SPACING_CUT * med if params.method == "robust" and med > 0.0 else math.inf
+
+
+def sample_globals(params, nv, nn_sample):
+    """:class:`SampleEstimates` from the sample's :class:`NoiseReading` ``nv`` (see
+    :func:`noise_statistic`) and nearest distances ``nn_sample``."""
+    cut = spacing_cut(params, nn_sample)
+    sample_spacing = _mean_spacing(nn_sample, cut)
     sigma = float(np.sqrt(nv.variance))
     # the noise read at 12 neighbours, in spacings (curvature adds almost nothing there)
     # (coincident points have no spacing: the growth's extent check reports them)
@@ -245,7 +266,7 @@ def sample_globals(params, nv, sample_spacing):
         plane = PlaneTolerance(max(PLANE_TOL * sample_spacing, PLANE_Z * left),
                                PLANE_FAR_RADIUS * sample_spacing,
                                max(PLANE_FAR_RMS * sample_spacing, PLANE_FAR_Z * left), small)
-    return k, (sigma if params.method == "robust" else 0.0), plane
+    return SampleEstimates(k, sigma if params.method == "robust" else 0.0, plane, cut)
 
 
 def uses_plane(params, noise, homogeneous=False):
@@ -285,6 +306,14 @@ class PlaneTolerance(NamedTuple):
     def active(self) -> bool:
         """Whether h is the plane estimate (else the radius)."""
         return self.tau > 0.0
+
+
+class SampleEstimates(NamedTuple):
+    """What the noise sample decides for the whole cloud (:func:`sample_globals`)."""
+    denoise_k: int = 0  # plane neighbours K of the denoising projection (0 = none)
+    noise_sigma: float = 0.0  # noise sigma (input units; method 'robust' only)
+    plane: PlaneTolerance = PlaneTolerance()  # tolerances of the 'plane' estimate, if it is used
+    spacing_cut: float = math.inf  # nearest distances above it are left out of the mean spacing
 
 
 def denoise_neighbors(params, sigma):
@@ -342,7 +371,7 @@ def denoise_points(spts, rows, k, sigma=0.0, reach=False):
 
 
 def _noise_variance(spts, rows, params):
-    """(noise variance per neighbour, mean spacing of the sample) from sampled points.
+    """(:class:`NoiseReading`, nearest distances of the samples) from sampled points.
 
     The variance is the median over the samples of a/k, k = 24, about the mean
     (and, to judge whether there is noise at all, the same at k = 12).
@@ -358,7 +387,7 @@ def _noise_variance(spts, rows, params):
     idx, d2, cnt = rows(q, noise_width(params))
     values = noise_values(spts, q, idx, d2, cnt, k)
     scatter = scatter_mask(spts, q, idx, d2, cnt, params)
-    return noise_statistic(values, scatter), _mean_spacing(_nearest_distinct(d2[:, :k]))
+    return noise_statistic(values, scatter), _nearest_distinct(d2[:, :k])
 
 
 def noise_sample(points, total=None):
@@ -458,13 +487,28 @@ def _eigenvalues_at(spts, q, idx, d2, cnt, k):
     return out[4]
 
 
-def _mean_spacing(nn_dist):
-    # exactly rounded (== math.fsum), so the value depends neither on the point order nor on tiling
-    if not nn_dist.size:
-        return 0.0
-    total = ExactSum()
+class SpacingSum:
+    """Mean of the nearest distances at most ``cut`` (see :func:`spacing_cut`), added chunk by
+    chunk. Exactly rounded (== math.fsum), so it depends neither on the point order nor on tiling."""
+
+    def __init__(self, cut=math.inf):
+        self.cut = cut
+        self.total = ExactSum()
+        self.count = 0
+
+    def add(self, nn_dist):
+        kept = nn_dist[nn_dist <= self.cut] if self.cut < math.inf else nn_dist
+        self.total.add(kept)
+        self.count += kept.size
+
+    def value(self):
+        return self.total.value() / self.count if self.count else 0.0
+
+
+def _mean_spacing(nn_dist, cut=math.inf):
+    total = SpacingSum(cut)
     total.add(nn_dist)
-    return total.value() / nn_dist.size
+    return total.value()
 
 
 def _raw_distance(g, params):
@@ -656,13 +700,14 @@ def distance_field(points, *, neighbors=None, nn_ptr=None, params: Parameters | 
     points, keep = _finite_rows(points, nonfinite, neighbors)
     with using_threads(threads):
         spts, perm, rows, search = _prepare(points, params, neighbors, nn_ptr)
-        k_denoise, noise_sigma, plane = _sample_estimates(spts, rows, params)
+        est = _sample_estimates(spts, rows, params)
         timer = _Timer()
-        disp = _denoised(spts, rows, search, params, k_denoise, noise_sigma, timer)
-        g = _grow_all(spts, rows, params, timer, progress, plane, filter_rows=False, disp=disp)
+        disp = _denoised(spts, rows, search, params, est.denoise_k, est.noise_sigma, timer)
+        g = _grow_all(spts, rows, params, timer, progress, est.plane, filter_rows=False, disp=disp,
+                      spacing_cut=est.spacing_cut)
         del disp
     h = _raw_distance(g, params)
-    spacing = g.nn_sum.value() / h.size if h.size else 0.0
+    spacing = g.nn_sum.value()
     _check_extent(spacing)
     h, radius, k_stop, fired, normal, eig = _unpermute(perm, h, g.radius, g.k_stop, g.fired, g.normal, g.eig)
     if keep is not None:
@@ -827,13 +872,13 @@ def detect(points, *, neighbors=None, nn_ptr=None, params: Parameters | None = N
         with timer.stage("order"):
             spts, perm, rows, search = _prepare(points, params, neighbors, nn_ptr)
         with timer.stage("noise"):
-            k_denoise, noise_sigma, plane = _sample_estimates(spts, rows, params)
-        disp = _denoised(spts, rows, search, params, k_denoise, noise_sigma, timer)
-        g = _grow_all(spts, rows, params, timer, progress, plane, disp=disp)
+            est = _sample_estimates(spts, rows, params)
+        disp = _denoised(spts, rows, search, params, est.denoise_k, est.noise_sigma, timer)
+        g = _grow_all(spts, rows, params, timer, progress, est.plane, disp=disp, spacing_cut=est.spacing_cut)
         rows = search = disp = None  # the search (Morton codes, cell tables) is not needed past the growth
         with timer.stage("filter"):
             h = _raw_distance(g, params)
-            spacing = g.nn_sum.value() / h.size if h.size else 0.0
+            spacing = g.nn_sum.value()
             _check_extent(spacing)
             max_h = float(g.radius.max()) if g.radius.size else 0.0
             vals = g.radius  # reduced already: its memory takes the filter's input
@@ -846,7 +891,7 @@ def detect(points, *, neighbors=None, nn_ptr=None, params: Parameters | None = N
             del vals
             g.f_rows = spts = None  # free before the outputs are un-permuted
         with timer.stage("extract"):
-            th = resolve_threshold(params, spacing, max_h, plane.active, plane.noise)
+            th = resolve_threshold(params, spacing, max_h, est.plane.active, est.plane.noise)
             is_feature, feature_type = classify(filtered, th, g.scatter)
             g.scatter = None
             # one array at a time, each sorted copy dropped once restored: the peak holds one extra
@@ -867,5 +912,5 @@ def detect(points, *, neighbors=None, nn_ptr=None, params: Parameters | None = N
     return FeatureResult(distance=h, filtered=filtered, is_feature=is_feature, feature_type=feature_type,
                          k_stop=k_stop, normal=normal,
                          eigenvalues=eig, params=params, spacing=spacing, max_distance=max_h, threshold=th,
-                         noise_sigma=noise_sigma, denoise_neighbors=int(k_denoise),
-                         distance_estimate="plane" if plane.active else "radius", timings=dict(timer))
+                         noise_sigma=est.noise_sigma, denoise_neighbors=int(est.denoise_k),
+                         distance_estimate="plane" if est.plane.active else "radius", timings=dict(timer))

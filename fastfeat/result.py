@@ -29,7 +29,9 @@ class DistanceField:
         ``a <= b <= c`` of the stopping neighbourhood's moment matrix (input units squared).
     spacing : float
         Mean distance from each point to its nearest neighbour at a non-zero
-        distance (exact duplicates do not count), input units.
+        distance (exact duplicates do not count), input units.  Method
+        'robust' leaves out isolated points, whose nearest neighbour is more
+        than 6x the median distance away (``pipeline.SPACING_CUT``).
     """
 
     distance: np.ndarray
@@ -67,7 +69,8 @@ class FeatureResult:
     params : Parameters
         Parameters used.
     spacing : float
-        Mean nearest-neighbour distance, duplicates excluded (input units).
+        Mean nearest-neighbour distance, duplicates excluded (input units);
+        method 'robust' leaves out isolated points (see :class:`DistanceField`).
     max_distance : float
         max(h), the value used for the −max replacement and relative thresholds.
     threshold : float

@@ -32,14 +32,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from fastfeat.exactsum import ExactSum
 from fastfeat.io import check_output
 from fastfeat.io.base import atomic_output
 from fastfeat.kernels.balls import in_any_ball
 from fastfeat.knn import neighbors, sorted_search
 from fastfeat.params import Parameters
-from fastfeat.pipeline import (NOISE_K, NoiseReading, PlaneTolerance, grow_width, sample_globals, denoise_points,
-                               _grow_all, _mean_spacing, _nearest_distinct, _raw_distance, _Timer, filter_hops,
+from fastfeat.pipeline import (NOISE_K, NoiseReading, PlaneTolerance, SpacingSum, grow_width, sample_globals,
+                               denoise_points, _grow_all, _nearest_distinct, _raw_distance, _Timer, filter_hops,
                                filter_stage, classify, noise_sample, noise_statistic, noise_values,
                                resolve_threshold, noise_width, scatter_mask, scatter_width)
 from fastfeat.result import FeatureResult
@@ -336,6 +335,7 @@ class Globals:
     denoise_k: int = 0  # plane neighbours of the denoising projection (0 = none)
     denoise_sigma: float = 0.0  # the noise sigma it reads (input units)
     plane: PlaneTolerance = PlaneTolerance()  # 'plane' distance estimate's tolerances
+    spacing_cut: float = math.inf  # nearest distances left out of the mean spacing (pipeline.spacing_cut)
     spacing: float = 0.0
     max_h: float = 0.0
     threshold: float = 0.0
@@ -794,8 +794,9 @@ def detect_tiled(source, *, output=None, memory_limit=None, tile_points: int | N
             rounds["noise"] = run_pass(executor, tileset, noise_pass, params, g, on_result=keep_noise)
             nv = noise_statistic(np.concatenate(vals), np.concatenate(scat)) if vals else NoiseReading()
             nn_all = np.concatenate(nn) if nn else np.zeros(0)
-            g.denoise_k, noise_sigma, g.plane = sample_globals(params, nv, _mean_spacing(nn_all))
-            g.denoise_sigma = noise_sigma
+            est = sample_globals(params, nv, nn_all)
+            g.denoise_k, g.denoise_sigma, g.plane, g.spacing_cut = est
+            noise_sigma = est.noise_sigma
             since("noise", t0)
             if g.denoise_k:  # the growth will see projected neighbours: cut the tiles again, wider
                 t0 = (time.perf_counter(), time.process_time())
@@ -819,10 +820,10 @@ def detect_tiled(source, *, output=None, memory_limit=None, tile_points: int | N
         t0 = (time.perf_counter(), time.process_time())
         rounds["grow"] = run_pass(executor, tileset, _grow_task, params, g, h_paths, on_result=keep_grow)
         since("grow", t0)
-        nn_sum = ExactSum()  # the same exactly rounded sum as in memory, streamed
+        nn_sum = SpacingSum(g.spacing_cut)  # the same exactly rounded mean as in memory, streamed
         for a in sink.nn_values():
             nn_sum.add(a)
-        spacing = nn_sum.value() / sc.finite
+        spacing = nn_sum.value()
         if not spacing > 0.0:
             raise ValueError("points: all points coincide (no two distinct positions within any "
                              "neighbourhood); there is no surface to analyse")

@@ -1,6 +1,7 @@
 """method='robust': the noise estimate, the denoised growth against the naive reference, and its gain."""
 import numpy as np
 import pytest
+from pykdtree.kdtree import KDTree
 
 import fastfeat
 import naive
@@ -159,3 +160,22 @@ def test_plane_threshold_follows_the_noise():
     # an explicit threshold is what the user asked for, noise or not
     p = fastfeat.Parameters(feature_threshold=2.5)
     assert fastfeat.resolve_threshold(p, 2.0, 9.0, plane=True, noise=0.4) == 5.0
+
+
+def test_isolated_outliers_do_not_swing_the_spacing(fandisk_sample):
+    # 2% of the points scattered over the bounding box: their nearest neighbours are ~8x the
+    # median away, so the paper's plain mean grows 9%; 'robust' leaves out what is > 6x the median
+    v, f = datasets.box_cylinder_mesh()
+    s = datasets.sample_mesh(v, f, 30000, seed=3, noise=0.1, outliers=0.02)
+    paper = fastfeat.detect(s.points, method="paper")
+    robust = fastfeat.detect(s.points)
+    assert paper.spacing > 1.08 * s.spacing
+    assert robust.spacing < 1.05 * s.spacing
+    nn = KDTree(s.points).query(s.points, k=2)[0][:, 1]
+    assert paper.spacing == pytest.approx(nn.mean(), rel=1e-12)
+    assert robust.spacing == pytest.approx(nn[nn <= 6 * np.median(nn)].mean(), rel=0.01)
+    # Th in spacings is then the clean cloud's: F1 0.849 with the plain mean, 0.875 (best 0.904)
+    assert f1_score(robust.is_feature, s.edge_distance <= 2 * s.spacing) >= 0.86
+    # nothing on a clean sample is that far: the same mean as the paper's, to the last bit
+    clean = fandisk_sample.points
+    assert fastfeat.detect(clean).spacing == fastfeat.detect(clean, method="paper").spacing
