@@ -140,7 +140,7 @@ def _grow_all(spts, rows, params, timer, progress=None, plane=None, reach=False,
                 g.reach2[sl] = np.where(cnt >= width, d2[:, width - 1], np.inf)
             if g.plane is not None:
                 plane_distance(spts, q, idx, d2, cnt, params.k_min, params.k_max, plane.tau, plane.far_radius,
-                               plane.far_rms, _SIN_MIN, PLANE_MIN_SPREAD, g.plane[sl], disp)
+                               plane.far_rms, _SIN_MIN, PLANE_MIN_SPREAD, g.plane[sl], disp, plane.company)
             if not fold:
                 g.scatter[sl] = scatter_mask(spts, q, idx, d2, cnt, params)
         if progress is not None:
@@ -216,6 +216,13 @@ PLANE_FAR_RADIUS = 2.5
 PLANE_FAR_RMS = 0.03
 PLANE_FAR_Z = 1.2
 PLANE_MIN_ANGLE = 30.0
+# an off-plane neighbour counts only if another one lies within 3 spacings of it: a lone point just
+# off the plane is an outlier, not the far side of a crease (fandisk 100k at 0.1 spacings of noise
+# plus 2% uniform outliers: F1 0.885 -> 0.905, plus 5% at 0.2: 0.792 -> 0.818; nine-model medians
+# the same or up at every noise level). 2 spacings gains a little more on outliers but costs i.i.d.
+# samples, whose clumps halve the mean spacing (fandisk 100k at 0.4: 0.694 -> 0.661); 1 costs the
+# clean Poisson-disk samples 0.05.
+PLANE_COMPANY = 3.0
 _SIN_MIN = math.sin(math.radians(PLANE_MIN_ANGLE))
 # a k_min neighbourhood with b/c <= 0.05 is a line, not a surface: no CAD sample has one (the 1st
 # percentile is 0.26); 22% of fullwave.laz (UAV scan lines) and 8% of append-bug.laz do
@@ -265,7 +272,8 @@ def sample_globals(params, nv, nn_sample):
         left = sigma / (math.sqrt(k + 1) if k else 1.0)
         plane = PlaneTolerance(max(PLANE_TOL * sample_spacing, PLANE_Z * left),
                                PLANE_FAR_RADIUS * sample_spacing,
-                               max(PLANE_FAR_RMS * sample_spacing, PLANE_FAR_Z * left), small)
+                               max(PLANE_FAR_RMS * sample_spacing, PLANE_FAR_Z * left), small,
+                               PLANE_COMPANY * sample_spacing)
     return SampleEstimates(k, sigma if params.method == "robust" else 0.0, plane, cut)
 
 
@@ -301,6 +309,7 @@ class PlaneTolerance(NamedTuple):
     far_radius: float = 0.0  # radius of the far-face fit around the nearest off-plane neighbour
     far_rms: float = 0.0  # largest RMS residual of that fit
     noise: float = 0.0  # noise read at 12 neighbours, in mean spacings (plane_threshold)
+    company: float = 0.0  # an off-plane neighbour counts only with another off-plane one this near
 
     @property
     def active(self) -> bool:

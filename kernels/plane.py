@@ -39,7 +39,7 @@ def _plane_of_sums(s00, s01, s02, s11, s12, s22, sx, sy, sz, n):
 
 @njit(parallel=True, cache=True)
 def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, far_rms, sin_min, min_spread,
-                   out, disp=None):
+                   out, disp=None, company=0.0):
     """In-plane distance from each query to the nearest neighbour that leaves its tangent plane,
     or to the crease line where the surface beyond is a plane.
 
@@ -90,8 +90,13 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, 
         Per-point displacement (the denoising projection): the estimate sees
         ``pts + disp`` (neighbour rows stay those of ``pts``; ``d2`` is then
         not read but recomputed from the moved offsets).
+    company : float, default 0
+        Where positive: an off-plane neighbour counts only if another one lies within
+        ``company`` of it (input units).  A lone point just off the plane (an outlier) is
+        no far side of a crease.
     """
     m = query.shape[0]
+    company2 = company * company
     for r in prange(m):
         q = query[r]
         px, py, pz = point(pts, q)
@@ -119,7 +124,8 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, 
                     ip2 = dd
                 if ip2 < 0.0:
                     ip2 = 0.0
-                if ip2 < best:
+                if ip2 < best and (company2 <= 0.0 or _has_company(pts, disp, nbr, r, kmax, j, px, py, pz, qdx, qdy,
+                                                                   qdz, nx, ny, nz, off0, tau, company2)):
                     best = ip2
                     bj = -1 if sheet else j
         h = np.sqrt(best)
@@ -127,6 +133,25 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, 
             h = min(h, _crease_line(pts, disp, nbr, d2, r, kmax, px, py, pz, qdx, qdy, qdz, nx, ny, nz, off0, tau,
                                     bj, far_radius, far_rms, sin_min))
         out[r] = h
+
+
+@njit(cache=True)
+def _has_company(pts, disp, nbr, r, kmax, j, px, py, pz, qdx, qdy, qdz, nx, ny, nz, off0, tau, company2):
+    """Whether another of row ``r``'s first ``kmax`` neighbours within sqrt(``company2``) of
+    neighbour ``j`` is off p's plane too (normal n, offset off0 from p, tolerance tau)."""
+    q = nbr[r, j]
+    qx, qy, qz = point(pts, q)
+    bdx, bdy, bdz = query_disp(disp, q)
+    for c in range(kmax):
+        if c == j:
+            continue
+        ex, ey, ez = moved_offset(pts, disp, nbr[r, c], qx, qy, qz, bdx, bdy, bdz)
+        if ex * ex + ey * ey + ez * ez > company2:
+            continue
+        dx, dy, dz = moved_offset(pts, disp, nbr[r, c], px, py, pz, qdx, qdy, qdz)
+        if abs(dx * nx + dy * ny + dz * nz - off0) > tau:
+            return True
+    return False
 
 
 @njit(cache=True)

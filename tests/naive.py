@@ -150,7 +150,7 @@ def detect(points, k_min=8, k_max=64, k_step=1, ratio_threshold=0.1, ratio_kind=
 
 
 def plane_distance(points, k_plane, k_max, tau, far_radius=0.0, far_rms=0.0, sin_min=0.5, min_spread=0.0,
-                   rows_from=None):
+                   rows_from=None, company=0.0):
     """In-plane distance to the nearest of the k_max neighbours farther than tau from the
     plane fitted (about the mean) to the point and its k_plane neighbours, or the full distance
     for a neighbour more than 45 degrees off the plane; at most the k_max radius.  Where that
@@ -160,7 +160,9 @@ def plane_distance(points, k_plane, k_max, tau, far_radius=0.0, far_rms=0.0, sin
     point to the planes' intersection line.  Where the tangent fit's middle eigenvalue is at most
     min_spread times its largest (near-collinear neighbours): the k_max radius.
     ``rows_from``: the points whose nearest neighbours are taken (the same indices; default
-    ``points``), as the pipeline takes the original points' rows for the denoised ones."""
+    ``points``), as the pipeline takes the original points' rows for the denoised ones.
+    ``company`` > 0: an off-plane neighbour counts only if another off-plane neighbour lies
+    within ``company`` of it."""
     idx, d2 = knn(points if rows_from is None else rows_from, k_max)
     if rows_from is not None:
         d2 = ((points[idx] - points[:, None, :]) ** 2).sum(axis=2)
@@ -179,10 +181,15 @@ def plane_distance(points, k_plane, k_max, tau, far_radius=0.0, far_rms=0.0, sin
         along2 = ((q - p) @ n) ** 2
         sheet = along2 > dist[i] ** 2 - along2
         inplane = np.sqrt(np.where(sheet, dist[i] ** 2, np.maximum(dist[i] ** 2 - along2, 0.0)))
-        out[i] = min(dist[i, -1], inplane[off].min()) if off.any() else dist[i, -1]
-        if not off.any() or far_radius <= 0:
+        seen = off.copy()  # the off-plane neighbours that count
+        if company > 0:
+            apart2 = ((q[:, None, :] - q[None, :, :]) ** 2).sum(axis=2)
+            near = (apart2 <= company ** 2) & off[None, :] & ~np.eye(len(q), dtype=bool)
+            seen &= near.any(axis=1)
+        out[i] = min(dist[i, -1], inplane[seen].min()) if seen.any() else dist[i, -1]
+        if not seen.any() or far_radius <= 0:
             continue
-        j = np.flatnonzero(off)[np.argmin(inplane[off])]
+        j = np.flatnonzero(seen)[np.argmin(inplane[seen])]
         if sheet[j] or inplane[j] >= dist[i, -1]:
             continue
         far = q[off & ~sheet & (((q - q[j]) ** 2).sum(axis=1) < far_radius ** 2)]

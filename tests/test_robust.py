@@ -174,8 +174,9 @@ def test_isolated_outliers_do_not_swing_the_spacing(fandisk_sample):
     nn = KDTree(s.points).query(s.points, k=2)[0][:, 1]
     assert paper.spacing == pytest.approx(nn.mean(), rel=1e-12)
     assert robust.spacing == pytest.approx(nn[nn <= 6 * np.median(nn)].mean(), rel=0.01)
-    # Th in spacings is then the clean cloud's: F1 0.849 with the plain mean, 0.875 (best 0.904)
-    assert f1_score(robust.is_feature, s.edge_distance <= 2 * s.spacing) >= 0.86
+    # Th in spacings is then the clean cloud's (F1 0.849 -> 0.875), and the plane estimate does
+    # not take a lone outlier just off the plane for the far side of a crease (-> 0.907, best 0.930)
+    assert f1_score(robust.is_feature, s.edge_distance <= 2 * s.spacing) >= 0.89
     # nothing on a clean sample is that far: the same mean as the paper's, to the last bit
     clean = fandisk_sample.points
     assert fastfeat.detect(clean).spacing == fastfeat.detect(clean, method="paper").spacing

@@ -132,6 +132,46 @@ def test_plane_distance_kernel_matches_naive(name, tau, far):
         assert (out < plain - 1e-9).mean() > 0.05
 
 
+@pytest.mark.parametrize("name", ["cube", "box_cylinder_noisy", "volume"])
+@pytest.mark.parametrize("company", [1.0, 3.0])
+def test_plane_distance_with_company_matches_naive(name, company):
+    from fastfeat.kernels.plane import plane_distance
+
+    pts = CLOUDS[name]
+    idx, dist = fastfeat.neighbors(pts, 30)
+    out = np.empty(len(pts))
+    sp = np.sqrt(naive.knn(pts, 1)[1]).mean()
+    args = (0.05 * sp, 2.5 * sp, 0.03 * sp, 0.5, 0.05)
+    plane_distance(pts, np.arange(len(pts)), idx.astype(np.int32), dist ** 2, np.full(len(pts), 30), 8, 30,
+                   *args, out, None, company * sp)
+    ref = naive.plane_distance(pts, 8, 30, *args, company=company * sp)
+    assert np.allclose(out, ref, rtol=1e-7, atol=1e-12)
+    if company < 2:  # lone off-plane neighbours there; at 3 spacings every one has company
+        assert not np.allclose(ref, naive.plane_distance(pts, 8, 30, *args), rtol=1e-7, atol=1e-12)
+
+
+def test_a_lone_point_off_the_plane_is_no_crease():
+    """A flat grid with single points 1.5 spacings above it: without company every grid point
+    within ~2.5 spacings of one reads it as the far side of a crease; with it none does."""
+    from fastfeat.kernels.plane import plane_distance
+
+    g = np.stack(np.meshgrid(np.arange(40.0), np.arange(40.0)), -1).reshape(-1, 2)
+    flat = np.c_[g + np.random.default_rng(1).uniform(-0.1, 0.1, g.shape), np.zeros(len(g))]
+    lone = np.array([[10.3, 10.4, 1.5], [25.6, 20.2, 1.5], [15.1, 30.7, -1.5]])
+    pts = np.vstack([flat, lone])
+    idx, dist = fastfeat.neighbors(pts, 64)
+    q = np.arange(len(flat))
+    args = (pts, q, idx[q].astype(np.int32), dist[q] ** 2, np.full(len(q), 64), 8, 64, 0.2, 2.5, 0.03, 0.5, 0.05)
+    alone, accompanied = np.empty(len(q)), np.empty(len(q))
+    plane_distance(*args, alone, None, 0.0)
+    plane_distance(*args, accompanied, None, 3.0)
+    inner = np.all((flat[:, :2] > 6) & (flat[:, :2] < 33), axis=1)  # clear of the grid's border
+    assert (alone[inner] < 2.5).sum() >= 3 * 12  # rings around each lone point
+    assert (accompanied[inner] < 2.5).sum() == 0
+    np.testing.assert_allclose(accompanied, naive.plane_distance(pts, 8, 64, 0.2, 2.5, 0.03, 0.5, 0.05,
+                                                                 company=3.0)[q], rtol=1e-9)
+
+
 def test_plane_distance_on_moved_points_matches_naive():
     """With displacements (the denoising projection) the estimate sees the moved points through the
     original points' rows, as the naive twin does on a moved copy."""
