@@ -223,16 +223,50 @@ def _uniform_on_mesh(vertices, faces, n, rng):
     return pts, normals[fid], float(area.sum())
 
 
-def _poisson_on_mesh(vertices, faces, n, rng):
-    # dart throwing on a 6x uniform oversample; radius set for ~1.1 n survivors
-    # (a 6x oversample thinned this way covers ~0.4 of the area with disks of diameter r)
-    pts, nrm, area = _uniform_on_mesh(vertices, faces, 6 * n, rng)
+def _density_weight(vertices, density_ratio):
+    """Relative sampling density at given points: 1 at the low end of the bounding box's longest
+    axis, falling log-linearly to 1 / ``density_ratio`` at the high end."""
+    lo, hi = vertices.min(axis=0), vertices.max(axis=0)
+    axis = int(np.argmax(hi - lo))
+    span = max(float(hi[axis] - lo[axis]), np.finfo(float).tiny)
+
+    def weight(points):
+        t = np.clip((points[:, axis] - lo[axis]) / span, 0.0, 1.0)
+        return density_ratio ** -t
+    return weight
+
+
+def _uniform_with_density(vertices, faces, n, rng, density_ratio):
+    """About ``n`` i.i.d. samples whose density follows :func:`_density_weight` (uniform by area for
+    a ratio of 1): a uniform sample thinned by the weight, sized from a pilot sample's mean weight."""
+    if density_ratio == 1.0:
+        return _uniform_on_mesh(vertices, faces, n, rng)
+    weight = _density_weight(vertices, density_ratio)
+    mean_w = float(weight(_uniform_on_mesh(vertices, faces, 20_000, rng)[0]).mean())
+    pts, nrm, area = _uniform_on_mesh(vertices, faces, int(math.ceil(n / mean_w)), rng)
+    keep = rng.random(len(pts)) < weight(pts)
+    return pts[keep], nrm[keep], area * mean_w  # the area weighted by the density
+
+
+def _poisson_on_mesh(vertices, faces, n, rng, density_ratio=1.0):
+    # dart throwing on a 6x oversample (of the target density); radius set for ~1.1 n survivors
+    # (a 6x oversample thinned this way covers ~0.4 of the area with disks of diameter r); with a
+    # density ratio the oversample follows the density and each disk's radius scales as
+    # density^-1/2, so every disk still holds ~8 oversample points
+    pts, nrm, area = _uniform_with_density(vertices, faces, 6 * n, rng, density_ratio)
     r = math.sqrt(0.38 * 4 * area / (math.pi * 1.1 * n))
     tree = KDTree(pts)
-    d2, nb = tree.query(pts, k=24, sqr_dists=True, distance_upper_bound=r)
+    if density_ratio == 1.0:
+        d2, nb = tree.query(pts, k=24, sqr_dists=True, distance_upper_bound=r)
+        r2 = r * r
+    else:  # distances in units of each point's own radius
+        rad = r / np.sqrt(_density_weight(vertices, density_ratio)(pts))
+        d2, nb = tree.query(pts, k=24, sqr_dists=True, distance_upper_bound=float(rad.max()))
+        d2 = d2 / (rad * rad)[:, None]
+        r2 = 1.0
     nb = nb.astype(np.int64)
     nb[~np.isfinite(d2)] = -1
-    keep = np.flatnonzero(poisson_thin(rng.permutation(len(pts)), nb, d2, r * r))
+    keep = np.flatnonzero(poisson_thin(rng.permutation(len(pts)), nb, d2, r2))
     if keep.size > n:
         keep = np.sort(rng.choice(keep, n, replace=False))
     return pts[keep], nrm[keep]
@@ -240,7 +274,7 @@ def _poisson_on_mesh(vertices, faces, n, rng):
 
 def sample_mesh(vertices, faces, n: int, *, angle: float = 30.0, noise: float = 0.0,
                 noise_model: str = "normal", outliers: float = 0.0, sampling: str = "poisson",
-                seed: int = 0) -> Sample:
+                density_ratio: float = 1.0, seed: int = 0) -> Sample:
     """Sample about ``n`` points from a triangle mesh, with ground truth.
 
     Parameters
@@ -263,6 +297,11 @@ def sample_mesh(vertices, faces, n: int, *, angle: float = 30.0, noise: float = 
         if the packing saturates); 'uniform': ``n`` i.i.d. samples uniform by
         area, whose clumps make the mean nearest-neighbour distance about half
         the typical spacing.
+    density_ratio : float, default 1
+        Non-uniform density: the samples per unit area fall log-linearly along
+        the bounding box's longest axis, from the low end to ``density_ratio``
+        times fewer at the high end (spacing sqrt(density_ratio) times wider;
+        as a terrestrial scan thins with range).  1: uniform.
     seed : int, default 0
         Random seed (the sample is a pure function of its arguments).
     """
@@ -272,13 +311,16 @@ def sample_mesh(vertices, faces, n: int, *, angle: float = 30.0, noise: float = 
         raise ValueError(f"outliers must be a fraction in [0, 1], got {outliers}")
     if sampling not in SAMPLINGS:
         raise ValueError(f"sampling must be one of {SAMPLINGS}, got {sampling!r}")
+    if not (np.isfinite(density_ratio) and density_ratio >= 1):
+        raise ValueError(f"density_ratio must be a finite number >= 1, got {density_ratio}")
+    density_ratio = float(density_ratio)
     vertices = np.asarray(vertices, dtype=np.float64)
     faces = np.asarray(faces, dtype=np.int64)
     rng = np.random.default_rng(seed)
     if sampling == "uniform":
-        clean, nrm, _ = _uniform_on_mesh(vertices, faces, n, rng)
+        clean, nrm, _ = _uniform_with_density(vertices, faces, n, rng, density_ratio)
     else:
-        clean, nrm = _poisson_on_mesh(vertices, faces, n, rng)
+        clean, nrm = _poisson_on_mesh(vertices, faces, n, rng, density_ratio)
     n = len(clean)
     edges = sharp_edges(vertices, faces, angle)
     dist = distance_to_segments(clean, vertices[edges[:, 0]], vertices[edges[:, 1]])

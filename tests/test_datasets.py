@@ -1,6 +1,7 @@
 """Generated CAD shapes and their ground truth."""
 import numpy as np
 import pytest
+from pykdtree.kdtree import KDTree
 
 import fastfeat
 from fastfeat.metrics import best_threshold, mask_scores
@@ -57,3 +58,25 @@ def test_features_found_on_a_convex_polyhedron():
     assert best_threshold(r.filtered, truth)[0] > 0.7
     plane = fastfeat.detect(s.points, distance_estimate="plane", feature_threshold=2.0)
     assert best_threshold(plane.filtered, truth)[0] > 0.88
+
+
+@pytest.mark.parametrize("sampling", ["poisson", "uniform"])
+def test_density_ratio_thins_the_sample_along_the_longest_axis(sampling):
+    v, f = ds.cube_mesh()
+    v = v * [3.0, 1.0, 1.0]  # x is the longest axis
+    plain = ds.sample_mesh(v, f, 20_000, seed=2, sampling=sampling)
+    same = ds.sample_mesh(v, f, 20_000, seed=2, sampling=sampling, density_ratio=1.0)
+    np.testing.assert_array_equal(plain.points, same.points)
+    s = ds.sample_mesh(v, f, 20_000, seed=2, sampling=sampling, density_ratio=9.0)
+    assert abs(len(s.points) - 20_000) < 600
+    x = s.points[:, 0] / 3.0
+    side = (x > 1e-9) & (x < 1 - 1e-9)  # the four long faces, not the two ends
+    # samples per unit area fall 9x from one end to the other, log-linearly: 9^(1/3) per third
+    counts = np.histogram(x[side], bins=3, range=(0, 1))[0]
+    np.testing.assert_allclose(counts[:-1] / counts[1:], 9 ** (1 / 3), rtol=0.1)
+    # and the spacing widens with the square root (slab centres 0.9 apart: 9^0.45)
+    nn = KDTree(s.points).query(s.points, k=2)[0][:, 1]
+    assert nn[side & (x > 0.9)].mean() / nn[side & (x < 0.1)].mean() == pytest.approx(9 ** 0.45, rel=0.12)
+    for bad in (0.5, np.nan, np.inf):
+        with pytest.raises(ValueError, match="density_ratio"):
+            ds.sample_mesh(v, f, 1000, density_ratio=bad)
