@@ -1,6 +1,7 @@
 """Feature-detection quality against ground truth, one table for all models and noise levels.
 
     python benchmarks/quality.py [--points 50000] [--band 2] [--models fandisk,block,...]
+                                 [--noise 0,0.1,...] [--density-ratio 1]
 
 For the CAD models of ../shared/data (fandisk, block, casting, joint, sharp_sphere,
 bumpy-cube, crank, rocker-arm) and two random convex polyhedra (Poisson-disk samples, noise along the normal in
@@ -66,6 +67,8 @@ def main():
     ap.add_argument("--band", type=float, default=2.0)
     ap.add_argument("--models", default=",".join(MODELS))
     ap.add_argument("--noise", default=",".join(map(str, NOISE)))
+    ap.add_argument("--density-ratio", type=float, default=1.0,
+                    help="non-uniform density (datasets.sample_mesh): this many times sparser at one end")
     args = ap.parse_args()
     models = [m for m in args.models.split(",") if m]
     noises = [float(x) for x in args.noise.split(",")]
@@ -85,7 +88,7 @@ def main():
                   "tessellated into many shallow edges), so the truth is empty")
             continue
         for noise in noises:
-            s = datasets.sample_mesh(v, f, args.points, seed=1, noise=noise)
+            s = datasets.sample_mesh(v, f, args.points, seed=1, noise=noise, density_ratio=args.density_ratio)
             for method, (sc, f1b, rmse) in evaluate(s, args.band).items():
                 rows.append((model, noise, method, sc, f1b, rmse))
                 print(f"{model:>12} noise {noise:<4} {method:<17} F1 {sc['f1']:.3f}  best {f1b:.3f}  "

@@ -140,7 +140,8 @@ def _grow_all(spts, rows, params, timer, progress=None, plane=None, reach=False,
                 g.reach2[sl] = np.where(cnt >= width, d2[:, width - 1], np.inf)
             if g.plane is not None:
                 plane_distance(spts, q, idx, d2, cnt, params.k_min, params.k_max, plane.tau, plane.far_radius,
-                               plane.far_rms, _SIN_MIN, PLANE_MIN_SPREAD, g.plane[sl], disp, plane.company)
+                               plane.far_rms, _SIN_MIN, PLANE_MIN_SPREAD, g.plane[sl], disp, plane.company,
+                               plane.area_r2, min(NOISE_K, params.k_max), PLANE_DENSE)
             if not fold:
                 g.scatter[sl] = scatter_mask(spts, q, idx, d2, cnt, params)
         if progress is not None:
@@ -223,6 +224,14 @@ PLANE_MIN_ANGLE = 30.0
 # samples, whose clumps halve the mean spacing (fandisk 100k at 0.4: 0.694 -> 0.661); 1 costs the
 # clean Poisson-disk samples 0.05.
 PLANE_COMPANY = 3.0
+# where the 24th neighbour is nearer than typical (the median over the noise sample), the density
+# q times the typical with q >= 1.4, the tangent plane is fitted to q k_min neighbours, not k_min:
+# the same area as elsewhere, so a curved face leaves it no nearer where the sampling is denser
+# (fandisk 100k with a 4x density ratio, clean: its fillets' false positives at the dense end took
+# F1 to 0.870, now 0.900; nine models at 4x: median 0.870 -> 0.895, at 10x 0.823 -> 0.856, at 10x
+# plus 0.2 spacings of noise 0.818 -> 0.851; even density unchanged but 0.4 spacings, 0.763 ->
+# 0.762: near creases the 3D distances shrink, so 1.2 already moved creases' planes)
+PLANE_DENSE = 1.4
 _SIN_MIN = math.sin(math.radians(PLANE_MIN_ANGLE))
 # a k_min neighbourhood with b/c <= 0.05 is a line, not a surface: no CAD sample has one (the 1st
 # percentile is 0.26); 22% of fullwave.laz (UAV scan lines) and 8% of append-bug.laz do
@@ -243,8 +252,8 @@ def _sample_estimates(spts, rows, params):
     """:class:`SampleEstimates` from the noise sample (defaults for the paper's method)."""
     if params.method != "robust" and params.distance_estimate != "plane":
         return SampleEstimates()  # the paper's method: nothing to estimate
-    nv, nn = _noise_variance(spts, rows, params)
-    return sample_globals(params, nv, nn)
+    nv, nn, rk2 = _noise_variance(spts, rows, params)
+    return sample_globals(params, nv, nn, rk2)
 
 
 def spacing_cut(params, nn_sample):
@@ -254,9 +263,9 @@ def spacing_cut(params, nn_sample):
     return SPACING_CUT * med if params.method == "robust" and med > 0.0 else math.inf
 
 
-def sample_globals(params, nv, nn_sample):
+def sample_globals(params, nv, nn_sample, rk2_sample):
     """:class:`SampleEstimates` from the sample's :class:`NoiseReading` ``nv`` (see
-    :func:`noise_statistic`) and nearest distances ``nn_sample``."""
+    :func:`noise_statistic`) and :func:`sample_distances` ``nn_sample``, ``rk2_sample``."""
     cut = spacing_cut(params, nn_sample)
     sample_spacing = _mean_spacing(nn_sample, cut)
     sigma = float(np.sqrt(nv.variance))
@@ -273,7 +282,8 @@ def sample_globals(params, nv, nn_sample):
         plane = PlaneTolerance(max(PLANE_TOL * sample_spacing, PLANE_Z * left),
                                PLANE_FAR_RADIUS * sample_spacing,
                                max(PLANE_FAR_RMS * sample_spacing, PLANE_FAR_Z * left), small,
-                               PLANE_COMPANY * sample_spacing)
+                               PLANE_COMPANY * sample_spacing,
+                               float(np.median(rk2_sample)) if rk2_sample.size else 0.0)
     return SampleEstimates(k, sigma if params.method == "robust" else 0.0, plane, cut)
 
 
@@ -310,6 +320,7 @@ class PlaneTolerance(NamedTuple):
     far_rms: float = 0.0  # largest RMS residual of that fit
     noise: float = 0.0  # noise read at 12 neighbours, in mean spacings (plane_threshold)
     company: float = 0.0  # an off-plane neighbour counts only with another off-plane one this near
+    area_r2: float = 0.0  # typical squared distance of the NOISE_K-th neighbour (the plane's fit area)
 
     @property
     def active(self) -> bool:
@@ -380,7 +391,7 @@ def denoise_points(spts, rows, k, sigma=0.0, reach=False):
 
 
 def _noise_variance(spts, rows, params):
-    """(:class:`NoiseReading`, nearest distances of the samples) from sampled points.
+    """(:class:`NoiseReading`, and the samples' :func:`sample_distances`) from sampled points.
 
     The variance is the median over the samples of a/k, k = 24, about the mean
     (and, to judge whether there is noise at all, the same at k = 12).
@@ -396,7 +407,14 @@ def _noise_variance(spts, rows, params):
     idx, d2, cnt = rows(q, noise_width(params))
     values = noise_values(spts, q, idx, d2, cnt, k)
     scatter = scatter_mask(spts, q, idx, d2, cnt, params)
-    return noise_statistic(values, scatter), _nearest_distinct(d2[:, :k])
+    return (noise_statistic(values, scatter), *sample_distances(d2, cnt, k))
+
+
+def sample_distances(d2, cnt, k):
+    """Of sampled rows: the nearest distinct distances (the mean spacing's, see
+    :func:`spacing_cut`) and the squared distances of the ``k``-th neighbours (rows that have
+    one; the typical density the plane estimate's fit area follows, ``PLANE_DENSE``)."""
+    return _nearest_distinct(d2[:, :k]), d2[cnt >= k, k - 1]
 
 
 def noise_sample(points, total=None):

@@ -38,7 +38,7 @@ from fastfeat.kernels.balls import in_any_ball
 from fastfeat.knn import neighbors, sorted_search
 from fastfeat.params import Parameters
 from fastfeat.pipeline import (NOISE_K, NoiseReading, PlaneTolerance, SpacingSum, grow_width, sample_globals,
-                               denoise_points, _grow_all, _nearest_distinct, _raw_distance, _Timer, filter_hops,
+                               denoise_points, _grow_all, _raw_distance, _Timer, filter_hops, sample_distances,
                                filter_stage, classify, noise_sample, noise_statistic, noise_values,
                                resolve_threshold, noise_width, scatter_mask, scatter_width)
 from fastfeat.result import FeatureResult
@@ -359,8 +359,8 @@ def noise_pass(tile, points, params, g: Globals, threads=None):
         bad = (reach2 >= np.maximum(ext, 0.0) ** 2) & (g.total > spts.shape[0])
         if bad.any():
             return _retry(tile, s_gi[q], spts[q], reach2, ext, bad)
-        return (noise_values(spts, q, idx, d2, cnt, k), _nearest_distinct(d2[:, :k]),
-                scatter_mask(spts, q, idx, d2, cnt, params))
+        return (noise_values(spts, q, idx, d2, cnt, k), scatter_mask(spts, q, idx, d2, cnt, params),
+                *sample_distances(d2, cnt, k))
 
 
 def _closure(g, core, iterations):
@@ -782,19 +782,17 @@ def detect_tiled(source, *, output=None, memory_limit=None, tile_points: int | N
 
         if params.method == "robust" or params.distance_estimate == "plane":
             t0 = (time.perf_counter(), time.process_time())
-            vals, nn, scat = [], [], []
+            vals, scat, nn, rk2 = [], [], [], []
             tick = ticker("noise")
 
             def keep_noise(t, res):
-                vals.append(res[0])
-                nn.append(res[1])
-                scat.append(res[2])
+                for out, a in zip((vals, scat, nn, rk2), res):
+                    out.append(a)
                 tick(t, res)
 
             rounds["noise"] = run_pass(executor, tileset, noise_pass, params, g, on_result=keep_noise)
             nv = noise_statistic(np.concatenate(vals), np.concatenate(scat)) if vals else NoiseReading()
-            nn_all = np.concatenate(nn) if nn else np.zeros(0)
-            est = sample_globals(params, nv, nn_all)
+            est = sample_globals(params, nv, *(np.concatenate(a) if a else np.zeros(0) for a in (nn, rk2)))
             g.denoise_k, g.denoise_sigma, g.plane, g.spacing_cut = est
             noise_sigma = est.noise_sigma
             since("noise", t0)

@@ -39,7 +39,7 @@ def _plane_of_sums(s00, s01, s02, s11, s12, s22, sx, sy, sz, n):
 
 @njit(parallel=True, cache=True)
 def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, far_rms, sin_min, min_spread,
-                   out, disp=None, company=0.0):
+                   out, disp=None, company=0.0, area_r2=0.0, k_ref=0, dense=1.4):
     """In-plane distance from each query to the nearest neighbour that leaves its tangent plane,
     or to the crease line where the surface beyond is a plane.
 
@@ -94,6 +94,12 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, 
         Where positive: an off-plane neighbour counts only if another one lies within
         ``company`` of it (input units).  A lone point just off the plane (an outlier) is
         no far side of a crease.
+    area_r2, k_ref, dense : float, int, float
+        Where ``area_r2`` is positive, the squared distance of the ``k_ref``-th neighbour at
+        the cloud's typical density: a row whose ``k_ref``-th neighbour is nearer, the density
+        q = area_r2 / d2 times the typical with q >= ``dense``, fits its plane to
+        round(q k_plane) neighbours (at most k_max), so the plane spans the same area as
+        elsewhere (a curved face then leaves it as far away where the sampling is denser).
     """
     m = query.shape[0]
     company2 = company * company
@@ -102,8 +108,12 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, 
         px, py, pz = point(pts, q)
         qdx, qdy, qdz = query_disp(disp, q)
         kmax = min(k_max, count[r])
-        mx, my, mz, nx, ny, nz, a, b, c = _fit_plane(pts, disp, nbr, r, px, py, pz, qdx, qdy, qdz,
-                                                     min(k_plane, count[r]))
+        kp = min(k_plane, count[r])
+        if area_r2 > 0.0 and count[r] >= k_ref and d2[r, k_ref - 1] > 0.0:
+            q_dense = area_r2 / d2[r, k_ref - 1]
+            if q_dense >= dense:
+                kp = min(kmax, int(kp * q_dense + 0.5))
+        mx, my, mz, nx, ny, nz, a, b, c = _fit_plane(pts, disp, nbr, r, px, py, pz, qdx, qdy, qdz, kp)
         off0 = mx * nx + my * ny + mz * nz  # the plane's offset from p along the normal
         best = 0.0
         if kmax > 0:

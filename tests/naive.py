@@ -150,7 +150,7 @@ def detect(points, k_min=8, k_max=64, k_step=1, ratio_threshold=0.1, ratio_kind=
 
 
 def plane_distance(points, k_plane, k_max, tau, far_radius=0.0, far_rms=0.0, sin_min=0.5, min_spread=0.0,
-                   rows_from=None, company=0.0):
+                   rows_from=None, company=0.0, area_r2=0.0, k_ref=0, dense=1.4):
     """In-plane distance to the nearest of the k_max neighbours farther than tau from the
     plane fitted (about the mean) to the point and its k_plane neighbours, or the full distance
     for a neighbour more than 45 degrees off the plane; at most the k_max radius.  Where that
@@ -162,14 +162,20 @@ def plane_distance(points, k_plane, k_max, tau, far_radius=0.0, far_rms=0.0, sin
     ``rows_from``: the points whose nearest neighbours are taken (the same indices; default
     ``points``), as the pipeline takes the original points' rows for the denoised ones.
     ``company`` > 0: an off-plane neighbour counts only if another off-plane neighbour lies
-    within ``company`` of it."""
+    within ``company`` of it.  ``area_r2`` > 0: where the k_ref-th neighbour's squared distance
+    is at most area_r2 / dense, the plane is fitted to round(k_plane * area_r2 / d2) neighbours
+    (at most k_max) instead."""
     idx, d2 = knn(points if rows_from is None else rows_from, k_max)
+    rows_d2 = d2  # the density reads the rows' own distances
     if rows_from is not None:
         d2 = ((points[idx] - points[:, None, :]) ** 2).sum(axis=2)
     dist = np.sqrt(d2)
     out = np.empty(len(points))
     for i, p in enumerate(points):
-        nb = np.vstack([p, points[idx[i, :k_plane]]])
+        kp = k_plane
+        if area_r2 > 0 and rows_d2[i, k_ref - 1] > 0 and area_r2 / rows_d2[i, k_ref - 1] >= dense:
+            kp = min(k_max, int(k_plane * area_r2 / rows_d2[i, k_ref - 1] + 0.5))
+        nb = np.vstack([p, points[idx[i, :kp]]])
         c = nb.mean(axis=0)
         w, v = np.linalg.eigh((nb - c).T @ (nb - c))
         n = v[:, 0]

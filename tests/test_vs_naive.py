@@ -4,6 +4,7 @@ import pytest
 
 import fastfeat
 import naive
+from fastfeat import datasets
 from conftest import small_clouds
 
 CLOUDS = small_clouds()
@@ -148,6 +149,28 @@ def test_plane_distance_with_company_matches_naive(name, company):
     assert np.allclose(out, ref, rtol=1e-7, atol=1e-12)
     if company < 2:  # lone off-plane neighbours there; at 3 spacings every one has company
         assert not np.allclose(ref, naive.plane_distance(pts, 8, 30, *args), rtol=1e-7, atol=1e-12)
+
+
+def test_plane_fit_area_follows_the_density_like_naive():
+    """Where the sampling is denser than typical the tangent plane takes proportionally more
+    neighbours (the same area); the kernel matches the naive twin on a 9x density gradient."""
+    from fastfeat.kernels.plane import plane_distance
+
+    v, f = datasets.box_cylinder_mesh()
+    pts = datasets.sample_mesh(v, f, 1500, seed=3, density_ratio=9.0).points
+    idx, dist = fastfeat.neighbors(pts, 30)
+    sp = np.sqrt(naive.knn(pts, 1)[1]).mean()
+    area_r2 = float(np.median(dist[:, 23] ** 2))
+    args = (0.2 * sp, 2.5 * sp, 0.03 * sp, 0.5, 0.05)
+    out, even = np.empty(len(pts)), np.empty(len(pts))
+    rows = (pts, np.arange(len(pts)), idx.astype(np.int32), dist ** 2, np.full(len(pts), 30), 8, 30)
+    plane_distance(*rows, *args, out, None, 0.0, area_r2, 24, 1.4)
+    plane_distance(*rows, *args, even, None, 0.0)
+    ref = naive.plane_distance(pts, 8, 30, *args, area_r2=area_r2, k_ref=24, dense=1.4)
+    assert np.allclose(out, ref, rtol=1e-7, atol=1e-12)
+    dense = area_r2 / dist[:, 23] ** 2 >= 1.4
+    assert 0.1 < dense.mean() < 0.5
+    assert np.array_equal(out[~dense], even[~dense]) and not np.allclose(out[dense], even[dense])
 
 
 def test_a_lone_point_off_the_plane_is_no_crease():
