@@ -35,9 +35,10 @@ class Parameters:
     method: str = _p("robust", "detector: 'paper' is Sec. 3 of the paper exactly; 'robust' estimates the noise and, "
                               "from 0.15 spacings of it (read at 12 neighbours; 0.09 where it reads alike at every "
                               "sample), first moves every point onto the plane of it and its K nearest neighbours "
-                              "(K = 25 per spacing of noise sigma, 8 to 32) -- or, where that plane straddles a "
-                              "crease, onto the best-fitting of its neighbours' planes -- then runs the paper's "
-                              "growth on the moved points", "Sec. 5 (future work)", choices=METHODS)
+                              "(K = 25 per spacing of noise sigma, 50 above 0.4 spacings, 8 to 32) -- or, where "
+                              "that plane straddles a crease, onto the best-fitting of its neighbours' planes -- "
+                              "then runs the paper's growth on the moved points", "Sec. 5 (future work)",
+                     choices=METHODS)
     # k_min 4..10 score the same on clean Poisson-disk samples (F1 0.94 fandisk, 0.97 cube);
     # 8 keeps the first neighbourhood large enough that sampling noise rarely fires it
     k_min: int = _p(8, "smallest neighbourhood size tested (neighbours, excluding the point); "

@@ -199,10 +199,14 @@ _ROBUST_MIN_ALIKE_NOISE = 0.09
 NOISE_K_SMALL = 12
 _SMALL_BIAS = 0.87
 # 'robust' denoises by projecting each point onto the plane of it and its K nearest neighbours,
-# K = 25 per mean spacing of noise sigma (read at NOISE_K), clipped to [8, 32]: on fandisk 100k
-# the best K was 6-8 at 0.2 spacings of noise, 8-12 at 0.4, 16 at 0.6, 20 at 0.8; more rounds
-# the creases off, fewer leaves noise the ratio test reads as edges
+# K = 25 per mean spacing of noise sigma (read at NOISE_K), 50 per spacing above 0.4 of them,
+# clipped to [8, 32]: on fandisk 100k the best K was 6-8 at 0.2 spacings of noise, 8-12 at 0.4,
+# 16 at 0.6, 20 at 0.8; more rounds the creases off, fewer leaves noise the ratio test reads as
+# edges. The noise inflates the spacing it is read in (0.8 reads ~0.62), hence the steeper slope
+# above 0.4 read: the nine models' median at 0.8 spacings 0.569 -> 0.615, at 1.0 0.385 -> 0.479,
+# at 0.6 0.714 -> 0.719, below unchanged (twice as steep again: 0.618 / 0.497, but 0.6 0.715)
 DENOISE_PER_SIGMA = 25.0
+DENOISE_KNEE = 0.4
 DENOISE_K_MIN = 8
 DENOISE_K_MAX = 32
 
@@ -339,7 +343,7 @@ class SampleEstimates(NamedTuple):
 def denoise_neighbors(params, sigma):
     """Plane neighbours K of the denoising projection for a noise ``sigma`` in mean spacings
     (at most k_max)."""
-    k = max(DENOISE_K_MIN, math.ceil(DENOISE_PER_SIGMA * sigma))
+    k = max(DENOISE_K_MIN, math.ceil(DENOISE_PER_SIGMA * (sigma + max(0.0, sigma - DENOISE_KNEE))))
     return int(min(k, DENOISE_K_MAX, params.k_max))
 
 

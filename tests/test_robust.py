@@ -55,7 +55,8 @@ def test_denoising_keeps_points_on_their_face_like_naive(k):
     assert off_face(moved[shifted]).mean() < 0.7 * off_face(flat[shifted]).mean()
 
 
-@pytest.mark.parametrize("noise, k", [(0.2, 8), (0.4, 10), (0.6, 14)])
+# K = 25 per spacing of the noise read, 50 per spacing above 0.4 read (1.0 reads 0.67: K 24, not 17)
+@pytest.mark.parametrize("noise, k", [(0.2, 8), (0.4, 10), (0.6, 15), (0.8, 20), (1.0, 24)])
 def test_denoising_neighbours_follow_the_noise(noise, k):
     v, f = datasets.load_mesh(__import__("conftest").shared_file("fandisk.off"))
     s = datasets.sample_mesh(v, f, 30000, seed=2, noise=noise)
