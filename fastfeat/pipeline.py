@@ -232,7 +232,7 @@ PLANE_COMPANY = 3.0
 # q times the typical with q >= 1.4, the tangent plane is fitted to q k_min neighbours, not k_min:
 # the same area as elsewhere, so a curved face leaves it no nearer where the sampling is denser
 # (fandisk 100k with a 4x density ratio, clean: its fillets' false positives at the dense end took
-# F1 to 0.870, now 0.900; nine models at 4x: median 0.870 -> 0.895, at 10x 0.823 -> 0.856, at 10x
+# F1 to 0.878, now 0.902; nine models at 4x: median 0.870 -> 0.895, at 10x 0.823 -> 0.856, at 10x
 # plus 0.2 spacings of noise 0.818 -> 0.851; even density unchanged but 0.4 spacings, 0.763 ->
 # 0.762: near creases the 3D distances shrink, so 1.2 already moved creases' planes)
 PLANE_DENSE = 1.4
@@ -245,7 +245,7 @@ PLANE_MIN_SPREAD = 0.05
 # Method 'robust' leaves out of the mean spacing the points whose nearest neighbour is more than
 # SPACING_CUT x the median (of the noise sample) away: isolated outliers, which would otherwise swing
 # it and every length in spacings (fandisk 100k with 2% of its points scattered uniformly over the
-# bounding box: +16% on the mean, +2.8% with the cut). On clean and noisy samples nothing is that
+# bounding box: +16% on the mean, +2.7% with the cut). On clean and noisy samples nothing is that
 # far (the largest: 2.1x, Poisson and i.i.d. alike); real scans lose 0-0.8% of their points to it
 # but append-bug.laz (2.8%, far strays: its mean spacing halves). A density that varies smoothly,
 # as a terrestrial scan's falls with range, keeps its tail: 6x the median is a stray, not a range.

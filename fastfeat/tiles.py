@@ -793,8 +793,8 @@ def detect_tiled(source, *, output=None, memory_limit=None, tile_points: int | N
             rounds["noise"] = run_pass(executor, tileset, noise_pass, params, g, on_result=keep_noise)
             nv = noise_statistic(np.concatenate(vals), np.concatenate(scat)) if vals else NoiseReading()
             est = sample_globals(params, nv, *(np.concatenate(a) if a else np.zeros(0) for a in (nn, rk2)))
-            g.denoise_k, g.denoise_sigma, g.plane, g.spacing_cut = est
-            noise_sigma = est.noise_sigma
+            g.denoise_k, g.plane, g.spacing_cut = est.denoise_k, est.plane, est.spacing_cut
+            g.denoise_sigma = noise_sigma = est.noise_sigma
             since("noise", t0)
             if g.denoise_k:  # the growth will see projected neighbours: cut the tiles again, wider
                 t0 = (time.perf_counter(), time.process_time())
