@@ -45,7 +45,7 @@ class _Timer(dict):
 class _Grown:
     """Growth outputs in processing order plus what the filter needs."""
 
-    def __init__(self, n, n_filter, reach=False, filter_rows=True):
+    def __init__(self, n, n_filter, reach=False, filter_rows=True, spacing_cut=math.inf):
         self.radius = np.empty(n, np.float64)
         self.k_stop = np.empty(n, np.int32)
         self.fired = np.empty(n, np.bool_)
@@ -53,7 +53,7 @@ class _Grown:
         self.eig = np.empty((n, 3), np.float64)
         # per-point nearest distances only where tiles must pick their core's; the mean needs none
         self.nn_dist = np.empty(n, np.float64) if reach else None
-        self.nn_sum = SpacingSum()
+        self.nn_sum = SpacingSum(spacing_cut)
         self.f_rows = CompactRows(n, n_filter) if filter_rows else None  # first n_filter of each row
         # squared distance of each row's last neighbour (inf if short): tiles prove rows exact with it
         self.reach2 = np.empty(n, np.float64) if reach else None
@@ -108,8 +108,7 @@ def _grow_all(spts, rows, params, timer, progress=None, plane=None, reach=False,
     n = spts.shape[0]
     nf = params.filter_neighbors
     width = grow_width(params)
-    g = _Grown(n, nf, reach, filter_rows)
-    g.nn_sum.cut = spacing_cut
+    g = _Grown(n, nf, reach, filter_rows, spacing_cut)
     if plane is not None and plane.active:
         g.plane = np.empty(n, np.float64)
     # the scatter test reads the growth's own running sums, unless the growth sees moved points
