@@ -16,6 +16,9 @@ from fastfeat.pipeline import (FEATURE_TYPES, bilateral_filter, detect, distance
 from fastfeat.knn import neighbors
 from fastfeat.params import Parameters
 from fastfeat.result import DistanceField, FeatureResult
+from fastfeat.jitcache import lock_kernel_caches
+
+lock_kernel_caches()  # processes compiling at once must not corrupt the shared kernel cache
 
 __version__ = "0.1.0"
 
