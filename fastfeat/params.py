@@ -88,8 +88,14 @@ class Parameters:
     filter_sigma_spatial: float = _p(1.0, "spatial sigma of the bilateral filter, in mean spacings "
                                           "(1.0 = the paper's mean nearest-neighbour distance)", "Sec. 3, g_a")
     # the paper's 0.01 is absolute (unit-size models); 1 spacing is its scale-free analogue and
-    # scored within 0.002 F1 of 3 spacings
-    filter_sigma_range: float = _p(1.0, "range sigma of the bilateral filter, in mean spacings", "Sec. 3, g_b")
+    # scored within 0.002 F1 of 3 spacings for the radius (2.5 there: -0.009 median clean). The
+    # plane estimate follows the true distance (slope 1: ~2 spacings across a filter row) and
+    # 2.5 smooths that while the jump to -max(h) (>= 4.5 spacings) keeps: nine models' median
+    # +0.004-0.012 at every noise level 0-1.0 spacings, fandisk 100k +0.004-0.010 on every noise
+    # variant (outliers, density, i.i.d.)
+    filter_sigma_range: float | None = _p(None, "range sigma of the bilateral filter, in mean spacings; "
+                                                "default (None) 1.0 where h is the radius, 2.5 where it is the "
+                                                "plane estimate", "Sec. 3, g_b")
     filter_neighbors: int = _p(16, "neighbours (besides the point) in the bilateral filter", "Sec. 3, n")
     filter_iterations: int = _p(1, "bilateral filter passes; 0 = no filtering")
     # best-F1 threshold against "within 2 spacings of a sharp edge": 3.25 spacings for the radius on
@@ -115,7 +121,8 @@ class Parameters:
         _check_real("derivative_weight", self.derivative_weight, 0.0, math.inf)
         _check_real("filter_alpha", self.filter_alpha, 0.0, 1.0)
         _check_real("filter_sigma_spatial", self.filter_sigma_spatial, 0.0, math.inf, low_open=True)
-        _check_real("filter_sigma_range", self.filter_sigma_range, 0.0, math.inf, low_open=True)
+        if self.filter_sigma_range is not None:
+            _check_real("filter_sigma_range", self.filter_sigma_range, 0.0, math.inf, low_open=True)
         _check_int("scatter_neighbors", self.scatter_neighbors, 3)
         _check_real("scatter_threshold", self.scatter_threshold, 0.0, 1.0, low_open=True)
         if self.feature_threshold is None:

@@ -597,20 +597,32 @@ def filter_hops(params):
     return max(params.filter_iterations, int(scatter_width(params) > 0))
 
 
-def filter_stage(spts, vals, rows, params, spacing, scatter, progress=None):
+FILTER_RANGE_RADIUS = 1.0  # default range sigma of the bilateral filter, in mean spacings ...
+FILTER_RANGE_PLANE = 2.5  # ... where h is the plane estimate (see Parameters.filter_sigma_range)
+
+
+def range_sigma(params, plane=False):
+    """Range sigma of the bilateral filter in mean spacings: ``filter_sigma_range``, or its
+    default for the radius (1.0) or, with ``plane``, the plane estimate (2.5)."""
+    if params.filter_sigma_range is not None:
+        return float(params.filter_sigma_range)
+    return FILTER_RANGE_PLANE if plane else FILTER_RANGE_RADIUS
+
+
+def filter_stage(spts, vals, rows, params, spacing, scatter, progress=None, plane=False):
     """(filtered h, scatter flags after the vote) for points in processing order.
 
     The bilateral filter runs ``filter_iterations`` passes over the
     ``filter_neighbors`` rows; on the first, the same rows vote the scatter
     flags: a point is scatter when it or a strict majority of it and its
     filter neighbours are (a crown's flat-looking patches go with the tree).
-    ``vals`` is consumed.
+    ``plane``: whether h is the plane estimate (:func:`range_sigma`). ``vals`` is consumed.
     """
     iters = params.filter_iterations if (params.filter_neighbors and spacing > 0) else 0
     vote = filter_hops(params) > 0
     if not (iters or vote):
         return vals, scatter
-    args = (spts, vals, rows, params.filter_sigma_spatial * spacing, params.filter_sigma_range * spacing,
+    args = (spts, vals, rows, params.filter_sigma_spatial * spacing, range_sigma(params, plane) * spacing,
             float(params.filter_alpha), iters, progress, True)
     return _run_filter(*args, scatter=scatter) if vote else (_run_filter(*args), scatter)
 
@@ -917,7 +929,7 @@ def detect(points, *, neighbors=None, nn_ptr=None, params: Parameters | None = N
             if params.replace_zeros:
                 vals[h == 0.0] = -max_h
             filtered, g.scatter = filter_stage(spts, vals, (g.f_rows, params.filter_neighbors), params, spacing,
-                                               g.scatter, progress)
+                                               g.scatter, progress, est.plane.active)
             del vals
             g.f_rows = spts = None  # free before the outputs are un-permuted
         with timer.stage("extract"):

@@ -163,6 +163,20 @@ def test_plane_threshold_follows_the_noise():
     assert fastfeat.resolve_threshold(p, 2.0, 9.0, plane=True, noise=0.4) == 5.0
 
 
+def test_filter_range_sigma_follows_the_distance_estimate():
+    from fastfeat.tiles import detect_tiled
+    v, f = datasets.box_cylinder_mesh()
+    pts = datasets.sample_mesh(v, f, 6000, seed=5).points
+    r = fastfeat.detect(pts)
+    assert r.distance_estimate == "plane"
+    assert np.array_equal(r.filtered, fastfeat.detect(pts, filter_sigma_range=2.5).filtered)
+    assert not np.array_equal(r.filtered, fastfeat.detect(pts, filter_sigma_range=1.0).filtered)
+    assert np.array_equal(r.filtered, detect_tiled(pts, tile_points=2000).result.filtered)
+    radius = fastfeat.detect(pts, distance_estimate="radius")
+    assert np.array_equal(radius.filtered, fastfeat.detect(pts, distance_estimate="radius",
+                                                           filter_sigma_range=1.0).filtered)
+
+
 def test_isolated_outliers_do_not_swing_the_spacing(fandisk_sample):
     # 2% of the points scattered over the bounding box: their nearest neighbours are ~8x the
     # median away, so the paper's plain mean grows 9%; 'robust' leaves out what is > 6x the median
