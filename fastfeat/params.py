@@ -83,8 +83,12 @@ class Parameters:
                                        "filter_neighbors do, is volumetric scatter (vegetation), not a surface: "
                                        "feature_type 2, never is_feature, left out of the noise estimate; 1 = off", "Sec. 5 (future work)")
     replace_zeros: bool = _p(True, "replace h = 0 by -max(h) before filtering", "Sec. 3")
-    # alpha 0.5 beat 1.0 by 0.003-0.01 F1 on every model (benchmarks/tune_defaults.py)
-    filter_alpha: float = _p(0.5, "bilateral blend alpha between h (0) and its weighted mean (1)", "Sec. 3, h'_j")
+    # alpha 0.5 beat 1.0 by 0.003-0.01 F1 on every model, clean (benchmarks/tune_defaults.py); on
+    # denoised points 0.7 gains 0.006-0.009 in the nine models' median from 0.2 to 1.0 spacings of
+    # noise with the plane estimate (0 at 0.1; 1.0 loses 0.008 there), 0-0.002 with the radius
+    filter_alpha: float | None = _p(None, "bilateral blend alpha between h (0) and its weighted mean (1); "
+                                          "default (None) 0.5, 0.7 where method 'robust' denoised the points",
+                                    "Sec. 3, h'_j")
     filter_sigma_spatial: float = _p(1.0, "spatial sigma of the bilateral filter, in mean spacings "
                                           "(1.0 = the paper's mean nearest-neighbour distance)", "Sec. 3, g_a")
     # the paper's 0.01 is absolute (unit-size models); 1 spacing is its scale-free analogue and
@@ -119,7 +123,8 @@ class Parameters:
         _check_int("filter_iterations", self.filter_iterations, 0)
         _check_real("ratio_threshold", self.ratio_threshold, 0.0, 1.0, low_open=True)
         _check_real("derivative_weight", self.derivative_weight, 0.0, math.inf)
-        _check_real("filter_alpha", self.filter_alpha, 0.0, 1.0)
+        if self.filter_alpha is not None:
+            _check_real("filter_alpha", self.filter_alpha, 0.0, 1.0)
         _check_real("filter_sigma_spatial", self.filter_sigma_spatial, 0.0, math.inf, low_open=True)
         if self.filter_sigma_range is not None:
             _check_real("filter_sigma_range", self.filter_sigma_range, 0.0, math.inf, low_open=True)

@@ -599,31 +599,40 @@ def filter_hops(params):
 
 FILTER_RANGE_RADIUS = 1.0  # default range sigma of the bilateral filter, in mean spacings ...
 FILTER_RANGE_PLANE = 2.5  # ... where h is the plane estimate (see Parameters.filter_sigma_range)
+FILTER_ALPHA = 0.5  # default blend of the bilateral filter ...
+FILTER_ALPHA_DENOISED = 0.7  # ... where the points were denoised (see Parameters.filter_alpha)
 
 
-def range_sigma(params, plane=False):
-    """Range sigma of the bilateral filter in mean spacings: ``filter_sigma_range``, or its
-    default for the radius (1.0) or, with ``plane``, the plane estimate (2.5)."""
-    if params.filter_sigma_range is not None:
-        return float(params.filter_sigma_range)
-    return FILTER_RANGE_PLANE if plane else FILTER_RANGE_RADIUS
+def filter_settings(params, plane=False, denoised=False):
+    """(range sigma in mean spacings, blend alpha) of the bilateral filter: ``filter_sigma_range``
+    and ``filter_alpha``, or their defaults for h the radius or, with ``plane``, the plane
+    estimate (1.0 or 2.5), and for points as given or, with ``denoised``, moved (0.5 or 0.7)."""
+    sigma = params.filter_sigma_range
+    if sigma is None:
+        sigma = FILTER_RANGE_PLANE if plane else FILTER_RANGE_RADIUS
+    alpha = params.filter_alpha
+    if alpha is None:
+        alpha = FILTER_ALPHA_DENOISED if denoised else FILTER_ALPHA
+    return float(sigma), float(alpha)
 
 
-def filter_stage(spts, vals, rows, params, spacing, scatter, progress=None, plane=False):
+def filter_stage(spts, vals, rows, params, spacing, scatter, progress=None, plane=False, denoised=False):
     """(filtered h, scatter flags after the vote) for points in processing order.
 
     The bilateral filter runs ``filter_iterations`` passes over the
     ``filter_neighbors`` rows; on the first, the same rows vote the scatter
     flags: a point is scatter when it or a strict majority of it and its
     filter neighbours are (a crown's flat-looking patches go with the tree).
-    ``plane``: whether h is the plane estimate (:func:`range_sigma`). ``vals`` is consumed.
+    ``plane``, ``denoised``: whether h is the plane estimate and the growth saw denoised points
+    (:func:`filter_settings`). ``vals`` is consumed.
     """
     iters = params.filter_iterations if (params.filter_neighbors and spacing > 0) else 0
     vote = filter_hops(params) > 0
     if not (iters or vote):
         return vals, scatter
-    args = (spts, vals, rows, params.filter_sigma_spatial * spacing, range_sigma(params, plane) * spacing,
-            float(params.filter_alpha), iters, progress, True)
+    sigma_range, alpha = filter_settings(params, plane, denoised)
+    args = (spts, vals, rows, params.filter_sigma_spatial * spacing, sigma_range * spacing, alpha, iters,
+            progress, True)
     return _run_filter(*args, scatter=scatter) if vote else (_run_filter(*args), scatter)
 
 
@@ -929,7 +938,7 @@ def detect(points, *, neighbors=None, nn_ptr=None, params: Parameters | None = N
             if params.replace_zeros:
                 vals[h == 0.0] = -max_h
             filtered, g.scatter = filter_stage(spts, vals, (g.f_rows, params.filter_neighbors), params, spacing,
-                                               g.scatter, progress, est.plane.active)
+                                               g.scatter, progress, est.plane.active, est.denoise_k > 0)
             del vals
             g.f_rows = spts = None  # free before the outputs are un-permuted
         with timer.stage("extract"):

@@ -426,7 +426,7 @@ def filter_pass(tile, points, params, g: Globals, h_path, threads=None):
             nf = params.filter_neighbors
             idx, d2, cnt = search.rows(np.arange(spts.shape[0], dtype=np.int64), nf)
             filtered, scatter = filter_stage(spts, vals, (idx, np.minimum(cnt, nf)), params, g.spacing, scatter,
-                                             plane=g.plane.active)
+                                             plane=g.plane.active, denoised=g.denoise_k > 0)
         else:
             filtered = vals
     c = np.flatnonzero(core)

@@ -163,18 +163,25 @@ def test_plane_threshold_follows_the_noise():
     assert fastfeat.resolve_threshold(p, 2.0, 9.0, plane=True, noise=0.4) == 5.0
 
 
-def test_filter_range_sigma_follows_the_distance_estimate():
+def test_filter_settings_follow_the_distance_estimate_and_the_denoising():
     from fastfeat.tiles import detect_tiled
     v, f = datasets.box_cylinder_mesh()
-    pts = datasets.sample_mesh(v, f, 6000, seed=5).points
-    r = fastfeat.detect(pts)
-    assert r.distance_estimate == "plane"
-    assert np.array_equal(r.filtered, fastfeat.detect(pts, filter_sigma_range=2.5).filtered)
-    assert not np.array_equal(r.filtered, fastfeat.detect(pts, filter_sigma_range=1.0).filtered)
-    assert np.array_equal(r.filtered, detect_tiled(pts, tile_points=2000).result.filtered)
-    radius = fastfeat.detect(pts, distance_estimate="radius")
-    assert np.array_equal(radius.filtered, fastfeat.detect(pts, distance_estimate="radius",
+    clean = datasets.sample_mesh(v, f, 6000, seed=5).points
+    r = fastfeat.detect(clean)
+    assert r.distance_estimate == "plane" and r.denoise_neighbors == 0
+    assert np.array_equal(r.filtered, fastfeat.detect(clean, filter_sigma_range=2.5, filter_alpha=0.5).filtered)
+    assert not np.array_equal(r.filtered, fastfeat.detect(clean, filter_sigma_range=1.0).filtered)
+    assert np.array_equal(r.filtered, detect_tiled(clean, tile_points=2000).result.filtered)
+    radius = fastfeat.detect(clean, distance_estimate="radius")
+    assert np.array_equal(radius.filtered, fastfeat.detect(clean, distance_estimate="radius",
                                                            filter_sigma_range=1.0).filtered)
+    noisy = datasets.sample_mesh(v, f, 6000, seed=5, noise=0.3).points
+    r = fastfeat.detect(noisy)
+    assert r.distance_estimate == "plane" and r.denoise_neighbors > 0
+    assert np.array_equal(r.filtered, fastfeat.detect(noisy, filter_sigma_range=2.5, filter_alpha=0.7).filtered)
+    assert not np.array_equal(r.filtered, fastfeat.detect(noisy, filter_alpha=0.5).filtered)
+    assert np.array_equal(r.filtered, detect_tiled(noisy, tile_points=2000).result.filtered)
+    assert fastfeat.detect(noisy, method="paper").params.filter_alpha is None  # resolved, not rewritten
 
 
 def test_isolated_outliers_do_not_swing_the_spacing(fandisk_sample):

@@ -5,7 +5,7 @@ import pytest
 import fastfeat
 import naive
 from fastfeat import datasets
-from fastfeat.pipeline import range_sigma
+from fastfeat.pipeline import filter_settings
 from conftest import small_clouds
 
 CLOUDS = small_clouds()
@@ -23,7 +23,8 @@ NAIVE_KEYS = {"ratio": "ratio_kind"}
 
 def _naive_kwargs(params):
     p = fastfeat.Parameters(**params).to_dict()
-    p["filter_sigma_range"] = range_sigma(fastfeat.Parameters(**params))  # the paper's h: the radius
+    # the paper's method: h is the radius, the points are not moved
+    p["filter_sigma_range"], p["filter_alpha"] = filter_settings(fastfeat.Parameters(**params))
     drop = {"method", "feature_threshold", "threshold_unit", "distance_estimate", "scatter_neighbors",
             "scatter_threshold"}
     return {NAIVE_KEYS.get(k, k): v for k, v in p.items() if k not in drop}
