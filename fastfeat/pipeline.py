@@ -111,8 +111,9 @@ def _grow_all(spts, rows, params, timer, progress=None, plane=None, reach=False,
     g = _Grown(n, nf, reach, filter_rows, spacing_cut)
     if plane is not None and plane.active:
         g.plane = np.empty(n, np.float64)
-    # the scatter test reads the growth's own running sums, unless the growth sees moved points
-    fold = disp is None and scatter_width(params) > 0
+    # the scatter test is folded into the growth's pass (its running sums, or with moved points the
+    # unmoved row's); a separate pass only to fill the flags when it is off
+    fold = scatter_width(params) > 0
     for start in range(0, n, CHUNK):
         q = np.arange(start, min(n, start + CHUNK))
         with timer.stage("neighbors"):

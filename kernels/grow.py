@@ -78,8 +78,9 @@ def grow(pts, query, nbr, d2, count, k_min, k_max, k_step, threshold, kind,
     scatter_k, scatter_t, out_scatter : int, float, (m,) bool
         With ``scatter_k > 0``: whether the first ``min(scatter_k, count)``
         neighbours, about their mean, have ``max(a, 0) > scatter_t * c``
-        (volumetric scatter), from the same running sums as the growth
-        (only without ``disp``).
+        (volumetric scatter), from the same running sums as the growth; with
+        ``disp``, of the points as given (not moved), summed after the growth
+        while the row is in cache.
     disp : (N, 3) float32 array, optional
         Per-point displacement (the denoising projection, see
         :func:`fastfeat.kernels.plane.project_to_plane`): offsets are taken as
@@ -188,7 +189,10 @@ def grow(pts, query, nbr, d2, count, k_min, k_max, k_step, threshold, kind,
         out_eig[r, 1] = b
         out_eig[r, 2] = cc
         if sk > 0:
-            if sk > stop:  # the growth stopped first: carry its sums on to size sk
+            if disp is not None:  # the test reads the points as given: their sums afresh (the row is in cache)
+                t00, t01, t02, t11, t12, t22, tx, ty, tz = add_moments(
+                    pts, None, nbr, r, 0, sk, px, py, pz, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+            elif sk > stop:  # the growth stopped first: carry its sums on to size sk
                 t00, t01, t02, t11, t12, t22, tx, ty, tz = add_moments(
                     pts, disp, nbr, r, stop, sk, px, py, pz, qdx, qdy, qdz, s00, s01, s02, s11, s12, s22, sx, sy, sz)
             m00, m01, m02, m11, m12, m22 = _centered(t00, t01, t02, t11, t12, t22, tx, ty, tz, sk, True)

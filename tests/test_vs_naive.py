@@ -277,10 +277,12 @@ def test_plane_estimate_keeps_the_zero_set_and_the_k_max_cap():
     assert np.array_equal(a.k_stop, b.k_stop) and np.array_equal(a.radius, b.radius)
 
 
+@pytest.mark.parametrize("moved", [False, True], ids=["as given", "moved"])
 @pytest.mark.parametrize("name", ["cube", "box_cylinder_noisy", "volume"])
 @pytest.mark.parametrize("k_max", [12, 40, 64])
-def test_scatter_from_the_growth_sums_equals_its_own_pass(name, k_max):
-    # the growth folds the scatter test into its running sums: bit for bit the separate pass
+def test_scatter_from_the_growth_sums_equals_its_own_pass(name, k_max, moved):
+    # the growth folds the scatter test into its pass: bit for bit the separate pass over the
+    # points as given, also where the growth sees them moved (denoised)
     from fastfeat.kernels.grow import grow
     from fastfeat.pipeline import scatter_mask
 
@@ -294,7 +296,10 @@ def test_scatter_from_the_growth_sums_equals_its_own_pass(name, k_max):
     outs = (np.empty(len(pts)), np.empty(len(pts), np.int32), np.empty(len(pts), bool),
             np.empty((len(pts), 3)), np.empty((len(pts), 3)))
     folded = np.empty(len(pts), bool)
-    grow(pts, q, idx.astype(np.int32), d2, cnt, params.k_min, k_max, 1, 0.1, 0, False, 0.0, *outs, 32, 0.3, folded)
+    disp = (np.random.default_rng(1).normal(0.0, 0.3 * dist[:, 0].mean(), (len(pts), 3)).astype(np.float32)
+            if moved else None)
+    grow(pts, q, idx.astype(np.int32), d2, cnt, params.k_min, k_max, 1, 0.1, 0, False, 0.0, *outs, 32, 0.3, folded,
+         disp)
     sep = scatter_mask(np.ascontiguousarray(pts, np.float64), q, idx.astype(np.int32), d2, cnt, params)
     np.testing.assert_array_equal(folded, sep)
     if name == "volume":
