@@ -126,10 +126,6 @@ def _grow_all(spts, rows, params, timer, progress=None, plane=None, reach=False,
                  g.radius[sl], g.k_stop[sl], g.fired[sl],
                  g.normal[sl], g.eig[sl], scatter_width(params) if fold else 0, float(params.scatter_threshold),
                  g.scatter[sl], disp)
-            if disp is not None:  # h measured where the growth saw the points
-                far = idx[np.arange(q.size), g.k_stop[sl] - 1]
-                off = (spts[far] - spts[q]) + (disp[far].astype(np.float64) - disp[q].astype(np.float64))
-                g.radius[sl] = np.sqrt((off ** 2).sum(axis=1))
             nn = _nearest_distinct(d2)
             g.nn_sum.add(nn)
             if g.nn_dist is not None:

@@ -66,7 +66,8 @@ def grow(pts, query, nbr, d2, count, k_min, k_max, k_step, threshold, kind,
         Weight ``w`` of the backward-difference derivative ``f'(k)`` (per
         neighbour); 0 disables it.  ``f'`` at the first tested size is 0.
     out_radius : (m,) float64
-        Distance to the farthest neighbour of the stopping neighbourhood.
+        Distance to the farthest neighbour of the stopping neighbourhood (between the moved
+        points where ``disp`` is given).
     out_kstop : (m,) int32
         Stopping size (the last size tried when the test never fired).
     out_fired : (m,) bool
@@ -179,7 +180,11 @@ def grow(pts, query, nbr, d2, count, k_min, k_max, k_step, threshold, kind,
             s00, s01, s02, s11, s12, s22, sx, sy, sz, stop, center_mean)
         a, b, cc = eigvalsh3(m00, m01, m02, m11, m12, m22)
         nx, ny, nz = smallest_eigvec3(m00, m01, m02, m11, m12, m22, a)
-        out_radius[r] = np.sqrt(d2[r, stop - 1])
+        if disp is None:
+            out_radius[r] = np.sqrt(d2[r, stop - 1])
+        else:  # measured between the moved points
+            dx, dy, dz = moved_offset(pts, disp, nbr[r, stop - 1], px, py, pz, qdx, qdy, qdz)
+            out_radius[r] = np.sqrt(dx * dx + dy * dy + dz * dz)
         out_kstop[r] = stop
         out_fired[r] = fired
         out_normal[r, 0] = nx

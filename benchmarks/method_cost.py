@@ -1,0 +1,66 @@
+"""Wall time of method='robust' against method='paper' (the issue's bound: at most 2x), by noise.
+
+    python benchmarks/method_cost.py [--points 1000000] [--noise 0,0.2,0.4,0.6] [--repeat 3]
+                                     [--mesh ../shared/data/fandisk.off] [--threads 2]
+
+Samples the mesh uniformly (i.i.d.: fast to make at a million points) with Gaussian noise along
+the normal, in mean spacings, warms both methods' kernels up on a small cut, then times
+``detect()`` with each method alternately, ``--repeat`` times, and prints the medians, their
+ratio and robust's stages (median seconds). One process, one cloud per noise level: the ratio
+within a row is what to compare on a shared machine.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import time
+
+import fastfeat
+from fastfeat import datasets
+
+MESH = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "shared", "data", "fandisk.off")
+METHODS = ("paper", "robust")
+
+
+def time_methods(points, repeat, threads):
+    """{method: (wall seconds per run, {stage: seconds per run})}, the methods run alternately."""
+    out = {m: ([], {}) for m in METHODS}
+    for _ in range(repeat):
+        for m in METHODS:
+            t = time.perf_counter()
+            r = fastfeat.detect(points, method=m, threads=threads)
+            walls, stages = out[m]
+            walls.append(time.perf_counter() - t)
+            for name, (seconds, _cpu) in r.timings.items():
+                stages.setdefault(name, []).append(seconds)
+    return out
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--points", type=int, default=1_000_000)
+    ap.add_argument("--noise", default="0,0.2,0.4,0.6", help="comma-separated, in mean spacings")
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--mesh", default=MESH)
+    ap.add_argument("--threads", type=int, default=2)
+    args = ap.parse_args()
+    if not os.path.exists(args.mesh):
+        raise SystemExit(f"mesh not found: {args.mesh} (../shared/data beside the checkout)")
+    v, f = datasets.load_mesh(args.mesh)
+    print(f"{os.path.basename(args.mesh)}, {args.points:,} i.i.d. points, {args.threads} threads, "
+          f"median of {args.repeat}")
+    print("| noise | paper s | robust s | robust / paper | robust's stages (s) |")
+    print("|---:|---:|---:|---:|---|")
+    for noise in (float(x) for x in args.noise.split(",") if x):
+        s = datasets.sample_mesh(v, f, args.points, seed=1, noise=noise, sampling="uniform")
+        for m in METHODS:  # compile (or load) every kernel either method runs on this cloud
+            fastfeat.detect(s.points[:20_000], method=m, threads=args.threads)
+        res = time_methods(s.points, args.repeat, args.threads)
+        paper, robust = (statistics.median(res[m][0]) for m in METHODS)
+        stages = ", ".join(f"{k} {statistics.median(v):.2f}" for k, v in res["robust"][1].items())
+        print(f"| {noise:g} | {paper:.2f} | {robust:.2f} | {robust / paper:.2f} | {stages} |", flush=True)
+
+
+if __name__ == "__main__":
+    main()
