@@ -58,7 +58,7 @@ class _Grown:
         # squared distance of each row's last neighbour (inf if short): tiles prove rows exact with it
         self.reach2 = np.empty(n, np.float64) if reach else None
         self.plane = None  # plane distance estimate, when asked for
-        self.scatter = np.empty(n, np.bool_)  # volumetric scatter (see scatter_mask)
+        self.scatter = np.zeros(n, np.bool_)  # volumetric scatter (see scatter_mask), set by the growth
 
 
 def _prepare(points, params, neighbors, nn_ptr):
@@ -111,9 +111,9 @@ def _grow_all(spts, rows, params, timer, progress=None, plane=None, reach=False,
     g = _Grown(n, nf, reach, filter_rows, spacing_cut)
     if plane is not None and plane.active:
         g.plane = np.empty(n, np.float64)
-    # the scatter test is folded into the growth's pass (its running sums, or with moved points the
-    # unmoved row's); a separate pass only to fill the flags when it is off
-    fold = scatter_width(params) > 0
+    # the scatter test runs in the growth's pass (its running sums, or with moved points the unmoved
+    # row's); off (0), the flags stay False
+    scatter_k = scatter_width(params)
     for start in range(0, n, CHUNK):
         q = np.arange(start, min(n, start + CHUNK))
         with timer.stage("neighbors"):
@@ -124,7 +124,7 @@ def _grow_all(spts, rows, params, timer, progress=None, plane=None, reach=False,
                  float(params.ratio_threshold), _RATIO_KIND[params.ratio], params.center == "mean",
                  float(params.derivative_weight),
                  g.radius[sl], g.k_stop[sl], g.fired[sl],
-                 g.normal[sl], g.eig[sl], scatter_width(params) if fold else 0, float(params.scatter_threshold),
+                 g.normal[sl], g.eig[sl], scatter_k, float(params.scatter_threshold),
                  g.scatter[sl], disp)
             nn = _nearest_distinct(d2)
             g.nn_sum.add(nn)
@@ -138,8 +138,6 @@ def _grow_all(spts, rows, params, timer, progress=None, plane=None, reach=False,
                 plane_distance(spts, q, idx, d2, cnt, params.k_min, params.k_max, plane.tau, plane.far_radius,
                                plane.far_rms, _SIN_MIN, PLANE_MIN_SPREAD, g.plane[sl], disp, plane.company,
                                plane.area_r2, min(NOISE_K, params.k_max), PLANE_DENSE)
-            if not fold:
-                g.scatter[sl] = scatter_mask(spts, q, idx, d2, cnt, params)
         if progress is not None:
             progress("grow", start + q.size, n)
     return g
