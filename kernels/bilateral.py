@@ -5,6 +5,9 @@ import numpy as np
 from numba import njit, prange
 
 
+_FLOAT_MAX = float(np.finfo(np.float64).max)
+
+
 @njit(parallel=True, cache=True)
 def bilateral(pts, values, query, nbr, count, sigma_spatial, sigma_range, alpha, out):
     """One pass of ``h'_j = (1-alpha) h_j + alpha * sum(w h_i) / sum(w)``.
@@ -33,8 +36,10 @@ def bilateral(pts, values, query, nbr, count, sigma_spatial, sigma_range, alpha,
         Filtered value of each row's point (must not alias ``values``).
     """
     m = query.shape[0]
-    gs = 0.5 / (sigma_spatial * sigma_spatial)
-    gr = 0.5 / (sigma_range * sigma_range)
+    # offsets in sigmas, not squared offsets over squared sigmas: 1/sigma^2 overflows at tiny scales
+    # (a spacing of 1e-160) and 0 * inf would make the weight NaN; the clamp keeps 1/sigma finite
+    inv_s = min(1.0 / sigma_spatial, _FLOAT_MAX)
+    inv_r = min(1.0 / sigma_range, _FLOAT_MAX)
     for r in prange(m):
         j = query[r]
         px = np.float64(pts[j, 0])
@@ -45,11 +50,11 @@ def bilateral(pts, values, query, nbr, count, sigma_spatial, sigma_range, alpha,
         den = 1.0
         for t in range(count[r]):
             i = nbr[r, t]
-            dx = np.float64(pts[i, 0]) - px
-            dy = np.float64(pts[i, 1]) - py
-            dz = np.float64(pts[i, 2]) - pz
-            dh = values[i] - hj
-            w = math.exp(-(dx * dx + dy * dy + dz * dz) * gs - dh * dh * gr)
+            ux = (np.float64(pts[i, 0]) - px) * inv_s
+            uy = (np.float64(pts[i, 1]) - py) * inv_s
+            uz = (np.float64(pts[i, 2]) - pz) * inv_s
+            uh = (values[i] - hj) * inv_r
+            w = math.exp(-0.5 * (ux * ux + uy * uy + uz * uz) - 0.5 * uh * uh)
             num += w * values[i]
             den += w
         out[r] = (1.0 - alpha) * hj + alpha * (num / den)

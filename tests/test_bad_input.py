@@ -92,6 +92,14 @@ def test_random_arrays_give_result_or_clear_error(pts, k_max, dup):
     assert r.is_feature.dtype == bool
 
 
+def test_tiny_scales_filter_to_finite_values():
+    # a spacing of ~1e-160: 1/sigma^2 of the filter would overflow, and 0 * inf give NaN weights
+    pts = np.zeros((4, 3))
+    pts[0, 0] = 8.85922836e-160
+    r = fastfeat.detect(pts, k_min=3, k_max=3, filter_neighbors=4)
+    assert np.isfinite(r.filtered).all() and np.isfinite(r.distance).all()
+
+
 def test_span_that_would_overflow_is_refused():
     pts = np.zeros((20, 3))
     pts[:, 2] = np.arange(20)
