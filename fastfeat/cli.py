@@ -34,6 +34,14 @@ def _add_param_flags(parser):
         g.add_argument(flag, **kw)
 
 
+def _filter_summary(params, res):
+    """The bilateral filter's range sigma (mean spacings) and blend as they ran (defaults resolved)."""
+    from fastfeat.pipeline import filter_settings
+
+    sigma, alpha = filter_settings(params, res.distance_estimate == "plane", res.denoise_neighbors > 0)
+    return {"filter_sigma_range": sigma, "filter_alpha": alpha}
+
+
 def _params_from(args):
     from fastfeat.params import Parameters
 
@@ -98,7 +106,7 @@ def _detect(args) -> int:
         "scatter": int(np.count_nonzero(res.feature_type == 2)),
         "mean_spacing": res.spacing, "max_distance": res.max_distance, "threshold": res.threshold,
         "noise_sigma": res.noise_sigma, "denoise_neighbors": res.denoise_neighbors,
-        "distance_estimate": res.distance_estimate,
+        "distance_estimate": res.distance_estimate, **_filter_summary(params, res),
         "seconds": {"read": round(t1 - t0, 3), **{k: round(w, 3) for k, (w, _) in res.timings.items()},
                     "write": round(t3 - t2, 3)},
         "params": params.to_dict(),
@@ -149,7 +157,7 @@ def _detect_tiled(args, params) -> int:
         "feature_fraction": round(run.features / max(run.points, 1), 4), "scatter": run.scatter,
         "mean_spacing": run.spacing, "max_distance": run.max_distance, "threshold": run.threshold,
         "noise_sigma": run.noise_sigma, "denoise_neighbors": run.denoise_neighbors,
-        "distance_estimate": run.distance_estimate,
+        "distance_estimate": run.distance_estimate, **_filter_summary(params, run),
         "tiles": run.tiles, "tile_points": run.tile_points, "halo": run.halo,
         "loaded_per_point": round(run.loaded / max(run.points, 1), 4), "rounds": run.rounds,
         "seconds": {k: round(v, 3) for k, v in run.seconds.items()}, "params": params.to_dict(),

@@ -110,6 +110,14 @@ class FeatureResult:
         """Number of points flagged as features."""
         return int(np.count_nonzero(self.is_feature))
 
+    @property
+    def filter_settings(self) -> tuple:
+        """``(range sigma in mean spacings, blend alpha)`` the bilateral filter ran with: the
+        parameters' ``filter_sigma_range`` and ``filter_alpha``, or their defaults for this cloud's
+        distance estimate and denoising (:func:`fastfeat.pipeline.filter_settings`)."""
+        from fastfeat.pipeline import filter_settings
+        return filter_settings(self.params, self.distance_estimate == "plane", self.denoise_neighbors > 0)
+
     def fields(self) -> dict:
         """The per-point outputs under the names used in every file format."""
         return result_fields(self.distance, self.filtered, self.is_feature, self.feature_type, self.k_stop,

@@ -29,6 +29,7 @@ def test_detect_fields_equal_api(tmp_path):
     s = json.loads((tmp_path / "s.json").read_text())
     assert s["features"] == ref.n_features and s["params"]["k_max"] == 32
     assert s["distance_estimate"] == ref.distance_estimate and s["threshold"] == ref.threshold
+    assert (s["filter_sigma_range"], s["filter_alpha"]) == ref.filter_settings
 
 
 def test_exit_codes_and_no_partial_output(tmp_path):

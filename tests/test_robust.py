@@ -181,7 +181,9 @@ def test_filter_settings_follow_the_distance_estimate_and_the_denoising():
     assert np.array_equal(r.filtered, fastfeat.detect(noisy, filter_sigma_range=2.5, filter_alpha=0.7).filtered)
     assert not np.array_equal(r.filtered, fastfeat.detect(noisy, filter_alpha=0.5).filtered)
     assert np.array_equal(r.filtered, detect_tiled(noisy, tile_points=2000).result.filtered)
-    assert fastfeat.detect(noisy, method="paper").params.filter_alpha is None  # resolved, not rewritten
+    assert r.filter_settings == (2.5, 0.7)
+    paper = fastfeat.detect(noisy, method="paper")
+    assert paper.params.filter_alpha is None and paper.filter_settings == (1.0, 0.5)  # resolved, not rewritten
 
 
 def test_isolated_outliers_do_not_swing_the_spacing(fandisk_sample):
