@@ -137,7 +137,7 @@ def _grow_all(spts, rows, params, timer, progress=None, plane=None, reach=False,
             if g.plane is not None:
                 plane_distance(spts, q, idx, d2, cnt, params.k_min, params.k_max, plane.tau, plane.far_radius,
                                plane.far_rms, _SIN_MIN, PLANE_MIN_SPREAD, g.plane[sl], disp, plane.company,
-                               plane.area_r2, min(NOISE_K, params.k_max), PLANE_DENSE)
+                               plane.area_r2, min(NOISE_K, params.k_max), PLANE_DENSE, plane.angle_gain)
         if progress is not None:
             progress("grow", start + q.size, n)
     return g
@@ -230,6 +230,21 @@ PLANE_COMPANY = 3.0
 # plus 0.2 spacings of noise 0.818 -> 0.851; even density unchanged but 0.4 spacings, 0.763 ->
 # 0.762: near creases the 3D distances shrink, so 1.2 already moved creases' planes)
 PLANE_DENSE = 1.4
+# Under noise the plane estimate's error follows the crease angle: the denoising rounds creases off
+# and the far-face fit sees the far face flatter than it is, so at right angles the crease line falls
+# short (fandisk at 0.6 spacings: -0.3 spacings at a true 2), while at gentle ones (30-60 degrees)
+# the fit fails the 30-degree test and the nearest off-plane neighbour overshoots by its height over
+# the slope (+0.5-0.7). So wherever the far face could be fitted, h moves by PLANE_ANGLE_GAIN x (the
+# noise read above 0.1 spacings) per radian of the fitted angle between the planes (clipped to 20-90
+# degrees) from 65 degrees (kernels.plane.ANGLE_*). Nine models, 0.1/0.2/0.4/0.6/0.8/1.0 spacings:
+# median F1 at default parameters 0.938/0.862/0.776/0.734/0.636/0.493 -> 0.938/0.882/0.836/0.777/
+# 0.701/0.526, mean 0.862/0.831/0.781/0.731/0.642/0.499 -> 0.862/0.831/0.797/0.752/0.663/0.510;
+# models more than 0.03 below their best threshold 1/1/3/4/6/3 -> 1/1/1/1/1/2. Gentle creases gain
+# most (convex polyhedra at 0.4: 0.77 -> 0.85), right angles lose up to 0.01-0.02 at 0.2. From
+# 0 noise instead of 0.1 (1.72 x the noise): medians 0.927/0.893 at 0.1/0.2 but means -0.010/-0.005
+# (right angles lose 0.01-0.03 there); 1.3 or 2.2 x the noise, a gate to the far faces that fit a
+# plane, a larger far-fit radius for the angle: no better.
+PLANE_ANGLE_GAIN = 2.2
 _SIN_MIN = math.sin(math.radians(PLANE_MIN_ANGLE))
 # a k_min neighbourhood with b/c <= 0.05 is a line, not a surface: no CAD sample has one (the 1st
 # percentile is 0.26); 22% of fullwave.laz (UAV scan lines) and 8% of append-bug.laz do
@@ -281,7 +296,8 @@ def sample_globals(params, nv, nn_sample, rk2_sample):
                                PLANE_FAR_RADIUS * sample_spacing,
                                max(PLANE_FAR_RMS * sample_spacing, PLANE_FAR_Z * left), small,
                                PLANE_COMPANY * sample_spacing,
-                               float(np.median(rk2_sample)) if rk2_sample.size else 0.0)
+                               float(np.median(rk2_sample)) if rk2_sample.size else 0.0,
+                               PLANE_ANGLE_GAIN * max(0.0, small - PLANE_TH_NOISE) * sample_spacing)
     return SampleEstimates(k, sigma if params.method == "robust" else 0.0, plane, cut)
 
 
@@ -301,12 +317,13 @@ def uses_plane(params, noise, homogeneous=False):
 
 def plane_threshold(noise):
     """Default Th of the plane estimate, in mean spacings, for a cloud with ``noise`` (read at
-    12 neighbours, in spacings): 2.15, less 1.5x the noise above 0.1 spacings, down to 1.85.
-    The denoising that noise calls for rounds creases off, so the plane test sees the surface
-    leave the plane nearer to them: at 0.4 spacings of noise fandisk 100k scores 0.815 at 2.15
-    and 0.893 at 1.85 (the median over nine models 0.778 and 0.762), at 0.2 spacings 0.900 at
-    2.15 and 0.927 at 2.0 (median 0.861 and 0.846). Gentler creases (crank, the convex
-    polyhedra) would rather keep 2.15."""
+    12 neighbours, in spacings): 2.15, less 1.5x the noise above 0.1 spacings, down to 1.3.
+    Noise the denoising leaves behind and the read spacing's growth with noise (1.15x the true
+    one at 0.6 spacings) shrink h in read spacings; the estimate's dependence on the crease
+    angle is corrected per point (``PLANE_ANGLE_GAIN``), so one threshold serves right-angle and
+    gentle creases alike: over nine models and 0.2-1.0 spacings of noise it has the best mean
+    F1 of 1.0-1.75x the noise and floors 1.3-1.85. The floor only acts above about 0.6 read
+    (1.0 spacings of noise: median 0.526 at 1.3, 0.497 at 1.5)."""
     return max(PLANE_TH_MIN, TH_PLANE - PLANE_TH_PER_NOISE * max(0.0, noise - PLANE_TH_NOISE))
 
 
@@ -319,6 +336,7 @@ class PlaneTolerance(NamedTuple):
     noise: float = 0.0  # noise read at 12 neighbours, in mean spacings (plane_threshold)
     company: float = 0.0  # an off-plane neighbour counts only with another off-plane one this near
     area_r2: float = 0.0  # typical squared distance of the NOISE_K-th neighbour (the plane's fit area)
+    angle_gain: float = 0.0  # h moves by this times the crease angle's offset from 65 degrees (per radian)
 
     @property
     def active(self) -> bool:
@@ -675,7 +693,7 @@ TH_RADIUS = 3.25
 TH_PLANE = 2.15
 PLANE_TH_NOISE = 0.1  # ... lowered by PLANE_TH_PER_NOISE per spacing of noise above this (plane_threshold)
 PLANE_TH_PER_NOISE = 1.5
-PLANE_TH_MIN = 1.85
+PLANE_TH_MIN = 1.3
 
 
 def resolve_threshold(params: Parameters, spacing: float, max_distance: float, plane: bool = False,
@@ -697,7 +715,7 @@ def resolve_threshold(params: Parameters, spacing: float, max_distance: float, p
     noise : float, default 0
         Noise the robust method read at 12 neighbours, in mean spacings: with
         the plane estimate, the default threshold is lowered by 1.5x the noise
-        above 0.1 spacings, down to 1.85 (:func:`plane_threshold`).
+        above 0.1 spacings, down to 1.3 (:func:`plane_threshold`).
 
     Returns
     -------

@@ -1,10 +1,18 @@
 """Tangent planes fitted to a point and its nearest neighbours: a finer distance
 estimate (:func:`plane_distance`) and a denoising projection (:func:`project_to_plane`)."""
+import math
+
 import numpy as np
 from numba import njit, prange
 
 from .eig3 import eigvalsh3, smallest_eigvec3
 from .moments import add_moments, add_offset, moved_offset, offset, point, query_disp
+
+# the angle correction of plane_distance (radians): the angle between the planes, clipped to
+# [ANGLE_LOW, ANGLE_HIGH], is measured from ANGLE_REF
+ANGLE_LOW = math.radians(20.0)
+ANGLE_HIGH = math.radians(90.0)
+ANGLE_REF = math.radians(65.0)
 
 
 @njit(cache=True)
@@ -39,7 +47,7 @@ def _plane_of_sums(s00, s01, s02, s11, s12, s22, sx, sy, sz, n):
 
 @njit(parallel=True, cache=True)
 def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, far_rms, sin_min, min_spread,
-                   out, disp=None, company=0.0, area_r2=0.0, k_ref=0, dense=1.4):
+                   out, disp=None, company=0.0, area_r2=0.0, k_ref=0, dense=1.4, angle_gain=0.0):
     """In-plane distance from each query to the nearest neighbour that leaves its tangent plane,
     or to the crease line where the surface beyond is a plane.
 
@@ -100,6 +108,12 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, 
         q = area_r2 / d2 times the typical with q >= ``dense``, fits its plane to
         round(q k_plane) neighbours (at most k_max), so the plane spans the same area as
         elsewhere (a curved face then leaves it as far away where the sampling is denser).
+    angle_gain : float, default 0
+        Where positive (input units per radian) and the far face could be fitted (5 or more
+        points, whether or not it passed the tests above), the result moves by ``angle_gain``
+        times the angle between the planes, clipped to [20, 90] degrees, less 65 degrees, and
+        stays >= 0: under noise the estimate overshoots at gentle creases and falls short at
+        steep ones (see ``fastfeat.pipeline.PLANE_ANGLE_GAIN``).
     """
     m = query.shape[0]
     company2 = company * company
@@ -140,8 +154,11 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, 
                     bj = -1 if sheet else j
         h = np.sqrt(best)
         if bj >= 0 and far_radius > 0.0:
-            h = min(h, _crease_line(pts, disp, nbr, d2, r, kmax, px, py, pz, qdx, qdy, qdz, nx, ny, nz, off0, tau,
-                                    bj, far_radius, far_rms, sin_min))
+            line, angle = _crease_line(pts, disp, nbr, d2, r, kmax, px, py, pz, qdx, qdy, qdz, nx, ny, nz, off0,
+                                       tau, bj, far_radius, far_rms, sin_min)
+            h = min(h, line)
+            if angle_gain > 0.0 and angle == angle:
+                h = max(0.0, h + angle_gain * (min(max(angle, ANGLE_LOW), ANGLE_HIGH) - ANGLE_REF))
         out[r] = h
 
 
@@ -199,25 +216,26 @@ def _crease_line(pts, disp, nbr, d2, r, kmax, px, py, pz, qdx, qdy, qdz, nx, ny,
         s00, s01, s02, s11, s12, s22, sx, sy, sz = add_offset(s00, s01, s02, s11, s12, s22, sx, sy, sz, ex, ey, ez)
         cnt += 1
     if cnt < 5:
-        return np.inf
+        return np.inf, np.nan
     mx, my, mz, a, b, cc, fx, fy, fz = _plane_of_sums(s00, s01, s02, s11, s12, s22, sx, sy, sz, float(cnt))
-    if a > far_rms * far_rms * cnt:  # not a plane: a curved surface, a corner
-        return np.inf
     # u: the far normal's part within p's plane; |u| = sine of the angle between the planes
     cos = fx * nx + fy * ny + fz * nz
     ux = fx - cos * nx
     uy = fy - cos * ny
     uz = fz - cos * nz
     sin = np.sqrt(ux * ux + uy * uy + uz * uz)
+    angle = np.arctan2(sin, abs(cos))
+    if a > far_rms * far_rms * cnt:  # not a plane: a curved surface, a corner
+        return np.inf, angle
     if sin <= sin_min:
-        return np.inf
+        return np.inf, angle
     # p projected onto its plane, its height over the far plane (offsets from p: no cancellation
     # at UTM-sized coordinates), and the slope along u
     vx, vy, vz = moved_offset(pts, disp, q, px, py, pz, qdx, qdy, qdz)  # q from p
     hx = off0 * nx - (vx + mx)
     hy = off0 * ny - (vy + my)
     hz = off0 * nz - (vz + mz)
-    return abs(hx * fx + hy * fy + hz * fz) / sin
+    return abs(hx * fx + hy * fy + hz * fz) / sin, angle
 
 
 @njit(parallel=True, cache=True)

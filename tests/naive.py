@@ -150,7 +150,7 @@ def detect(points, k_min=8, k_max=64, k_step=1, ratio_threshold=0.1, ratio_kind=
 
 
 def plane_distance(points, k_plane, k_max, tau, far_radius=0.0, far_rms=0.0, sin_min=0.5, min_spread=0.0,
-                   rows_from=None, company=0.0, area_r2=0.0, k_ref=0, dense=1.4):
+                   rows_from=None, company=0.0, area_r2=0.0, k_ref=0, dense=1.4, angle_gain=0.0):
     """In-plane distance to the nearest of the k_max neighbours farther than tau from the
     plane fitted (about the mean) to the point and its k_plane neighbours, or the full distance
     for a neighbour more than 45 degrees off the plane; at most the k_max radius.  Where that
@@ -164,7 +164,9 @@ def plane_distance(points, k_plane, k_max, tau, far_radius=0.0, far_rms=0.0, sin
     ``company`` > 0: an off-plane neighbour counts only if another off-plane neighbour lies
     within ``company`` of it.  ``area_r2`` > 0: where the k_ref-th neighbour's squared distance
     is at most area_r2 / dense, the plane is fitted to round(k_plane * area_r2 / d2) neighbours
-    (at most k_max) instead."""
+    (at most k_max) instead.  ``angle_gain`` > 0: where that far face has 5 or more points (tests
+    passed or not), the result moves by angle_gain x (the angle between the planes, clipped to
+    20..90 degrees, less 65 degrees, in radians), and stays >= 0."""
     idx, d2 = knn(points if rows_from is None else rows_from, k_max)
     rows_d2 = d2  # the density reads the rows' own distances
     if rows_from is not None:
@@ -205,10 +207,12 @@ def plane_distance(points, k_plane, k_max, tau, far_radius=0.0, far_rms=0.0, sin
         w2, v2 = np.linalg.eigh((far - m).T @ (far - m))
         f = v2[:, 0]
         u = f - (f @ n) * n  # the far normal within the tangent plane, length sin(angle)
-        if w2[0] > far_rms ** 2 * len(far) or np.linalg.norm(u) <= sin_min:
-            continue
-        p0 = p + ((c - p) @ n) * n  # the point on its tangent plane
-        out[i] = min(out[i], abs((p0 - m) @ f) / np.linalg.norm(u))
+        if not (w2[0] > far_rms ** 2 * len(far) or np.linalg.norm(u) <= sin_min):
+            p0 = p + ((c - p) @ n) * n  # the point on its tangent plane
+            out[i] = min(out[i], abs((p0 - m) @ f) / np.linalg.norm(u))
+        if angle_gain > 0:
+            angle = np.degrees(np.arccos(min(1.0, abs(f @ n))))
+            out[i] = max(0.0, out[i] + angle_gain * np.radians(np.clip(angle, 20.0, 90.0) - 65.0))
     return out
 
 

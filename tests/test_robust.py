@@ -71,14 +71,31 @@ def test_robust_survives_noise(fandisk_sample):
     paper = f1_score(fastfeat.detect(s.points, method="paper").is_feature, truth)
     res = fastfeat.detect(s.points, method="robust")
     # 'auto': Gaussian noise reads alike everywhere, so h is the plane estimate on the denoised points,
-    # with the threshold lowered for the noise (0.4 spacings: 2.15 - 1.5 x 0.3, clipped at 1.85)
+    # with the threshold lowered for the noise (0.4 spacings, read as ~0.36: 2.15 - 1.5 x 0.26)
     assert res.denoise_neighbors > 0 and res.distance_estimate == "plane"
-    assert res.threshold == pytest.approx(1.85 * res.spacing)
+    assert 1.6 * res.spacing < res.threshold < 1.9 * res.spacing
     robust = f1_score(res.is_feature, truth)
     assert robust >= 0.8 and robust >= paper + 0.4, (paper, robust)
     clean = f1_score(fastfeat.detect(fandisk_sample.points, method="robust").is_feature,
                      fandisk_sample.edge_distance <= 2 * fandisk_sample.spacing)
     assert clean >= 0.88, clean
+
+
+def test_angle_correction_finds_gentle_creases_under_noise(monkeypatch, fandisk_sample):
+    # a convex polyhedron's 35-100 degree creases at 0.4 spacings of noise: without the correction
+    # the nearest off-plane neighbour overshoots the gentle ones (F1 0.745 at 20k points)
+    import fastfeat.pipeline as pipeline
+
+    v, f = datasets.convex_polyhedron_mesh(seed=3)
+    s = datasets.sample_mesh(v, f, 20000, seed=2, noise=0.4)
+    truth = s.edge_distance <= 2 * s.spacing
+    corrected = f1_score(fastfeat.detect(s.points).is_feature, truth)
+    clean = fastfeat.detect(fandisk_sample.points)
+    monkeypatch.setattr(pipeline, "PLANE_ANGLE_GAIN", 0.0)
+    plain = f1_score(fastfeat.detect(s.points).is_feature, truth)
+    assert corrected >= 0.82 and corrected >= plain + 0.06, (corrected, plain)
+    # no noise above 0.1 spacings read: no correction, bit for bit
+    np.testing.assert_array_equal(fastfeat.detect(fandisk_sample.points).filtered, clean.filtered)
 
 
 def test_robust_is_the_papers_test_without_real_noise_on_curved_parts():
@@ -155,7 +172,8 @@ def test_plane_threshold_follows_the_noise():
     p = fastfeat.Parameters()
     assert plane_threshold(0.0) == plane_threshold(0.1) == 2.15
     assert plane_threshold(0.2) == pytest.approx(2.15 - 1.5 * 0.1)
-    assert plane_threshold(0.4) == plane_threshold(5.0) == 1.85
+    assert plane_threshold(0.4) == pytest.approx(2.15 - 1.5 * 0.3)
+    assert plane_threshold(0.7) == plane_threshold(5.0) == 1.3
     assert fastfeat.resolve_threshold(p, 2.0, 9.0, plane=True, noise=0.2) == pytest.approx(2 * 2.0)
     assert fastfeat.resolve_threshold(p, 2.0, 9.0, plane=False, noise=0.4) == 2 * 3.25
     # an explicit threshold is what the user asked for, noise or not

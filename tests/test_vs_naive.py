@@ -154,6 +154,23 @@ def test_plane_distance_with_company_matches_naive(name, company):
         assert not np.allclose(ref, naive.plane_distance(pts, 8, 30, *args), rtol=1e-7, atol=1e-12)
 
 
+@pytest.mark.parametrize("name", ["cube", "box_cylinder_noisy", "volume"])
+def test_plane_distance_angle_correction_matches_naive(name):
+    from fastfeat.kernels.plane import plane_distance
+
+    pts = CLOUDS[name]
+    idx, dist = fastfeat.neighbors(pts, 30)
+    sp = np.sqrt(naive.knn(pts, 1)[1]).mean()
+    args = (0.05 * sp, 2.5 * sp, 0.3 * sp, 0.5, 0.05)
+    out, plain = np.empty(len(pts)), np.empty(len(pts))
+    rows = (pts, np.arange(len(pts)), idx.astype(np.int32), dist ** 2, np.full(len(pts), 30), 8, 30)
+    plane_distance(*rows, *args, out, None, 0.0, 0.0, 0, 1.4, 0.4 * sp)
+    plane_distance(*rows, *args, plain, None, 0.0, 0.0, 0, 1.4, 0.0)
+    ref = naive.plane_distance(pts, 8, 30, *args, angle_gain=0.4 * sp)
+    assert np.allclose(out, ref, rtol=1e-7, atol=1e-12)
+    assert (np.abs(out - plain) > 1e-6 * sp).mean() > 0.05  # the correction acts
+
+
 def test_plane_fit_area_follows_the_density_like_naive():
     """Where the sampling is denser than typical the tangent plane takes proportionally more
     neighbours (the same area); the kernel matches the naive twin on a 9x density gradient."""
@@ -265,6 +282,11 @@ def test_crease_line_estimate_on_a_dihedral():
     truth = -pts[sel, 0]
     assert np.abs(out - truth).max() < 0.05
     assert np.median(base - truth) > 0.2
+    # the angle correction: h moves by the gain times (40 - 65) degrees, the fitted angle of a clean
+    # dihedral being its own
+    moved = np.empty(len(sel))
+    plane_distance(*args, 2.5, 0.03, 0.5, 0.05, moved, None, 0.0, 0.0, 0, 1.4, 0.5)
+    np.testing.assert_allclose(moved - out, 0.5 * np.radians(40.0 - 65.0), atol=1e-3)
 
 
 def test_plane_estimate_keeps_the_zero_set_and_the_k_max_cap():
