@@ -8,9 +8,11 @@ from numba import njit, prange
 from .eig3 import eigvalsh3, smallest_eigvec3
 from .moments import add_moments, add_offset, moved_offset, offset, point, query_disp
 
-# the angle correction of plane_distance (radians): the angle between the planes, clipped to
-# [ANGLE_LOW, ANGLE_HIGH], is measured from ANGLE_REF
-ANGLE_LOW = math.radians(20.0)
+# the angle correction of plane_distance (radians): h moves by the gain times the angle between the
+# planes (at most ANGLE_HIGH) less ANGLE_REF; below ANGLE_LOW the move fades linearly to 0 at
+# ANGLE_FADE (a far face that flat is as likely a curved face's bend as a crease)
+ANGLE_FADE = math.radians(10.0)
+ANGLE_LOW = math.radians(25.0)
 ANGLE_HIGH = math.radians(90.0)
 ANGLE_REF = math.radians(65.0)
 
@@ -111,9 +113,10 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, 
     angle_gain : float, default 0
         Where positive (input units per radian) and the far face could be fitted (5 or more
         points, whether or not it passed the tests above), the result moves by ``angle_gain``
-        times the angle between the planes, clipped to [20, 90] degrees, less 65 degrees, and
-        stays >= 0: under noise the estimate overshoots at gentle creases and falls short at
-        steep ones (see ``fastfeat.pipeline.PLANE_ANGLE_GAIN``).
+        times the angle between the planes (at most 90 degrees) less 65 degrees, and stays
+        >= 0; below 25 degrees the move fades linearly to 0 at 10 (:func:`_angle_move`). Under
+        noise the estimate overshoots at gentle creases and falls short at steep ones (see
+        ``fastfeat.pipeline.PLANE_ANGLE_GAIN``).
     """
     m = query.shape[0]
     company2 = company * company
@@ -157,9 +160,19 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, 
             line, angle = _crease_line(pts, disp, nbr, d2, r, kmax, px, py, pz, qdx, qdy, qdz, nx, ny, nz, off0,
                                        tau, bj, far_radius, far_rms, sin_min)
             h = min(h, line)
-            if angle_gain > 0.0 and angle == angle:
-                h = max(0.0, h + angle_gain * (min(max(angle, ANGLE_LOW), ANGLE_HIGH) - ANGLE_REF))
+            if angle_gain > 0.0 and angle > ANGLE_FADE:
+                h = max(0.0, h + angle_gain * _angle_move(angle))
         out[r] = h
+
+
+@njit(cache=True)
+def _angle_move(angle):
+    """The angle correction's move per unit gain for a far face at ``angle`` (radians) to the
+    tangent plane: ``min(angle, ANGLE_HIGH) - ANGLE_REF`` from ``ANGLE_LOW`` up, fading linearly
+    to 0 at ``ANGLE_FADE`` below it."""
+    if angle >= ANGLE_LOW:
+        return min(angle, ANGLE_HIGH) - ANGLE_REF
+    return (ANGLE_LOW - ANGLE_REF) * (angle - ANGLE_FADE) / (ANGLE_LOW - ANGLE_FADE)
 
 
 @njit(cache=True)

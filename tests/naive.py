@@ -165,8 +165,9 @@ def plane_distance(points, k_plane, k_max, tau, far_radius=0.0, far_rms=0.0, sin
     within ``company`` of it.  ``area_r2`` > 0: where the k_ref-th neighbour's squared distance
     is at most area_r2 / dense, the plane is fitted to round(k_plane * area_r2 / d2) neighbours
     (at most k_max) instead.  ``angle_gain`` > 0: where that far face has 5 or more points (tests
-    passed or not), the result moves by angle_gain x (the angle between the planes, clipped to
-    20..90 degrees, less 65 degrees, in radians), and stays >= 0."""
+    passed or not), the result moves by angle_gain x (the angle between the planes, at most 90
+    degrees, less 65 degrees, in radians; below 25 degrees fading linearly to 0 at 10), and
+    stays >= 0."""
     idx, d2 = knn(points if rows_from is None else rows_from, k_max)
     rows_d2 = d2  # the density reads the rows' own distances
     if rows_from is not None:
@@ -210,9 +211,10 @@ def plane_distance(points, k_plane, k_max, tau, far_radius=0.0, far_rms=0.0, sin
         if not (w2[0] > far_rms ** 2 * len(far) or np.linalg.norm(u) <= sin_min):
             p0 = p + ((c - p) @ n) * n  # the point on its tangent plane
             out[i] = min(out[i], abs((p0 - m) @ f) / np.linalg.norm(u))
-        if angle_gain > 0:
-            angle = np.degrees(np.arccos(min(1.0, abs(f @ n))))
-            out[i] = max(0.0, out[i] + angle_gain * np.radians(np.clip(angle, 20.0, 90.0) - 65.0))
+        angle = np.degrees(np.arccos(min(1.0, abs(f @ n))))
+        if angle_gain > 0 and angle > 10.0:
+            move = min(angle, 90.0) - 65.0 if angle >= 25.0 else (25.0 - 65.0) * (angle - 10.0) / 15.0
+            out[i] = max(0.0, out[i] + angle_gain * np.radians(move))
     return out
 
 
