@@ -235,15 +235,14 @@ PLANE_DENSE = 1.4
 # short (fandisk at 0.6 spacings: -0.3 spacings at a true 2), while at gentle ones (30-60 degrees)
 # the fit fails the 30-degree test and the nearest off-plane neighbour overshoots by its height over
 # the slope (+0.5-0.7). So wherever the far face could be fitted, h moves by PLANE_ANGLE_GAIN x (the
-# noise read above 0.1 spacings) per radian of the fitted angle between the planes (clipped to 20-90
-# degrees) from 65 degrees (kernels.plane.ANGLE_*). Nine models, 0.1/0.2/0.4/0.6/0.8/1.0 spacings:
-# median F1 at default parameters 0.938/0.862/0.776/0.734/0.636/0.493 -> 0.938/0.882/0.836/0.777/
-# 0.701/0.526, mean 0.862/0.831/0.781/0.731/0.642/0.499 -> 0.862/0.831/0.797/0.752/0.663/0.510;
-# models more than 0.03 below their best threshold 1/1/3/4/6/3 -> 1/1/1/1/1/2. Gentle creases gain
-# most (convex polyhedra at 0.4: 0.77 -> 0.85), right angles lose up to 0.01-0.02 at 0.2. From
-# 0 noise instead of 0.1 (1.72 x the noise): medians 0.927/0.893 at 0.1/0.2 but means -0.010/-0.005
-# (right angles lose 0.01-0.03 there); 1.3 or 2.2 x the noise, a gate to the far faces that fit a
-# plane, a larger far-fit radius for the angle: no better.
+# noise read above 0.1 spacings) per radian of the fitted angle between the planes from 65 degrees
+# (fading out below 25; kernels.plane._angle_move). Nine models, 0.2/0.4/0.6/0.8/1.0 spacings:
+# median F1 at default parameters 0.862/0.776/0.734/0.636/0.493 -> 0.873/0.817/0.757/0.669/0.539
+# (Th floor 1.3; 1.5 below), models more than 0.03 below their best threshold 1/3/5/6/3 -> 1/1/1/2/2;
+# 0 and 0.1 unchanged. Gentle creases gain most (convex polyhedra at 0.4: 0.78 -> 0.83), right angles
+# lose up to 0.01-0.02 at 0.2. Tried: from 0 noise (1.72 x the noise: means -0.010/-0.005 at
+# 0.1/0.2), 1.3x, 2.6x above 0.15, no fade (medians +0.01-0.03, but dense curved parts turn into
+# features: fandisk at a 10x density ratio and 0.2 spacings 0.897 -> 0.842, with the fade 0.869).
 PLANE_ANGLE_GAIN = 2.2
 _SIN_MIN = math.sin(math.radians(PLANE_MIN_ANGLE))
 # a k_min neighbourhood with b/c <= 0.05 is a line, not a surface: no CAD sample has one (the 1st
@@ -317,13 +316,14 @@ def uses_plane(params, noise, homogeneous=False):
 
 def plane_threshold(noise):
     """Default Th of the plane estimate, in mean spacings, for a cloud with ``noise`` (read at
-    12 neighbours, in spacings): 2.15, less 1.5x the noise above 0.1 spacings, down to 1.3.
+    12 neighbours, in spacings): 2.15, less 1.5x the noise above 0.1 spacings, down to 1.5.
     Noise the denoising leaves behind and the read spacing's growth with noise (1.15x the true
     one at 0.6 spacings) shrink h in read spacings; the estimate's dependence on the crease
     angle is corrected per point (``PLANE_ANGLE_GAIN``), so one threshold serves right-angle and
-    gentle creases alike: over nine models and 0.2-1.0 spacings of noise it has the best mean
-    F1 of 1.0-1.75x the noise and floors 1.3-1.85. The floor only acts above about 0.6 read
-    (1.0 spacings of noise: median 0.526 at 1.3, 0.497 at 1.5)."""
+    gentle creases alike (before that correction the floor was 1.85, for the gentle ones).
+    Nine models, floor 1.3 / 1.5 / 1.85, median F1 at 0.6 / 0.8 / 1.0 spacings: 0.757 / 0.669 /
+    0.539, 0.757 / 0.676 / 0.559, 0.777 / 0.685 / 0.514 (means 0.749 / 0.666 / 0.537, 0.749 /
+    0.667 / 0.536, 0.727 / 0.631 / 0.489); below 0.6 the floor does not act."""
     return max(PLANE_TH_MIN, TH_PLANE - PLANE_TH_PER_NOISE * max(0.0, noise - PLANE_TH_NOISE))
 
 
@@ -693,7 +693,7 @@ TH_RADIUS = 3.25
 TH_PLANE = 2.15
 PLANE_TH_NOISE = 0.1  # ... lowered by PLANE_TH_PER_NOISE per spacing of noise above this (plane_threshold)
 PLANE_TH_PER_NOISE = 1.5
-PLANE_TH_MIN = 1.3
+PLANE_TH_MIN = 1.5
 
 
 def resolve_threshold(params: Parameters, spacing: float, max_distance: float, plane: bool = False,
@@ -715,7 +715,7 @@ def resolve_threshold(params: Parameters, spacing: float, max_distance: float, p
     noise : float, default 0
         Noise the robust method read at 12 neighbours, in mean spacings: with
         the plane estimate, the default threshold is lowered by 1.5x the noise
-        above 0.1 spacings, down to 1.3 (:func:`plane_threshold`).
+        above 0.1 spacings, down to 1.5 (:func:`plane_threshold`).
 
     Returns
     -------

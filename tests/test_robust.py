@@ -173,7 +173,7 @@ def test_plane_threshold_follows_the_noise():
     assert plane_threshold(0.0) == plane_threshold(0.1) == 2.15
     assert plane_threshold(0.2) == pytest.approx(2.15 - 1.5 * 0.1)
     assert plane_threshold(0.4) == pytest.approx(2.15 - 1.5 * 0.3)
-    assert plane_threshold(0.7) == plane_threshold(5.0) == 1.3
+    assert plane_threshold(0.7) == plane_threshold(5.0) == 1.5
     assert fastfeat.resolve_threshold(p, 2.0, 9.0, plane=True, noise=0.2) == pytest.approx(2 * 2.0)
     assert fastfeat.resolve_threshold(p, 2.0, 9.0, plane=False, noise=0.4) == 2 * 3.25
     # an explicit threshold is what the user asked for, noise or not
