@@ -237,9 +237,9 @@ PLANE_DENSE = 1.4
 # the slope (+0.5-0.7). So wherever the far face could be fitted, h moves by PLANE_ANGLE_GAIN x (the
 # noise read above 0.1 spacings) per radian of the fitted angle between the planes from 65 degrees
 # (fading out below 25; kernels.plane._angle_move). Nine models, 0.2/0.4/0.6/0.8/1.0 spacings:
-# median F1 at default parameters 0.862/0.776/0.734/0.636/0.493 -> 0.873/0.817/0.757/0.669/0.539
-# (Th floor 1.3; 1.5 below), models more than 0.03 below their best threshold 1/3/5/6/3 -> 1/1/1/2/2;
-# 0 and 0.1 unchanged. Gentle creases gain most (convex polyhedra at 0.4: 0.78 -> 0.83), right angles
+# median F1 at default parameters 0.862/0.776/0.734/0.636/0.493 -> 0.873/0.817/0.757/0.676/0.559
+# (with the Th floor 1.5, plane_threshold), models more than 0.03 below their best threshold
+# 1/3/5/6/3 -> 1/1/1/2/2; 0 and 0.1 unchanged. Gentle creases gain most (convex polyhedra at 0.4: 0.78 -> 0.83), right angles
 # lose up to 0.01-0.02 at 0.2. Tried: from 0 noise (1.72 x the noise: means -0.010/-0.005 at
 # 0.1/0.2), 1.3x, 2.6x above 0.15, no fade (medians +0.01-0.03, but dense curved parts turn into
 # features: fandisk at a 10x density ratio and 0.2 spacings 0.897 -> 0.842, with the fade 0.869).
