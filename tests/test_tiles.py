@@ -209,7 +209,7 @@ def test_dask_local_cluster_array_and_file_equal_in_memory(tmp_path):
     _write_las(src, pts * 10, [0, 0, 0])
     cloud = read_points(src)
     ref_file = fastfeat.detect(cloud.xyz)
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cl, \
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0") as cl, \
             distributed.Client(cl) as client:
         got = fdist.detect(client, pts, method="robust", tile_points=8_000)
         assert ref.denoise_neighbors >= 8
