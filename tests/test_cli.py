@@ -94,7 +94,11 @@ def test_sigint_leaves_no_output_and_keeps_existing(tmp_path):
     pts = np.random.default_rng(0).random((1_500_000, 3))
     np.save(tmp_path / "big.npy", pts)
     (tmp_path / "out.npy").write_bytes(b"previous result")
-    proc = subprocess.Popen([sys.executable, "-m", "fastfeat", "detect", str(tmp_path / "big.npy"), "-o",
+    # `python -m fastfeat`, with Python's Ctrl-C handler even where this run inherited SIGINT ignored
+    # (a job started with `&` from a script: Python then leaves it ignored)
+    launch = ("import runpy, signal; signal.signal(signal.SIGINT, signal.default_int_handler); "
+              "runpy.run_module('fastfeat', run_name='__main__', alter_sys=True)")
+    proc = subprocess.Popen([sys.executable, "-c", launch, "detect", str(tmp_path / "big.npy"), "-o",
                              str(tmp_path / "out.npy"), "--overwrite", "--threads", "1"],
                             stderr=subprocess.PIPE, text=True)
     time.sleep(4.0)
