@@ -36,9 +36,9 @@ def _add_param_flags(parser):
 
 def _filter_summary(params, res):
     """The bilateral filter's range sigma (mean spacings) and blend as they ran (defaults resolved)."""
-    from fastfeat.pipeline import filter_settings
+    from fastfeat.pipeline import run_filter_settings
 
-    sigma, alpha = filter_settings(params, res.distance_estimate == "plane", res.denoise_neighbors > 0)
+    sigma, alpha = run_filter_settings(params, res)
     return {"filter_sigma_range": sigma, "filter_alpha": alpha}
 
 

@@ -629,6 +629,12 @@ def filter_settings(params, plane=False, denoised=False):
     return float(sigma), float(alpha)
 
 
+def run_filter_settings(params, run):
+    """:func:`filter_settings` of a finished run (a :class:`~fastfeat.result.FeatureResult` or a
+    tiled run): from its ``distance_estimate`` and ``denoise_neighbors``."""
+    return filter_settings(params, run.distance_estimate == "plane", run.denoise_neighbors > 0)
+
+
 def filter_stage(spts, vals, rows, params, spacing, scatter, progress=None, plane=False, denoised=False):
     """(filtered h, scatter flags after the vote) for points in processing order.
 

@@ -115,8 +115,8 @@ class FeatureResult:
         """``(range sigma in mean spacings, blend alpha)`` the bilateral filter ran with: the
         parameters' ``filter_sigma_range`` and ``filter_alpha``, or their defaults for this cloud's
         distance estimate and denoising (:func:`fastfeat.pipeline.filter_settings`)."""
-        from fastfeat.pipeline import filter_settings
-        return filter_settings(self.params, self.distance_estimate == "plane", self.denoise_neighbors > 0)
+        from fastfeat.pipeline import run_filter_settings
+        return run_filter_settings(self.params, self)
 
     def fields(self) -> dict:
         """The per-point outputs under the names used in every file format."""

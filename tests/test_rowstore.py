@@ -4,7 +4,6 @@ import pytest
 
 import fastfeat
 from fastfeat import datasets
-from fastfeat.pipeline import filter_settings
 from fastfeat.rowstore import CompactRows
 
 
@@ -45,7 +44,7 @@ def test_detect_filters_over_exactly_the_16_nearest():
     pts = datasets.sample_mesh(v, f, 120_000, seed=3, noise=0.2).points  # > 65k: far entries occur
     r = fastfeat.detect(pts, scatter_threshold=1.0)
     vals = np.where(r.distance == 0, -r.max_distance, r.distance)
-    sigma_range, alpha = filter_settings(r.params, r.distance_estimate == "plane", r.denoise_neighbors > 0)
+    sigma_range, alpha = r.filter_settings
     ref = fastfeat.bilateral_filter(pts, vals, alpha=alpha, sigma_spatial=r.spacing,
                                     sigma_range=sigma_range * r.spacing,
                                     n_neighbors=16, iterations=1)
