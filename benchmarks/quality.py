@@ -2,10 +2,11 @@
 
     python benchmarks/quality.py [--points 50000] [--band 2] [--models fandisk,block,...]
                                  [--noise 0,0.1,...] [--density-ratio 1]
+                                 [--noise-model normal|isotropic] [--sampling poisson|uniform]
 
 For the CAD models of ../shared/data (fandisk, block, casting, joint, sharp_sphere,
 bumpy-cube, crank, rocker-arm) and two random convex polyhedra (Poisson-disk samples, noise along the normal in
-mean spacings) and four detectors — the paper's method at default parameters,
+mean spacings, unless --sampling / --noise-model say otherwise) and four detectors — the paper's method at default parameters,
 method='robust', Pauly et al.'s multi-scale surface variation (mean over
 k = 8..64) and a single-scale surface variation (k = 16), the last two from
 fastfeat.surface_variation — plus method='robust' with each distance estimate forced
@@ -38,8 +39,8 @@ BASELINE_T = 0.05
 
 
 # detectors: name -> detect() keywords (method named explicitly: "paper" must stay the paper's test;
-# the default Th follows the estimate: 3.25 spacings for the radius, 2.15 for the plane, lowered
-# above 0.2 spacings of noise)
+# the default Th follows the estimate: 3.25 spacings for the radius, about 2.15 for the plane,
+# lowered under noise)
 DETECTORS = {"paper": {"method": "paper"}, "robust": {"method": "robust"},
              "robust+radius": {"method": "robust", "distance_estimate": "radius"},
              "robust+plane": {"method": "robust", "distance_estimate": "plane"}}
@@ -69,6 +70,10 @@ def main():
     ap.add_argument("--noise", default=",".join(map(str, NOISE)))
     ap.add_argument("--density-ratio", type=float, default=1.0,
                     help="non-uniform density (datasets.sample_mesh): this many times sparser at one end")
+    ap.add_argument("--noise-model", default="normal", choices=datasets.NOISE_MODELS,
+                    help="noise along the normal or isotropic (datasets.sample_mesh)")
+    ap.add_argument("--sampling", default="poisson", choices=datasets.SAMPLINGS,
+                    help="Poisson-disk or i.i.d. uniform samples (datasets.sample_mesh)")
     args = ap.parse_args()
     models = [m for m in args.models.split(",") if m]
     noises = [float(x) for x in args.noise.split(",")]
@@ -88,7 +93,8 @@ def main():
                   "tessellated into many shallow edges), so the truth is empty")
             continue
         for noise in noises:
-            s = datasets.sample_mesh(v, f, args.points, seed=1, noise=noise, density_ratio=args.density_ratio)
+            s = datasets.sample_mesh(v, f, args.points, seed=1, noise=noise, density_ratio=args.density_ratio,
+                                     noise_model=args.noise_model, sampling=args.sampling)
             for method, (sc, f1b, rmse) in evaluate(s, args.band).items():
                 rows.append((model, noise, method, sc, f1b, rmse))
                 print(f"{model:>12} noise {noise:<4} {method:<17} F1 {sc['f1']:.3f}  best {f1b:.3f}  "

@@ -106,9 +106,9 @@ class Parameters:
     # all six CAD models (h overshoots the true distance: the ball must reach well past the edge),
     # 2.05-2.15 for 'plane' (nearly unbiased)
     feature_threshold: float | None = _p(None, "Th: a point is a feature when its filtered h <= Th; default "
-                                               "(None) 3.25 spacings where h is the radius, 2.15 where it is "
-                                               "the plane estimate, less 1.5x the noise above 0.1 spacings, "
-                                               "down to 1.5 (threshold_unit 'spacing' only)", "Sec. 3, Th")
+                                               "(None) 3.25 spacings where h is the radius, about 2.15 where it "
+                                               "is the plane estimate, lower under noise (result.threshold "
+                                               "says; threshold_unit 'spacing' only)", "Sec. 3, Th")
     threshold_unit: str = _p("spacing", "unit of Th: 'spacing' (mean spacings), 'relative' (fraction of max h, "
                                         "as in the paper's figures) or 'absolute' (input units)",
                              "Fig. 3", choices=THRESHOLD_UNITS)

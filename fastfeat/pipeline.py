@@ -17,7 +17,7 @@ from fastfeat.exactsum import ExactSum
 from fastfeat.kernels.bilateral import bilateral
 from fastfeat.kernels.grow import grow
 from fastfeat.kernels.order import scatter_back
-from fastfeat.kernels.plane import plane_distance, project_to_plane, shift_projection
+from fastfeat.kernels.plane import inplane_nearest, plane_distance, project_to_plane, shift_projection
 from fastfeat.kernels.vote import majority
 from fastfeat.knn import sorted_search, table_rows
 from fastfeat.params import Parameters
@@ -244,6 +244,7 @@ PLANE_DENSE = 1.4
 # 0.1/0.2), 1.3x, 2.6x above 0.15, no fade (medians +0.01-0.03, but dense curved parts turn into
 # features: fandisk at a 10x density ratio and 0.2 spacings 0.897 -> 0.842, with the fade 0.869).
 PLANE_ANGLE_GAIN = 2.2
+PLANE_ANGLE_NOISE = 0.1
 _SIN_MIN = math.sin(math.radians(PLANE_MIN_ANGLE))
 # a k_min neighbourhood with b/c <= 0.05 is a line, not a surface: no CAD sample has one (the 1st
 # percentile is 0.26); 22% of fullwave.laz (UAV scan lines) and 8% of append-bug.laz do
@@ -264,8 +265,7 @@ def _sample_estimates(spts, rows, params):
     """:class:`SampleEstimates` from the noise sample (defaults for the paper's method)."""
     if params.method != "robust" and params.distance_estimate != "plane":
         return SampleEstimates()  # the paper's method: nothing to estimate
-    nv, nn, rk2 = _noise_variance(spts, rows, params)
-    return sample_globals(params, nv, nn, rk2)
+    return sample_globals(params, *_noise_variance(spts, rows, params))
 
 
 def spacing_cut(params, nn_sample):
@@ -275,9 +275,10 @@ def spacing_cut(params, nn_sample):
     return SPACING_CUT * med if params.method == "robust" and med > 0.0 else math.inf
 
 
-def sample_globals(params, nv, nn_sample, rk2_sample):
+def sample_globals(params, nv, nn_sample, rk2_sample, inplane_sample):
     """:class:`SampleEstimates` from the sample's :class:`NoiseReading` ``nv`` (see
-    :func:`noise_statistic`) and :func:`sample_distances` ``nn_sample``, ``rk2_sample``."""
+    :func:`noise_statistic`) and :func:`sample_distances` ``nn_sample``, ``rk2_sample``,
+    ``inplane_sample``."""
     cut = spacing_cut(params, nn_sample)
     sample_spacing = _mean_spacing(nn_sample, cut)
     sigma = float(np.sqrt(nv.variance))
@@ -291,12 +292,14 @@ def sample_globals(params, nv, nn_sample, rk2_sample):
     plane = PlaneTolerance()
     if uses_plane(params, small, nv.homogeneous):  # against the noise left after denoising, if any
         left = sigma / (math.sqrt(k + 1) if k else 1.0)
+        area_r2 = float(np.median(rk2_sample)) if rk2_sample.size else 0.0
+        th = plane_threshold(small * sample_spacing, sample_spacing,
+                             _mean_spacing(inplane_sample[nn_sample <= cut]), DENSITY_SPACING * math.sqrt(area_r2))
         plane = PlaneTolerance(max(PLANE_TOL * sample_spacing, PLANE_Z * left),
                                PLANE_FAR_RADIUS * sample_spacing,
-                               max(PLANE_FAR_RMS * sample_spacing, PLANE_FAR_Z * left), small,
-                               PLANE_COMPANY * sample_spacing,
-                               float(np.median(rk2_sample)) if rk2_sample.size else 0.0,
-                               PLANE_ANGLE_GAIN * max(0.0, small - PLANE_TH_NOISE) * sample_spacing)
+                               max(PLANE_FAR_RMS * sample_spacing, PLANE_FAR_Z * left), th,
+                               PLANE_COMPANY * sample_spacing, area_r2,
+                               PLANE_ANGLE_GAIN * max(0.0, small - PLANE_ANGLE_NOISE) * sample_spacing)
     return SampleEstimates(k, sigma if params.method == "robust" else 0.0, plane, cut)
 
 
@@ -314,26 +317,73 @@ def uses_plane(params, noise, homogeneous=False):
         and (PLANE_Z * noise <= PLANE_TOL or homogeneous))
 
 
-def plane_threshold(noise):
-    """Default Th of the plane estimate, in mean spacings, for a cloud with ``noise`` (read at
-    12 neighbours, in spacings): 2.15, less 1.5x the noise above 0.1 spacings, down to 1.5.
-    Noise the denoising leaves behind and the read spacing's growth with noise (1.15x the true
-    one at 0.6 spacings) shrink h in read spacings; the estimate's dependence on the crease
+# default Th in mean spacings: the best-F1 threshold against "within 2 spacings of a sharp edge"
+TH_RADIUS = 3.25
+# the plane estimate's: 2.15 units of threshold_spacing, lowered by PLANE_TH_PER_NOISE per unit of
+# noise above PLANE_TH_NOISE, down to PLANE_TH_MIN (plane_threshold). Before, 2.15 mean spacings less
+# 1.5x the noise in mean spacings above 0.1: the mean spacing grows with noise along the normal
+# (1.09x the clean one at 0.4 spacings) but shrinks with isotropic noise (0.90x), and i.i.d.
+# samples' best threshold does not fall with noise at all, so one schedule could not serve the
+# three. Nine models, default-parameter F1 (median / models more than 0.03 below their best), old
+# -> new: normal noise 0-1.0 spacings 0.954/1 -> 0.957/1, 0.938/1 -> 0.938/1, 0.873/1 -> 0.883/1,
+# 0.817/1 -> 0.829/1, 0.757/1 -> 0.768/1, 0.676/2 -> 0.688/3, 0.559/2 -> 0.558/3; isotropic
+# 0.2/0.4/0.6: 0.795/4 -> 0.859/1, 0.617/9 -> 0.713/3, 0.542/9 -> 0.662/3; i.i.d. samples 0/0.2/
+# 0.4/0.6: 0.807/4 -> 0.798/4, 0.720/4 -> 0.736/4, 0.569/9 -> 0.606/4, 0.528/9 -> 0.564/4.
+TH_PLANE = 2.15
+PLANE_TH_NOISE = 0.15
+PLANE_TH_PER_NOISE = 0.7
+PLANE_TH_MIN = 1.5
+# mean nearest-neighbour distance / sqrt(median squared 24th-neighbour distance) of clean
+# Poisson-disk samples (0.278-0.285 over the nine quality models): times the latter, the spacing
+# an even sample of the cloud's density would have (threshold_spacing)
+DENSITY_SPACING = 0.2795
+# isotropic noise of sigma density spacings clumps an even sample: density / in-plane spacing
+# rises by 1.05 per spacing of it above 0.05 (fandisk 100k: 1.05 / 1.14 / 1.26 / 1.36 / 1.50 at
+# 0.1 / 0.2 / 0.3 / 0.4 / 0.6; 0.9 or 1.2 per spacing score within 0.002 of it)
+JITTER_PER_NOISE = 1.05
+JITTER_NOISE = 0.05
+
+
+def threshold_spacing(sigma, inplane, density):
+    """The length the plane estimate's default threshold is counted in (input units; 0 where
+    the sample reads none): the in-plane spacing ``inplane`` (mean distance to the nearest
+    neighbour in the tangent plane, which noise along the normal does not inflate), raised
+    towards the density spacing ``density`` (the spacing an even Poisson-disk sample of the
+    same density would have, see DENSITY_SPACING) by at most what in-plane jitter of the noise
+    ``sigma`` (input units) explains.
+
+    Both read alike on even samples (1.0-1.06 of each other from 0 to 0.6 spacings of noise
+    along the normal). Isotropic noise's in-plane jitter clumps the points as i.i.d. sampling
+    does: the in-plane spacing falls (0.75x the clean one at 0.4 spacings) while the density
+    spacing does not, and then the density spacing is the unit. i.i.d. samples (density /
+    in-plane 1.53 without any noise) keep the in-plane one, the truth's unit too; a grid
+    (below 1) keeps it as well."""
+    if not (inplane > 0.0 and density > 0.0):
+        return 0.0
+    jitter = 1.0 + JITTER_PER_NOISE * max(0.0, sigma / density - JITTER_NOISE)
+    return inplane * min(max(density / inplane, 1.0), jitter)
+
+
+def plane_threshold(sigma, spacing, inplane=0.0, density=0.0):
+    """Default Th of the plane estimate, in mean spacings ``spacing``, for a cloud with noise
+    ``sigma`` (read at 12 neighbours; input units, as are ``inplane`` and ``density``, see
+    :func:`threshold_spacing`): 2.15 units, less 0.7x the noise in units above 0.15, down to
+    1.5. Noise the denoising leaves behind shrinks h; the estimate's dependence on the crease
     angle is corrected per point (``PLANE_ANGLE_GAIN``), so one threshold serves right-angle and
-    gentle creases alike (before that correction the floor was 1.85, for the gentle ones).
-    Nine models, floor 1.3 / 1.5 / 1.85, median F1 at 0.6 / 0.8 / 1.0 spacings: 0.757 / 0.669 /
-    0.539, 0.757 / 0.676 / 0.559, 0.777 / 0.685 / 0.514 (means 0.749 / 0.666 / 0.537, 0.749 /
-    0.667 / 0.536, 0.727 / 0.631 / 0.489); below 0.6 the floor does not act."""
-    return max(PLANE_TH_MIN, TH_PLANE - PLANE_TH_PER_NOISE * max(0.0, noise - PLANE_TH_NOISE))
+    gentle creases alike. Without a unit from the sample (0) the unit is the mean spacing."""
+    unit = threshold_spacing(sigma, inplane, density) or spacing
+    if not unit > 0.0:
+        return TH_PLANE
+    return max(PLANE_TH_MIN, TH_PLANE - PLANE_TH_PER_NOISE * max(0.0, sigma / unit - PLANE_TH_NOISE)) * unit / spacing
 
 
 class PlaneTolerance(NamedTuple):
     """Tolerances of the 'plane' distance estimate (input units; see
-    :func:`fastfeat.kernels.plane.plane_distance`) and the noise that sets its default threshold."""
+    :func:`fastfeat.kernels.plane.plane_distance`) and its default threshold."""
     tau: float = 0.0  # off-plane tolerance
     far_radius: float = 0.0  # radius of the far-face fit around the nearest off-plane neighbour
     far_rms: float = 0.0  # largest RMS residual of that fit
-    noise: float = 0.0  # noise read at 12 neighbours, in mean spacings (plane_threshold)
+    threshold: float = TH_PLANE  # default threshold, in mean spacings (plane_threshold)
     company: float = 0.0  # an off-plane neighbour counts only with another off-plane one this near
     area_r2: float = 0.0  # typical squared distance of the NOISE_K-th neighbour (the plane's fit area)
     angle_gain: float = 0.0  # h moves by this times the crease angle's offset from 65 degrees (per radian)
@@ -423,14 +473,17 @@ def _noise_variance(spts, rows, params):
     idx, d2, cnt = rows(q, noise_width(params))
     values = noise_values(spts, q, idx, d2, cnt, k)
     scatter = scatter_mask(spts, q, idx, d2, cnt, params)
-    return (noise_statistic(values, scatter), *sample_distances(d2, cnt, k))
+    return (noise_statistic(values, scatter), *sample_distances(spts, q, idx, d2, cnt, k))
 
 
-def sample_distances(d2, cnt, k):
+def sample_distances(spts, q, idx, d2, cnt, k):
     """Of sampled rows: the nearest distinct distances (the mean spacing's, see
-    :func:`spacing_cut`) and the squared distances of the ``k``-th neighbours (rows that have
-    one; the typical density the plane estimate's fit area follows, ``PLANE_DENSE``)."""
-    return _nearest_distinct(d2[:, :k]), d2[cnt >= k, k - 1]
+    :func:`spacing_cut`), the squared distances of the ``k``-th neighbours (rows that have
+    one; the typical density the plane estimate's fit area follows, ``PLANE_DENSE``) and the
+    nearest distances in the tangent plane of ``k`` neighbours (:func:`threshold_spacing`)."""
+    inplane = np.empty(q.size)
+    inplane_nearest(spts, q, idx, d2, cnt, k, inplane)
+    return _nearest_distinct(d2[:, :k]), d2[cnt >= k, k - 1], inplane
 
 
 def noise_sample(points, total=None):
@@ -694,16 +747,8 @@ def _expand(arr, mask, fill):
     return out
 
 
-# default Th in mean spacings: the best-F1 threshold against "within 2 spacings of a sharp edge"
-TH_RADIUS = 3.25
-TH_PLANE = 2.15
-PLANE_TH_NOISE = 0.1  # ... lowered by PLANE_TH_PER_NOISE per spacing of noise above this (plane_threshold)
-PLANE_TH_PER_NOISE = 1.5
-PLANE_TH_MIN = 1.5
-
-
 def resolve_threshold(params: Parameters, spacing: float, max_distance: float, plane: bool = False,
-                      noise: float = 0.0) -> float:
+                      default: float | None = None) -> float:
     """Absolute threshold Th (input units) for ``params.feature_threshold``.
 
     Parameters
@@ -718,10 +763,11 @@ def resolve_threshold(params: Parameters, spacing: float, max_distance: float, p
     plane : bool, default False
         Whether h is the plane estimate: ``feature_threshold`` None is then
         2.15 spacings (it does not overshoot the way the radius does), else 3.25.
-    noise : float, default 0
-        Noise the robust method read at 12 neighbours, in mean spacings: with
-        the plane estimate, the default threshold is lowered by 1.5x the noise
-        above 0.1 spacings, down to 1.5 (:func:`plane_threshold`).
+    default : float, optional
+        The threshold in mean spacings where ``feature_threshold`` is None;
+        None: 2.15 with the plane estimate, 3.25 with the radius. Detection
+        passes the one its noise sample chose for the plane
+        (:func:`plane_threshold`: lower under noise).
 
     Returns
     -------
@@ -730,7 +776,7 @@ def resolve_threshold(params: Parameters, spacing: float, max_distance: float, p
     scale = {"spacing": spacing, "relative": max_distance, "absolute": 1.0}[params.threshold_unit]
     th = params.feature_threshold
     if th is None:
-        th = plane_threshold(noise) if plane else TH_RADIUS
+        th = default if default is not None else TH_PLANE if plane else TH_RADIUS
     return float(th) * scale
 
 
@@ -961,7 +1007,7 @@ def detect(points, *, neighbors=None, nn_ptr=None, params: Parameters | None = N
             del vals
             g.f_rows = spts = None  # free before the outputs are un-permuted
         with timer.stage("extract"):
-            th = resolve_threshold(params, spacing, max_h, est.plane.active, est.plane.noise)
+            th = resolve_threshold(params, spacing, max_h, est.plane.active, est.plane.threshold if est.plane.active else None)
             is_feature, feature_type = classify(filtered, th, g.scatter)
             g.scatter = None
             # one array at a time, each sorted copy dropped once restored: the peak holds one extra

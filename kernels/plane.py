@@ -329,3 +329,38 @@ def shift_projection(pts, query, nbr, count, k, fits, tol, out):
             out[r, 0] = e * fits[bc, 3]
             out[r, 1] = e * fits[bc, 4]
             out[r, 2] = e * fits[bc, 5]
+
+
+@njit(parallel=True, cache=True)
+def inplane_nearest(pts, query, nbr, d2, count, k, out):
+    """Distance from each query point to its nearest neighbour measured in its tangent plane
+    (fitted to it and its first ``k`` neighbours, about their mean): the nearest-neighbour
+    spacing with the offsets along the normal, which noise along the normal inflates, taken out.
+
+    Parameters
+    ----------
+    pts : (N, 3) float array
+    query : (m,) int array
+    nbr : (m, W) int array
+        Sorted neighbour rows (self excluded).
+    d2 : (m, W) float array
+        Their squared distances.
+    count : (m,) int array
+        Valid neighbours per row (at most ``k`` are used).
+    k : int
+        Neighbours fitting the plane, and searched for the nearest.
+    out : (m,) float64 array
+        The in-plane distance (input units); 0 for a row without a neighbour at a
+        non-zero distance (duplicates are skipped).
+    """
+    for r in prange(query.shape[0]):
+        kk = min(k, count[r])
+        px, py, pz = point(pts, query[r])
+        mx, my, mz, nx, ny, nz, a, b, c = _fit_plane(pts, None, nbr, r, px, py, pz, 0.0, 0.0, 0.0, kk)
+        best = np.inf
+        for j in range(kk):
+            if d2[r, j] > 0.0:
+                dx, dy, dz = offset(pts, nbr[r, j], px, py, pz)
+                z = dx * nx + dy * ny + dz * nz
+                best = min(best, max(dx * dx + dy * dy + dz * dz - z * z, 0.0))
+        out[r] = math.sqrt(best) if best < np.inf else 0.0

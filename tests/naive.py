@@ -240,3 +240,18 @@ def coordinate_sample(points, fraction):
     with np.errstate(over="ignore"):
         h = mix(mix(mix(bits[:, 0]) ^ bits[:, 1]) ^ bits[:, 2])
     return h < np.uint64(int(fraction * 2.0 ** 64) if fraction > 0 else 0)
+
+
+def inplane_nearest(points, k):
+    """Distance to the nearest of the k neighbours (the point excluded, zero distances skipped)
+    within the tangent plane fitted to the point and those k neighbours about their mean."""
+    idx, d2 = knn(points, k)
+    out = np.zeros(len(points))
+    for i in range(len(points)):
+        q = np.vstack([points[i], points[idx[i]]])
+        w, v = np.linalg.eigh((q - q.mean(axis=0)).T @ (q - q.mean(axis=0)))
+        d = points[idx[i]] - points[i]
+        z = d @ v[:, 0]
+        ip2 = np.maximum((d * d).sum(axis=1) - z * z, 0.0)[d2[i] > 0]
+        out[i] = np.sqrt(ip2.min()) if ip2.size else 0.0
+    return out

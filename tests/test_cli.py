@@ -60,7 +60,8 @@ def test_info_and_demo(tmp_path):
     assert p.returncode == 0, p.stderr
     demo = json.loads(p.stdout)
     assert demo["features"] > 0 and (tmp_path / "box_cylinder_features.ply").exists()
-    assert demo["distance_estimate"] == "plane" and demo["threshold_spacings"] == 2.15  # clean: 'auto' = plane
+    # clean: 'auto' = plane, Th 2.15 in-plane spacings, which the mean spacing matches within a few %
+    assert demo["distance_estimate"] == "plane" and 2.0 <= demo["threshold_spacings"] <= 2.15
 
 
 def test_render_command_on_detect_output(tmp_path):

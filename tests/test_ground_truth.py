@@ -50,7 +50,8 @@ def test_default_distance_rmse_on_clean_fandisk(fandisk_sample):
     r_plane = distance_rmse(plane, s.edge_distance, cap) / s.spacing
     assert r_plane <= 0.6 < r_radius, (r_plane, r_radius)
     res = fastfeat.detect(s.points)
-    assert res.distance_estimate == "plane" and res.threshold == pytest.approx(2.15 * res.spacing)
+    # clean: Th is 2.15 in-plane spacings, within a few % of the mean spacing
+    assert res.distance_estimate == "plane" and 2.05 * res.spacing <= res.threshold <= 2.15 * res.spacing
     assert f1(res.is_feature, s.edge_distance <= 2 * s.spacing) >= 0.9
 
 

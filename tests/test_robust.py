@@ -170,15 +170,46 @@ def test_auto_keeps_the_radius_on_real_scans():
 def test_plane_threshold_follows_the_noise():
     from fastfeat.pipeline import plane_threshold
     p = fastfeat.Parameters()
-    assert plane_threshold(0.0) == plane_threshold(0.1) == 2.15
-    assert plane_threshold(0.2) == pytest.approx(2.15 - 1.5 * 0.1)
-    assert plane_threshold(0.4) == pytest.approx(2.15 - 1.5 * 0.3)
-    assert plane_threshold(0.7) == plane_threshold(5.0) == 1.5
-    assert fastfeat.resolve_threshold(p, 2.0, 9.0, plane=True, noise=0.2) == pytest.approx(2 * 2.0)
-    assert fastfeat.resolve_threshold(p, 2.0, 9.0, plane=False, noise=0.4) == 2 * 3.25
-    # an explicit threshold is what the user asked for, noise or not
+    # without a unit from the sample: in mean spacings
+    assert plane_threshold(0.0, 1.0) == plane_threshold(0.15, 1.0) == 2.15
+    assert plane_threshold(0.4, 1.0) == pytest.approx(2.15 - 0.7 * 0.25)
+    assert plane_threshold(2.0, 1.0) == plane_threshold(50.0, 1.0) == 1.5
+    assert plane_threshold(0.8, 2.0) == pytest.approx(2.15 - 0.7 * 0.25)  # noise and Th scale with the spacing
+    # an even sample: in-plane and density spacings agree, the unit is theirs
+    assert plane_threshold(0.4, 1.1, 1.0, 1.0) == pytest.approx((2.15 - 0.7 * 0.25) / 1.1)
+    assert fastfeat.resolve_threshold(p, 2.0, 9.0, plane=True, default=1.9) == pytest.approx(2 * 1.9)
+    assert fastfeat.resolve_threshold(p, 2.0, 9.0, plane=True) == pytest.approx(2 * 2.15)
+    assert fastfeat.resolve_threshold(p, 2.0, 9.0, plane=False) == 2 * 3.25
+    # an explicit threshold is what the user asked for, whatever the default
     p = fastfeat.Parameters(feature_threshold=2.5)
-    assert fastfeat.resolve_threshold(p, 2.0, 9.0, plane=True, noise=0.4) == 5.0
+    assert fastfeat.resolve_threshold(p, 2.0, 9.0, plane=True, default=1.9) == 5.0
+
+
+def test_threshold_spacing_tells_jitter_from_sampling():
+    from fastfeat.pipeline import threshold_spacing
+    assert threshold_spacing(0.0, 0.0, 1.0) == threshold_spacing(0.1, 1.0, 0.0) == 0.0  # nothing read
+    # in-plane jitter (isotropic noise) clumps an even sample: the density spacing, up to what
+    # the noise explains (0.4 spacings: 1 + 1.05 x 0.35)
+    assert threshold_spacing(0.4, 0.75, 1.0) == pytest.approx(1.0)
+    assert threshold_spacing(0.4, 0.5, 1.0) == pytest.approx(0.5 * (1 + 1.05 * 0.35))
+    # clumps without noise are the sampling's own (i.i.d.): the in-plane spacing; a grid too
+    assert threshold_spacing(0.0, 1.0, 1.53) == 1.0
+    assert threshold_spacing(0.3, 1.0, 0.8) == 1.0
+
+
+def test_isotropic_noise_and_iid_samples_get_a_threshold_near_their_best():
+    """The default threshold's unit follows what the sample's spacing means: isotropic noise
+    (in-plane jitter) and i.i.d. samples read a mean spacing that the old schedule, in mean
+    spacings, mistook (box with cylinder, 20k points at 0.4 spacings: isotropic 0.764 against a
+    best of 0.858, i.i.d. 0.698 against 0.761; now 0.857 and 0.753)."""
+    from fastfeat.metrics import best_threshold, f1_score
+    v, f = datasets.box_cylinder_mesh()
+    for kw in (dict(noise_model="isotropic"), dict(sampling="uniform")):
+        s = datasets.sample_mesh(v, f, 20_000, seed=2, noise=0.4, **kw)
+        res = fastfeat.detect(s.points)
+        truth = s.edge_distance <= 2 * s.spacing
+        best, _ = best_threshold(np.where(res.feature_type == 2, np.inf, res.filtered), truth)
+        assert f1_score(res.is_feature, truth) >= best - 0.03, kw
 
 
 def test_filter_settings_follow_the_distance_estimate_and_the_denoising():

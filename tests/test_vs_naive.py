@@ -105,6 +105,38 @@ def test_normals_are_smallest_eigenvectors():
         np.testing.assert_allclose(df.eigenvalues[i], w, rtol=1e-9, atol=1e-12 * w[2])
 
 
+@pytest.mark.parametrize("name", ["cube", "box_cylinder_noisy", "wavy_grid", "volume"])
+def test_inplane_nearest_matches_naive(name):
+    from fastfeat.kernels.plane import inplane_nearest
+    pts = CLOUDS[name]
+    idx, d2 = naive.knn(pts, 24)
+    out = np.empty(len(pts))
+    inplane_nearest(pts, np.arange(len(pts)), idx, d2, np.full(len(pts), 24), 24, out)
+    want = naive.inplane_nearest(pts, 24)
+    np.testing.assert_allclose(out, want, rtol=1e-7, atol=1e-9 * np.sqrt(d2.max()))
+    assert (out <= np.sqrt(d2[:, 0]) * (1 + 1e-12)).all()  # never more than the 3D nearest distance
+
+
+def test_inplane_nearest_edge_cases():
+    from fastfeat.kernels.plane import inplane_nearest
+    # duplicates are skipped, a row of nothing but duplicates reads 0; short rows use what they have
+    pts = np.array([[0.0, 0, 0], [0, 0, 0], [0, 0, 0], [1, 0, 0], [0, 2, 0], [3, 3, 0]])
+    idx = np.array([[1, 2, 3, 4], [0, 2, 3, 4], [0, 1, 0, 0]])
+    d2 = np.array([[0.0, 0, 1, 4], [0, 0, 1, 4], [0, 0, 0, 0]])
+    out = np.full(3, np.nan)
+    inplane_nearest(pts, np.array([0, 1, 2]), idx, d2, np.array([4, 4, 2]), 4, out)
+    np.testing.assert_allclose(out, [1.0, 1.0, 0.0])
+    # points stacked along the normal of a flat patch are no nearer in its plane than it says
+    rng = np.random.default_rng(3)
+    flat = np.column_stack([rng.random((200, 2)) * 10, np.zeros(200)])
+    flat[0] = [5, 5, 0]
+    flat[1] = [5, 5, 0.01]  # right above point 0: 3D distance 0.01, in-plane 0
+    i2, dd = naive.knn(flat, 12)
+    out = np.empty(1)
+    inplane_nearest(flat, np.array([0]), i2[:1], dd[:1], np.array([12]), 12, out)
+    assert out[0] < 1e-3 * 0.01  # the 12-neighbour plane tilts by ~1e-3 rad at most
+
+
 def test_surface_variation_matches_eigvalsh():
     pts = CLOUDS["box_cylinder_noisy"]
     sv = fastfeat.surface_variation(pts, scales=(5, 12, 30))
