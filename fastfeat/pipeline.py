@@ -210,7 +210,13 @@ PLANE_Z = 3.5  # ... or this many noise sigmas, whichever is larger
 # crease-line estimate (kernels.plane._crease_line): the far face fitted within 2.5 spacings of the
 # nearest off-plane neighbour must be a plane to within max(0.03 spacings, 1.2 noise sigmas left) --
 # curved faces are not -- and meet the tangent plane at more than 30 degrees (the sharp-edge angle of
-# fastfeat.datasets). Measured on the six CAD models, clean and at 0.1 spacings of noise.
+# fastfeat.datasets). Measured on the six CAD models, clean and at 0.1 spacings of noise. The 2.5 are
+# density spacings where those are the wider (threshold_spacing): clumped samples (i.i.d., or
+# isotropic noise's in-plane jitter) have a mean spacing well below their density's, and a far fit
+# that few points wide failed, leaving the nearest off-plane neighbour's overshoot at gentle creases
+# (nine models, i.i.d. samples at 0 / 0.2 / 0.4 spacings of noise: median F1 0.807 / 0.744 / 0.609
+# -> 0.843 / 0.782 / 0.653; isotropic 0.4: 0.741 -> 0.767; even samples unchanged; the off-plane
+# tolerance in density spacings too: clean i.i.d. 0.805, the company radius: no gain).
 PLANE_FAR_RADIUS = 2.5
 PLANE_FAR_RMS = 0.03
 PLANE_FAR_Z = 1.2
@@ -293,10 +299,11 @@ def sample_globals(params, nv, nn_sample, rk2_sample, inplane_sample):
     if uses_plane(params, small, nv.homogeneous):  # against the noise left after denoising, if any
         left = sigma / (math.sqrt(k + 1) if k else 1.0)
         area_r2 = float(np.median(rk2_sample)) if rk2_sample.size else 0.0
+        density = DENSITY_SPACING * math.sqrt(area_r2)
         th = plane_threshold(small * sample_spacing, sample_spacing,
-                             _mean_spacing(inplane_sample[nn_sample <= cut]), DENSITY_SPACING * math.sqrt(area_r2))
+                             _mean_spacing(inplane_sample[nn_sample <= cut]), density)
         plane = PlaneTolerance(max(PLANE_TOL * sample_spacing, PLANE_Z * left),
-                               PLANE_FAR_RADIUS * sample_spacing,
+                               PLANE_FAR_RADIUS * max(sample_spacing, density),
                                max(PLANE_FAR_RMS * sample_spacing, PLANE_FAR_Z * left), th,
                                PLANE_COMPANY * sample_spacing, area_r2,
                                PLANE_ANGLE_GAIN * max(0.0, small - PLANE_ANGLE_NOISE) * sample_spacing)

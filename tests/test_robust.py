@@ -253,3 +253,19 @@ def test_isolated_outliers_do_not_swing_the_spacing(fandisk_sample):
     # nothing on a clean sample is that far: the same mean as the paper's, to the last bit
     clean = fandisk_sample.points
     assert fastfeat.detect(clean).spacing == fastfeat.detect(clean, method="paper").spacing
+
+
+def test_far_face_fit_spans_density_spacings_on_clumped_samples():
+    """i.i.d. samples and isotropic noise clump the points: their mean spacing is well below their
+    density's, and a far-face fit 2.5 mean spacings wide failed at gentle creases (convex
+    polyhedron, 20k points: i.i.d. clean 0.825 against a best of 0.850, isotropic 0.4 spacings
+    0.731 against 0.784; now 0.869 / 0.874 and 0.775 / 0.799)."""
+    from fastfeat.metrics import best_threshold
+    v, f = datasets.convex_polyhedron_mesh(seed=1)
+    for kw, least in ((dict(sampling="uniform"), 0.85), (dict(noise_model="isotropic", noise=0.4), 0.75)):
+        s = datasets.sample_mesh(v, f, 20_000, seed=2, **kw)
+        res = fastfeat.detect(s.points)
+        truth = s.edge_distance <= 2 * s.spacing
+        best, _ = best_threshold(np.where(res.feature_type == 2, np.inf, res.filtered), truth)
+        score = f1_score(res.is_feature, truth)
+        assert score >= least and score >= best - 0.03, (kw, score, best)
