@@ -62,6 +62,24 @@ def evaluate(sample, band):
     return out
 
 
+def load_model(model):
+    """(vertices, faces) of a model name (a file of ../shared/data, or "convex-<seed>"), or None,
+    with the reason printed, where it is missing or has no sharp edge."""
+    if model.startswith("convex-"):
+        return datasets.convex_polyhedron_mesh(seed=int(model.split("-", 1)[1]))
+    paths = [os.path.join(DATA, model + ext) for ext in (".off", ".obj", ".ply")]
+    path = next((p for p in paths if os.path.exists(p)), None)
+    if path is None:
+        print(f"skipped {model}: none of {', '.join(paths)} found")
+        return None
+    v, f = datasets.load_mesh(path)
+    if len(datasets.sharp_edges(v, f)) == 0:
+        print(f"skipped {model}: no edge has a dihedral angle above 30 degrees (its creases are "
+              "tessellated into many shallow edges), so the truth is empty")
+        return None
+    return v, f
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--points", type=int, default=50_000)
@@ -79,19 +97,10 @@ def main():
     noises = [float(x) for x in args.noise.split(",")]
     rows = []
     for model in models:
-        if model.startswith("convex-"):
-            v, f = datasets.convex_polyhedron_mesh(seed=int(model.split("-", 1)[1]))
-        else:
-            paths = [os.path.join(DATA, model + ext) for ext in (".off", ".obj", ".ply")]
-            path = next((p for p in paths if os.path.exists(p)), None)
-            if path is None:
-                print(f"skipped {model}: none of {', '.join(paths)} found")
-                continue
-            v, f = datasets.load_mesh(path)
-        if len(datasets.sharp_edges(v, f)) == 0:
-            print(f"skipped {model}: no edge has a dihedral angle above 30 degrees (its creases are "
-                  "tessellated into many shallow edges), so the truth is empty")
+        mesh = load_model(model)
+        if mesh is None:
             continue
+        v, f = mesh
         for noise in noises:
             s = datasets.sample_mesh(v, f, args.points, seed=1, noise=noise, density_ratio=args.density_ratio,
                                      noise_model=args.noise_model, sampling=args.sampling)

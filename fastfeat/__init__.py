@@ -10,10 +10,12 @@ The public API is a handful of plain functions over numpy arrays::
     res = fastfeat.detect(points)          # FeatureResult
     res.is_feature, res.distance, res.filtered, res.k_stop, res.normal
     res.feature_type == fastfeat.FEATURE_TYPES["scatter"]   # vegetation-like points
+    lines = fastfeat.feature_lines(points, res.is_feature, res.spacing)   # polylines
 """
 from fastfeat.pipeline import (FEATURE_TYPES, bilateral_filter, detect, distance_field, extract_features,
                                resolve_threshold, surface_variation)
 from fastfeat.knn import neighbors
+from fastfeat.lines import FeatureLines, feature_lines, write_lines
 from fastfeat.params import Parameters
 from fastfeat.result import DistanceField, FeatureResult
 from fastfeat.jitcache import lock_kernel_caches
@@ -24,6 +26,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     "detect", "distance_field", "bilateral_filter", "extract_features", "resolve_threshold",
-    "neighbors", "surface_variation", "Parameters", "FeatureResult", "DistanceField", "FEATURE_TYPES",
+    "neighbors", "surface_variation", "feature_lines", "write_lines", "FeatureLines", "Parameters",
+    "FeatureResult", "DistanceField", "FEATURE_TYPES",
     "__version__",
 ]

@@ -1,4 +1,4 @@
-"""The ``fastfeat`` command: detect, render, info, demo.
+"""The ``fastfeat`` command: detect, lines, render, info, demo.
 
 Exit codes: 0 success, 2 bad arguments or input, 1 anything else, 130 interrupted.
 Errors are one line on stderr; ``--debug`` shows the traceback.
@@ -187,6 +187,32 @@ def _render(args) -> int:
     return EXIT_OK
 
 
+def _lines(args) -> int:
+    import fastfeat
+    from fastfeat.io import read_points
+    from fastfeat.lines import feature_lines, write_lines
+
+    if os.path.exists(args.output) and not args.overwrite:
+        raise _Usage(f"{args.output}: exists; pass --overwrite to replace it")
+    cloud = read_points(args.input)
+    if "is_feature" in cloud.fields and not args.detect:
+        mask = np.asarray(cloud.fields["is_feature"]).astype(bool)
+        if "feature_type" in cloud.fields:
+            mask &= np.asarray(cloud.fields["feature_type"]) != 2
+        spacing = args.spacing or float(fastfeat.neighbors(cloud.xyz, 1, threads=args.threads)[1].mean())
+        how = "features of a detect output"
+    else:
+        res = fastfeat.detect(cloud.xyz, params=_params_from(args), threads=args.threads, nonfinite="drop")
+        mask, spacing, how = res.is_feature, args.spacing or res.spacing, "detected now"
+    lines = feature_lines(cloud.xyz, mask, spacing, radius=args.radius, step=args.step, min_length=args.min_length)
+    write_lines(args.output, lines, overwrite=args.overwrite)
+    if not args.quiet:
+        print(f"{args.output}: {len(lines.polylines):,} polylines, {lines.vertices.shape[0]:,} vertices, "
+              f"length {lines.length:.6g} ({how}, {int(mask.sum()):,} feature points, spacing {spacing:.6g})",
+              file=sys.stderr)
+    return EXIT_OK
+
+
 def _info(args) -> int:
     from fastfeat.datasets import mean_spacing
     from fastfeat.io import read_points
@@ -277,6 +303,21 @@ def build_parser() -> argparse.ArgumentParser:
                    help="folder for temporary tile files (default: the system's temporary folder)")
     _add_param_flags(d)
     d.set_defaults(func=_detect)
+    ln = sub.add_parser("lines", help="feature lines (polylines along the creases) as OBJ or PLY")
+    ln.add_argument("input", help="a detect output (uses its is_feature field) or any point file (detects first)")
+    ln.add_argument("-o", "--output", required=True, help=".obj (v/l records) or .ply (vertex and edge elements)")
+    ln.add_argument("--overwrite", action="store_true", help="replace an existing output file")
+    ln.add_argument("--detect", action="store_true", help="detect again even if the file has feature fields")
+    ln.add_argument("--spacing", type=float, default=None,
+                    help="mean spacing the lengths below are in (default: the cloud's mean nearest-neighbour distance)")
+    ln.add_argument("--radius", type=float, default=2.5, help="line-fit radius, in spacings (default 2.5)")
+    ln.add_argument("--step", type=float, default=1.0, help="vertex spacing along the lines, in spacings (default 1)")
+    ln.add_argument("--min-length", type=float, default=8.0,
+                    help="shorter side branches and pieces are dropped, in spacings (default 8)")
+    ln.add_argument("--threads", type=int, default=None)
+    ln.add_argument("--quiet", action="store_true")
+    _add_param_flags(ln)
+    ln.set_defaults(func=_lines)
     r = sub.add_parser("render", help="PNG of the distance function and the features")
     r.add_argument("input", help="a detect output (uses its fields) or any point file (detects first)")
     r.add_argument("-o", "--output", required=True, help="PNG file")

@@ -112,3 +112,60 @@ def distance_rmse(estimate, truth_distance, cap) -> float:
     if not sel.any():
         return 0.0
     return float(np.sqrt(np.mean((e[sel] - np.minimum(d[sel], c[sel])) ** 2)))
+
+
+def _points_along(a, b, step):
+    """Points every ``step`` or less along the segments ``a[i] -> b[i]`` (ends included), and
+    the length each one stands for."""
+    seg = b - a
+    length = np.linalg.norm(seg, axis=1)
+    per = np.maximum(1, np.ceil(length / step).astype(np.int64))
+    sid = np.repeat(np.arange(len(a)), per)
+    t = (np.concatenate([np.arange(m) for m in per]) + 0.5) / per[sid]  # midpoints of the pieces
+    return a[sid] + t[:, None] * seg[sid], (length / per)[sid]
+
+
+def line_scores(vertices, edges, truth_a, truth_b, r: float) -> dict:
+    """Precision, recall and F1 of feature lines against true sharp edges, by length.
+
+    Parameters
+    ----------
+    vertices : (m, 3) float array
+        Line vertices (``FeatureLines.vertices``).
+    edges : (e, 2) int array
+        Line segments as vertex index pairs (``FeatureLines.edges``).
+    truth_a, truth_b : (t, 3) float arrays
+        True sharp edges as segments ``truth_a[i] -> truth_b[i]`` (for a mesh:
+        ``v[fastfeat.datasets.sharp_edges(v, f)].transpose(1, 0, 2)``).
+    r : float
+        Tolerance (input units): line length within ``r`` of a true edge is
+        correct, true edge length within ``r`` of a line is found.
+
+    Returns
+    -------
+    dict
+        ``precision`` (fraction of the lines' length near a true edge),
+        ``recall`` (fraction of the true edges' length near a line), ``f1``,
+        ``chamfer`` (mean of the two mean distances, input units: lines to truth
+        and truth to lines, each length-weighted) and ``length`` (of the lines).
+    """
+    from fastfeat.datasets import distance_to_segments
+
+    v = np.asarray(vertices, dtype=np.float64)
+    e = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
+    ta, tb = np.asarray(truth_a, dtype=np.float64), np.asarray(truth_b, dtype=np.float64)
+    if not (math.isfinite(r) and r > 0):
+        raise ValueError(f"r must be a finite number > 0, got {r}")
+    step = r / 4
+    if e.shape[0] == 0 or ta.shape[0] == 0:
+        return {"precision": 0.0, "recall": 0.0, "f1": 0.0, "chamfer": math.inf,
+                "length": 0.0}
+    lp, lw = _points_along(v[e[:, 0]], v[e[:, 1]], step)
+    tp, tw = _points_along(ta, tb, step)
+    d_line = distance_to_segments(lp, ta, tb)
+    d_truth = distance_to_segments(tp, v[e[:, 0]], v[e[:, 1]])
+    precision = float(lw[d_line <= r].sum() / lw.sum())
+    recall = float(tw[d_truth <= r].sum() / tw.sum())
+    f1 = 2 * precision * recall / (precision + recall) if precision + recall else 0.0
+    chamfer = 0.5 * (float((lw * d_line).sum() / lw.sum()) + float((tw * d_truth).sum() / tw.sum()))
+    return {"precision": precision, "recall": recall, "f1": f1, "chamfer": chamfer, "length": float(lw.sum())}

@@ -255,3 +255,43 @@ def inplane_nearest(points, k):
         ip2 = np.maximum((d * d).sum(axis=1) - z * z, 0.0)[d2[i] > 0]
         out[i] = np.sqrt(ip2.min()) if ip2.size else 0.0
     return out
+
+
+def line_projection(points, radius, k=24):
+    """Each point moved onto the line through the mean of itself and its k nearest neighbours
+    within radius, along their largest principal axis (np.linalg.eigh)."""
+    idx, d2 = knn(points, k)
+    out = points.astype(np.float64).copy()
+    for i in range(len(points)):
+        near = idx[i][np.sqrt(d2[i]) <= radius]
+        if near.size == 0:
+            continue
+        q = np.vstack([points[i], points[near]])
+        m = q.mean(axis=0)
+        w, v = np.linalg.eigh((q - m).T @ (q - m))
+        u = v[:, 2]
+        out[i] = m + ((points[i] - m) @ u) * u
+    return out
+
+
+def spanning_forest_weight(n, u, v, w):
+    """Total weight of a minimum spanning forest (Prim from every unvisited node, dense)."""
+    big = np.full((n, n), np.inf)
+    for a, b, x in zip(u, v, w):
+        big[a, b] = big[b, a] = min(big[a, b], x)
+    seen = np.zeros(n, bool)
+    total = 0.0
+    for s in range(n):
+        if seen[s]:
+            continue
+        best = np.full(n, np.inf)
+        best[s] = 0.0
+        while True:
+            cand = np.where(~seen & np.isfinite(best))[0]
+            if cand.size == 0:
+                break
+            c = cand[np.argmin(best[cand])]
+            seen[c] = True
+            total += best[c]
+            best = np.minimum(best, np.where(seen, np.inf, big[c]))
+    return total

@@ -64,6 +64,32 @@ def test_info_and_demo(tmp_path):
     assert demo["distance_estimate"] == "plane" and 2.0 <= demo["threshold_spacings"] <= 2.15
 
 
+def test_lines_command(tmp_path):
+    from fastfeat import datasets
+    from fastfeat.lines import feature_lines
+
+    v, f = datasets.cube_mesh()
+    pts = datasets.sample_mesh(v, f, 8000, seed=1).points
+    np.save(tmp_path / "cube.npy", pts)
+    assert run("detect", tmp_path / "cube.npy", "-o", tmp_path / "d.ply").returncode == 0
+    p = run("lines", tmp_path / "d.ply", "-o", tmp_path / "l.obj")
+    assert p.returncode == 0, p.stderr
+    assert "polylines" in p.stderr and "features of a detect output" in p.stderr
+    res = fastfeat.detect(pts)
+    # the detect output's spacing is recomputed from the file: the same mean nearest distance
+    want = feature_lines(pts, res.is_feature, res.spacing)
+    text = (tmp_path / "l.obj").read_text().splitlines()
+    assert sum(t.startswith("v ") for t in text) == want.vertices.shape[0]
+    assert sum(t.startswith("l ") for t in text) == len(want.polylines)
+    # a plain point file is detected first; an existing output is kept
+    p = run("lines", tmp_path / "cube.npy", "-o", tmp_path / "l.ply")
+    assert p.returncode == 0 and "detected now" in p.stderr, p.stderr
+    p = run("lines", tmp_path / "cube.npy", "-o", tmp_path / "l.ply")
+    assert p.returncode == 2 and "exists" in p.stderr
+    p = run("lines", tmp_path / "cube.npy", "-o", tmp_path / "l.txt", "--overwrite")
+    assert p.returncode == 2 and ".obj or .ply" in p.stderr and not (tmp_path / "l.txt").exists()
+
+
 def test_render_command_on_detect_output(tmp_path):
     src = shared_file("scans/simple.las")
     assert run("detect", src, "-o", tmp_path / "d.las", "--k-max", 32).returncode == 0

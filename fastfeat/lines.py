@@ -1,0 +1,231 @@
+"""Feature lines: polylines along the creases that the feature points mark (the paper's
+"feature lines instead of feature points").
+
+The feature points form a band a few spacings wide around each crease. Each is moved onto
+the principal line of its feature neighbours (a few rounds collapse the band onto its
+centre line), the moved points are thinned to one node per cell of a grid, the nodes are
+joined by their minimum spanning forest, side twigs are pruned, and the forest is cut into
+polylines at its corners and ends.
+"""
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from fastfeat.kernels.lines import line_projection, prune_spurs, spanning_forest, trace_polylines
+from fastfeat.knn import neighbors
+from fastfeat.validate import as_points
+
+LINE_NEIGHBORS = 24  # feature neighbours a line fit may use (those within `radius`)
+LINK_NEIGHBORS = 8  # candidate edges per node of the spanning forest
+
+
+@dataclass(frozen=True)
+class FeatureLines:
+    """Polylines along sharp features.
+
+    Attributes
+    ----------
+    vertices : (m, 3) float64 ndarray
+        Polyline vertices (input units).
+    polylines : list of int64 ndarrays
+        Vertex indices of each polyline, in order along it. Polylines meet at
+        shared vertices (corners, junctions).
+    """
+
+    vertices: np.ndarray
+    polylines: list
+
+    @property
+    def edges(self) -> np.ndarray:
+        """(e, 2) int64 vertex index pairs: every segment of every polyline."""
+        if not self.polylines:
+            return np.zeros((0, 2), np.int64)
+        return np.concatenate([np.column_stack([p[:-1], p[1:]]) for p in self.polylines])
+
+    @property
+    def length(self) -> float:
+        """Total length of the polylines (input units)."""
+        e = self.edges
+        return float(np.linalg.norm(self.vertices[e[:, 0]] - self.vertices[e[:, 1]], axis=1).sum())
+
+
+def _check_length(name, value):
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise TypeError(f"{name} must be a number, got {type(value).__name__}")
+    if not (math.isfinite(value) and value > 0):
+        raise ValueError(f"{name} must be a finite number > 0, got {value}")
+    return float(value)
+
+
+def feature_lines(points, features, spacing: float, *, radius: float = 2.5, step: float = 1.0,
+                  link: float = 2.5, min_length: float = 8.0, iterations: int = 2) -> FeatureLines:
+    """Polylines along the sharp features marked by a feature mask.
+
+    Parameters
+    ----------
+    points : array_like, shape (N, 3)
+        The cloud (as passed to :func:`fastfeat.detect`).
+    features : (N,) bool array_like
+        Which points are feature points (``FeatureResult.is_feature``).
+    spacing : float
+        Mean nearest-neighbour spacing (input units; ``FeatureResult.spacing``).
+        Every length below is in these.
+    radius : float, default 2.5
+        Feature neighbours within this many spacings fit each point's local line.
+    step : float, default 1
+        Edge length of the grid cells that thin the moved points to one node
+        each: about the spacing of the polyline vertices.
+    link : float, default 2.5
+        Nodes at most ``link * step`` spacings apart may be joined.
+    min_length : float, default 8
+        Side branches and whole polylines shorter than this (spacings) are
+        dropped: a band of feature points is a few spacings wide, its
+        spanning tree sprouts twigs that long.
+    iterations : int, default 2
+        Rounds of the line projection.
+
+    Notes
+    -----
+    The defaults are the best of a grid (radius 1.5-4, step 1-2, min_length 4-10,
+    iterations 1-5) on five clouds (cube and a convex polyhedron, 20k points; fandisk
+    50k clean and at 0.4 spacings of noise; block at 0.2): mean line F1 at 1 spacing
+    0.916; radius 3 and 3 rounds 0.884, radius 2 0.891, one round 0.887 (wider fits
+    and more rounds pull the lines off the corners and into the faces' curvature).
+
+    Returns
+    -------
+    FeatureLines
+    """
+    pts = as_points(points)
+    mask = np.asarray(features)
+    if mask.dtype != np.bool_ or mask.shape != (pts.shape[0],):
+        raise ValueError(f"features must be a boolean array of shape ({pts.shape[0]},), got "
+                         f"{mask.dtype} {mask.shape}")
+    spacing = _check_length("spacing", spacing)
+    radius, step = _check_length("radius", radius), _check_length("step", step)
+    link, min_length = _check_length("link", link), _check_length("min_length", min_length)
+    if isinstance(iterations, bool) or not isinstance(iterations, (int, np.integer)) or iterations < 0:
+        raise ValueError(f"iterations must be an integer >= 0, got {iterations!r}")
+    q = np.ascontiguousarray(pts[mask], dtype=np.float64)
+    empty = FeatureLines(np.zeros((0, 3)), [])
+    if q.shape[0] < 2:
+        return empty
+    for _ in range(int(iterations)):
+        idx, dist = neighbors(q, min(LINE_NEIGHBORS, q.shape[0] - 1))
+        moved = np.empty_like(q)
+        line_projection(q, idx, dist, radius * spacing, moved)
+        q = moved
+    nodes = _grid_nodes(q, step * spacing)
+    if nodes.shape[0] < 2:
+        return empty
+    u, v, w = _candidate_edges(nodes, link * step * spacing)
+    keep = np.zeros(u.size, np.bool_)
+    spanning_forest(nodes.shape[0], u, v, keep)
+    u, v, w = u[keep], v[keep], w[keep]
+    alive = np.ones(u.size, np.bool_)
+    prune_spurs(nodes.shape[0], u, v, w, min_length * spacing, alive)
+    chain, offsets = trace_polylines(nodes.shape[0], u, v, alive)
+    lines = [chain[offsets[i]:offsets[i + 1]] for i in range(offsets.size - 1)]
+    lines = _drop_short_pieces(nodes, lines, min_length * spacing)
+    if not lines:
+        return empty
+    used = np.unique(np.concatenate(lines))
+    new = np.full(nodes.shape[0], -1, np.int64)
+    new[used] = np.arange(used.size)
+    return FeatureLines(nodes[used], [new[p] for p in lines])
+
+
+def _grid_nodes(q, cell):
+    """One node per occupied grid cell: the mean of its points, summed in a fixed order (by
+    cell, then coordinates) so the nodes depend on the set of points, not on their order."""
+    key = np.floor((q - q.min(axis=0)) / cell).astype(np.int64)
+    order = np.lexsort((q[:, 2], q[:, 1], q[:, 0], key[:, 2], key[:, 1], key[:, 0]))
+    key, q = key[order], q[order]
+    first = np.flatnonzero(np.r_[True, (np.diff(key, axis=0) != 0).any(axis=1)])
+    counts = np.diff(np.r_[first, q.shape[0]])
+    return np.add.reduceat(q, first, axis=0) / counts[:, None]
+
+
+def _candidate_edges(nodes, reach):
+    """Node pairs at most ``reach`` apart among each node's nearest, shortest first (ties by
+    index), each pair once: ``(u, v, length)``."""
+    idx, dist = neighbors(nodes, min(LINK_NEIGHBORS, nodes.shape[0] - 1))
+    a = np.repeat(np.arange(nodes.shape[0]), idx.shape[1])
+    b, d = idx.ravel(), dist.ravel()
+    ok = d <= reach
+    a, b, d = a[ok], b[ok], d[ok]
+    u, v = np.minimum(a, b), np.maximum(a, b)
+    pair = np.unique(np.column_stack([u, v]), axis=0, return_index=True)[1]
+    u, v, d = u[pair], v[pair], d[pair]
+    order = np.lexsort((v, u, d))
+    return u[order], v[order], d[order]
+
+
+def _drop_short_pieces(nodes, lines, min_length):
+    """Drop the connected pieces of polylines whose total length is below ``min_length``."""
+    if not lines:
+        return lines
+    parent = {}
+
+    def root(i):
+        while parent.setdefault(i, i) != i:
+            i = parent[i]
+        return i
+
+    for p in lines:
+        for a in (int(p[0]), int(p[-1])):
+            ra, r0 = root(a), root(int(p[0]))
+            if ra != r0:
+                parent[max(ra, r0)] = min(ra, r0)
+    total = {}
+    for p in lines:
+        seg = np.linalg.norm(np.diff(nodes[p], axis=0), axis=1).sum()
+        r = root(int(p[0]))
+        total[r] = total.get(r, 0.0) + seg
+    return [p for p in lines if total[root(int(p[0]))] >= min_length]
+
+
+def write_lines(path, lines: FeatureLines, *, overwrite: bool = False) -> None:
+    """Write feature lines to ``.obj`` (``v`` and ``l`` records: Blender, MeshLab,
+    CloudCompare) or ``.ply`` (binary, ``vertex`` and ``edge`` elements), atomically.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Output file; its extension picks the format.
+    lines : FeatureLines
+    overwrite : bool, default False
+        An existing file is replaced only if set (never left half-written).
+    """
+    from fastfeat.io.base import InputError, atomic_output
+
+    path = os.fspath(path)
+    ext = os.path.splitext(path)[1].lower()
+    if ext not in (".obj", ".ply"):
+        raise InputError(f"{path}: feature lines are written as .obj or .ply, not {ext or 'no extension'!r}")
+    if os.path.exists(path) and not overwrite:
+        raise InputError(f"{path}: exists; pass overwrite=True (CLI: --overwrite) to replace it")
+    with atomic_output(path) as tmp:
+        with open(tmp, "wb") as fh:
+            (_write_obj if ext == ".obj" else _write_ply)(fh, lines)
+
+
+def _write_obj(fh, lines):
+    fh.write(b"# fastfeat feature lines\n")
+    np.savetxt(fh, lines.vertices, fmt="v %.17g %.17g %.17g")
+    for p in lines.polylines:
+        fh.write(("l " + " ".join(str(int(i) + 1) for i in p) + "\n").encode("ascii"))
+
+
+def _write_ply(fh, lines):
+    e = lines.edges
+    fh.write(("ply\nformat binary_little_endian 1.0\ncomment fastfeat feature lines\n"
+              f"element vertex {lines.vertices.shape[0]}\nproperty double x\nproperty double y\n"
+              f"property double z\nelement edge {e.shape[0]}\nproperty int vertex1\nproperty int vertex2\n"
+              "end_header\n").encode("ascii"))
+    fh.write(np.ascontiguousarray(lines.vertices, "<f8").tobytes())
+    fh.write(np.ascontiguousarray(e, "<i4").tobytes())

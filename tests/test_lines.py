@@ -1,0 +1,194 @@
+"""Feature lines: kernels against naive references, accuracy on generated and real models,
+order and thread independence, output files, bad input."""
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+import fastfeat
+import naive
+from conftest import shared_file
+from fastfeat import datasets
+from fastfeat.kernels.lines import line_projection, prune_spurs, spanning_forest, trace_polylines
+from fastfeat.lines import FeatureLines, feature_lines, write_lines
+from fastfeat.metrics import line_scores
+
+
+def _truth(v, f):
+    e = datasets.sharp_edges(v, f)
+    return v[e[:, 0]], v[e[:, 1]]
+
+
+@pytest.fixture(scope="module")
+def cube():
+    v, f = datasets.cube_mesh()
+    s = datasets.sample_mesh(v, f, 20_000, seed=1)
+    res = fastfeat.detect(s.points)
+    return s, res, _truth(v, f)
+
+
+def test_line_projection_matches_naive():
+    rng = np.random.default_rng(0)
+    t = rng.random(300) * 10
+    band = np.column_stack([t, 0.3 * rng.standard_normal(300), 0.3 * rng.standard_normal(300)])
+    idx, d2 = naive.knn(band, 24)
+    out = np.empty_like(band)
+    line_projection(band, idx, np.sqrt(d2), 1.5, out)
+    np.testing.assert_allclose(out, naive.line_projection(band, 1.5), rtol=1e-9, atol=1e-9)
+    # a band around the x axis collapses towards it
+    assert np.abs(out[:, 1:]).mean() < 0.5 * np.abs(band[:, 1:]).mean()
+
+
+def test_line_projection_without_neighbours_in_reach_keeps_the_point():
+    pts = np.array([[0.0, 0, 0], [5, 0, 0], [10, 0, 0]])
+    idx, d2 = naive.knn(pts, 2)
+    out = np.empty_like(pts)
+    line_projection(pts, idx, np.sqrt(d2), 1.0, out)
+    np.testing.assert_array_equal(out, pts)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(2, 12), st.lists(st.tuples(st.integers(0, 11), st.integers(0, 11),
+                                              st.floats(0.01, 10, allow_nan=False)), max_size=40))
+def test_spanning_forest_is_minimal(n, edges):
+    edges = [(a % n, b % n, w) for a, b, w in edges if a % n != b % n]
+    edges.sort(key=lambda e: e[2])
+    u = np.array([e[0] for e in edges], np.int64)
+    v = np.array([e[1] for e in edges], np.int64)
+    w = np.array([e[2] for e in edges])
+    keep = np.zeros(u.size, np.bool_)
+    spanning_forest(n, u, v, keep)
+    assert w[keep].sum() == pytest.approx(naive.spanning_forest_weight(n, u, v, w))
+    # a forest: no cycle, as many edges as nodes less components
+    comps = len({min(c) for c in _components(n, u[keep], v[keep])})
+    assert keep.sum() == n - comps
+
+
+def _components(n, u, v):
+    adj = {i: {i} for i in range(n)}
+    for a, b in zip(u, v):
+        merged = adj[a] | adj[b]
+        for x in merged:
+            adj[x] = merged
+    return [frozenset(s) for s in adj.values()]
+
+
+def test_spurs_are_pruned_and_polylines_traced():
+    # a path 0-1-2-3-4-5 with a short twig 2-6 and a long branch 3-7-8-9
+    u = np.array([0, 1, 2, 3, 4, 2, 3, 7, 8])
+    v = np.array([1, 2, 3, 4, 5, 6, 7, 8, 9])
+    length = np.array([1.0, 1, 1, 1, 1, 0.5, 1, 1, 1])
+    alive = np.ones(u.size, np.bool_)
+    prune_spurs(10, u, v, length, 2.0, alive)
+    assert not alive[5] and alive[[0, 1, 2, 3, 4, 6, 7, 8]].all()  # the twig, only
+    nodes, offsets = trace_polylines(10, u, v, alive)
+    lines = sorted(tuple(nodes[offsets[i]:offsets[i + 1]]) for i in range(offsets.size - 1))
+    # cut at the junction 3 (degree 3): 0..3, 3..5, 3..9
+    assert lines == [(0, 1, 2, 3), (3, 4, 5), (3, 7, 8, 9)]
+    # a lone path is one polyline, never pruned however short
+    alive = np.ones(2, np.bool_)
+    prune_spurs(3, np.array([0, 1]), np.array([1, 2]), np.array([0.1, 0.1]), 5.0, alive)
+    assert alive.all()
+
+
+def test_cube_lines_follow_its_edges(cube):
+    s, res, (ta, tb) = cube
+    lines = feature_lines(s.points, res.is_feature, res.spacing)
+    sc = line_scores(lines.vertices, lines.edges, ta, tb, s.spacing)
+    assert sc["precision"] >= 0.9 and sc["recall"] >= 0.85, sc
+    assert 8 <= len(lines.polylines) <= 30
+    assert sc["length"] == pytest.approx(lines.length)
+    # the feature points themselves, unprojected and unthinned, score far worse as "lines"
+    assert lines.vertices.shape[0] < 0.5 * res.n_features
+
+
+def test_lines_on_noisy_fandisk():
+    v, f = datasets.load_mesh(shared_file("fandisk.off"))
+    s = datasets.sample_mesh(v, f, 50_000, seed=3, noise=0.2)
+    res = fastfeat.detect(s.points)
+    lines = feature_lines(s.points, res.is_feature, res.spacing)
+    sc = line_scores(lines.vertices, lines.edges, *_truth(v, f), s.spacing)
+    assert sc["f1"] >= 0.85, sc
+
+
+def _segments(lines):
+    e = lines.edges
+    a, b = lines.vertices[e[:, 0]], lines.vertices[e[:, 1]]
+    pairs = [tuple(sorted((tuple(x), tuple(y)))) for x, y in zip(a, b)]
+    return sorted(pairs)
+
+
+def test_lines_do_not_depend_on_point_order_or_threads(cube):
+    s, res, _ = cube
+    base = feature_lines(s.points, res.is_feature, res.spacing)
+    perm = np.random.default_rng(5).permutation(len(s.points))
+    shuffled = feature_lines(s.points[perm], res.is_feature[perm], res.spacing)
+    assert _segments(base) == _segments(shuffled)
+    import numba
+    old = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        single = feature_lines(s.points, res.is_feature, res.spacing)
+    finally:
+        numba.set_num_threads(old)
+    assert _segments(base) == _segments(single)
+
+
+def test_no_features_no_lines(cube):
+    s, res, _ = cube
+    for mask in (np.zeros(len(s.points), bool), np.eye(1, len(s.points), 0, dtype=bool)[0]):
+        lines = feature_lines(s.points, mask, res.spacing)
+        assert lines.vertices.shape == (0, 3) and lines.polylines == [] and lines.edges.shape == (0, 2)
+
+
+@pytest.mark.parametrize("kw, match", [
+    (dict(features=np.zeros(5, bool)), "features must be a boolean array of shape"),
+    (dict(features=np.zeros(20_000)), "features must be a boolean array"),
+    (dict(spacing=0.0), "spacing must be a finite number > 0"),
+    (dict(spacing=float("nan")), "spacing must be a finite number > 0"),
+    (dict(step=-1.0), "step must be a finite number > 0"),
+    (dict(iterations=-1), "iterations must be an integer >= 0"),
+])
+def test_bad_input_names_the_parameter(cube, kw, match):
+    s, res, _ = cube
+    args = dict(features=res.is_feature, spacing=res.spacing)
+    args.update(kw)
+    with pytest.raises(ValueError, match=match):
+        feature_lines(s.points, args.pop("features"), args.pop("spacing"), **args)
+
+
+def test_write_lines_obj_and_ply(tmp_path, cube):
+    plyfile = pytest.importorskip("plyfile")
+    s, res, _ = cube
+    lines = feature_lines(s.points, res.is_feature, res.spacing)
+    write_lines(tmp_path / "l.ply", lines)
+    ply = plyfile.PlyData.read(str(tmp_path / "l.ply"))
+    xyz = np.column_stack([ply["vertex"][c] for c in "xyz"])
+    np.testing.assert_array_equal(xyz, lines.vertices)
+    np.testing.assert_array_equal(np.column_stack([ply["edge"]["vertex1"], ply["edge"]["vertex2"]]), lines.edges)
+    write_lines(tmp_path / "l.obj", lines)
+    text = (tmp_path / "l.obj").read_text().splitlines()
+    v = np.array([[float(x) for x in t.split()[1:]] for t in text if t.startswith("v ")])
+    ls = [[int(x) - 1 for x in t.split()[1:]] for t in text if t.startswith("l ")]
+    np.testing.assert_array_equal(v, lines.vertices)
+    assert [list(p) for p in lines.polylines] == ls
+    # an existing file is kept unless asked; a wrong extension is refused; no temporary left
+    from fastfeat.io import InputError
+    before = (tmp_path / "l.obj").read_bytes()
+    with pytest.raises(InputError, match="exists"):
+        write_lines(tmp_path / "l.obj", FeatureLines(np.zeros((0, 3)), []))
+    assert (tmp_path / "l.obj").read_bytes() == before
+    with pytest.raises(InputError, match=r"\.obj or \.ply"):
+        write_lines(tmp_path / "l.las", lines)
+    write_lines(tmp_path / "l.obj", FeatureLines(np.zeros((0, 3)), []), overwrite=True)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["l.obj", "l.ply"]
+
+
+def test_line_scores():
+    ta, tb = np.array([[0.0, 0, 0]]), np.array([[10.0, 0, 0]])
+    # half the truth, found exactly (and 0.5 more within r of its end); a stray segment far off
+    v = np.array([[0.0, 0, 0], [5, 0, 0], [0, 5, 0], [5, 5, 0]])
+    sc = line_scores(v, np.array([[0, 1], [2, 3]]), ta, tb, 0.5)
+    assert sc["precision"] == pytest.approx(0.5) and sc["recall"] == pytest.approx(0.55, abs=0.013)
+    assert line_scores(v[:0], np.zeros((0, 2), int), ta, tb, 0.5)["f1"] == 0.0
+    with pytest.raises(ValueError, match="r must be"):
+        line_scores(v, np.array([[0, 1]]), ta, tb, 0.0)
