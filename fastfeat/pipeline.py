@@ -331,11 +331,14 @@ TH_RADIUS = 3.25
 # 1.5x the noise in mean spacings above 0.1: the mean spacing grows with noise along the normal
 # (1.09x the clean one at 0.4 spacings) but shrinks with isotropic noise (0.90x), and i.i.d.
 # samples' best threshold does not fall with noise at all, so one schedule could not serve the
-# three. Nine models, default-parameter F1 (median / models more than 0.03 below their best), old
-# -> new: normal noise 0-1.0 spacings 0.954/1 -> 0.957/1, 0.938/1 -> 0.938/1, 0.873/1 -> 0.883/1,
-# 0.817/1 -> 0.829/1, 0.757/1 -> 0.768/1, 0.676/2 -> 0.688/3, 0.559/2 -> 0.558/3; isotropic
-# 0.2/0.4/0.6: 0.795/4 -> 0.859/1, 0.617/9 -> 0.713/3, 0.542/9 -> 0.662/3; i.i.d. samples 0/0.2/
-# 0.4/0.6: 0.807/4 -> 0.798/4, 0.720/4 -> 0.736/4, 0.569/9 -> 0.606/4, 0.528/9 -> 0.564/4.
+# three. Nine models (benchmarks/quality.py), median default-parameter F1, old -> new (with the far
+# fit in density spacings, PLANE_FAR_RADIUS): noise along the normal 0 / 0.1 / 0.2 / 0.4 / 0.6 /
+# 0.8 / 1.0 spacings 0.954 / 0.938 / 0.873 / 0.817 / 0.757 / 0.676 / 0.559 -> 0.957 / 0.938 /
+# 0.883 / 0.829 / 0.769 / 0.687 / 0.559; isotropic 0.2 / 0.4 / 0.6: 0.795 / 0.617 / 0.542 -> 0.872
+# / 0.767 / 0.691; i.i.d. samples 0 / 0.2 / 0.4: 0.807 / 0.720 / 0.569 -> 0.843 / 0.782 / 0.653.
+# Fitted offline on those clouds' filtered h: 2.15 / 0.7 / 0.15; slopes 0.4-1.3 and knees 0.1-0.25
+# lose up to 0.003 in the mean over the fourteen sets, 2.2 costs the clean models 0.011 in the
+# median; the floor acts only above 1.08 units of noise.
 TH_PLANE = 2.15
 PLANE_TH_NOISE = 0.15
 PLANE_TH_PER_NOISE = 0.7
