@@ -6,6 +6,7 @@ import numpy as np
 from numba import njit, prange
 
 from .eig3 import eigvalsh3, smallest_eigvec3
+from .moments import about_mean, add_offset, offset
 
 
 @njit(parallel=True, cache=True)
@@ -29,33 +30,19 @@ def line_projection(pts, nbr, dist, radius, out):
     for r in prange(pts.shape[0]):
         px, py, pz = pts[r, 0], pts[r, 1], pts[r, 2]
         n = 1.0
-        sx = sy = sz = 0.0
-        s00 = s01 = s02 = s11 = s12 = s22 = 0.0
+        s00 = s01 = s02 = s11 = s12 = s22 = sx = sy = sz = 0.0
         for j in range(nbr.shape[1]):
             if dist[r, j] > radius:
                 break
-            c = nbr[r, j]
-            dx, dy, dz = pts[c, 0] - px, pts[c, 1] - py, pts[c, 2] - pz
+            dx, dy, dz = offset(pts, nbr[r, j], px, py, pz)
+            s00, s01, s02, s11, s12, s22, sx, sy, sz = add_offset(s00, s01, s02, s11, s12, s22, sx, sy, sz,
+                                                                  dx, dy, dz)
             n += 1.0
-            sx += dx
-            sy += dy
-            sz += dz
-            s00 += dx * dx
-            s01 += dx * dy
-            s02 += dx * dz
-            s11 += dy * dy
-            s12 += dy * dz
-            s22 += dz * dz
         if n < 2.0:
             out[r, 0], out[r, 1], out[r, 2] = px, py, pz
             continue
-        mx, my, mz = sx / n, sy / n, sz / n  # mean, relative to p
-        m00 = s00 - n * mx * mx
-        m01 = s01 - n * mx * my
-        m02 = s02 - n * mx * mz
-        m11 = s11 - n * my * my
-        m12 = s12 - n * my * mz
-        m22 = s22 - n * mz * mz
+        # mean relative to p, and the scatter about it
+        mx, my, mz, m00, m01, m02, m11, m12, m22 = about_mean(s00, s01, s02, s11, s12, s22, sx, sy, sz, n)
         a, b, c = eigvalsh3(m00, m01, m02, m11, m12, m22)
         # the largest axis of M is the smallest of -M
         ux, uy, uz = smallest_eigvec3(-m00, -m01, -m02, -m11, -m12, -m22, -c)
@@ -108,6 +95,16 @@ def _csr(n, u, v, alive):
 
 
 @njit(cache=True)
+def _next_edge(start, adj, ok, node, prev):
+    """The first edge at ``node`` other than ``prev`` with ``ok[e]`` set, or -1."""
+    for a in range(start[node], start[node + 1]):
+        e = adj[a]
+        if ok[e] and e != prev:
+            return e
+    return -1
+
+
+@njit(cache=True)
 def prune_spurs(n, u, v, length, min_length, alive):
     """Remove, once, every branch from a leaf to the first junction (a node of degree 3 or
     more) shorter than ``min_length``: the side twigs a band of feature points leaves on its
@@ -119,12 +116,7 @@ def prune_spurs(n, u, v, length, min_length, alive):
             continue
         node, prev, total = leaf, -1, 0.0
         while True:
-            nxt = -1
-            for a in range(start[node], start[node + 1]):
-                e = adj[a]
-                if alive[e] and e != prev:
-                    nxt = e
-                    break
+            nxt = _next_edge(start, adj, alive, node, prev)
             if nxt < 0:  # walked a whole chain to another leaf: not a spur
                 total = math.inf
                 break
@@ -136,12 +128,7 @@ def prune_spurs(n, u, v, length, min_length, alive):
         if total < min_length:  # cut the spur's edges, walking it again
             node, prev = leaf, -1
             while deg[node] < 3 or node == leaf:
-                nxt = -1
-                for a in range(start[node], start[node + 1]):
-                    e = adj[a]
-                    if alive[e] and e != prev:
-                        nxt = e
-                        break
+                nxt = _next_edge(start, adj, alive, node, prev)
                 if nxt < 0:
                     break
                 cut[nxt] = True
@@ -157,7 +144,7 @@ def trace_polylines(n, u, v, alive):
     """Split the forest of the ``alive`` edges into polylines between nodes whose degree is
     not 2.  Returns ``(nodes, offsets)``: polyline ``i`` is ``nodes[offsets[i]:offsets[i+1]]``."""
     start, adj, deg = _csr(n, u, v, alive)
-    used = np.zeros(u.shape[0], np.bool_)
+    free = alive.copy()
     nodes = np.empty(2 * u.shape[0] + 1, np.int64)
     offsets = np.zeros(u.shape[0] + 1, np.int64)
     m = 0
@@ -167,26 +154,21 @@ def trace_polylines(n, u, v, alive):
             continue
         for a in range(start[s], start[s + 1]):
             e = adj[a]
-            if used[e]:
+            if not free[e]:
                 continue
             nodes[m] = s
             m += 1
             node = s
             while True:
-                used[e] = True
+                free[e] = False
                 node = v[e] if u[e] == node else u[e]
                 nodes[m] = node
                 m += 1
                 if deg[node] != 2:
                     break
-                nxt = -1
-                for b in range(start[node], start[node + 1]):
-                    if not used[adj[b]]:
-                        nxt = adj[b]
-                        break
-                if nxt < 0:
+                e = _next_edge(start, adj, free, node, e)
+                if e < 0:
                     break
-                e = nxt
             p += 1
             offsets[p] = m
     return nodes[:m], offsets[:p + 1]

@@ -46,6 +46,17 @@ def add_offset(s00, s01, s02, s11, s12, s22, sx, sy, sz, dx, dy, dz):
 
 
 @njit(cache=True)
+def about_mean(s00, s01, s02, s11, s12, s22, sx, sy, sz, n):
+    """From the raw sums of ``n`` offsets (products and coordinates): their mean and the six
+    entries of their scatter matrix about it, ``(mx, my, mz, m00, m01, m02, m11, m12, m22)``."""
+    mx = sx / n
+    my = sy / n
+    mz = sz / n
+    return (mx, my, mz, s00 - n * mx * mx, s01 - n * mx * my, s02 - n * mx * mz, s11 - n * my * my,
+            s12 - n * my * mz, s22 - n * mz * mz)
+
+
+@njit(cache=True)
 def add_moments(pts, disp, nbr, r, j0, j1, px, py, pz, qdx, qdy, qdz, s00, s01, s02, s11, s12, s22, sx, sy, sz):
     """The sums ``(s00, s01, s02, s11, s12, s22, sx, sy, sz)`` with neighbours ``j0 .. j1 - 1``
     of row ``r`` added one at a time, each as its offset from ``(px, py, pz)`` (small

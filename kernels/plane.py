@@ -6,7 +6,7 @@ import numpy as np
 from numba import njit, prange
 
 from .eig3 import eigvalsh3, smallest_eigvec3
-from .moments import add_moments, add_offset, moved_offset, offset, point, query_disp
+from .moments import about_mean, add_moments, add_offset, moved_offset, offset, point, query_disp
 
 # the angle correction of plane_distance (radians): h moves by the gain times the angle between the
 # planes (at most ANGLE_HIGH) less ANGLE_REF; below ANGLE_LOW the move fades linearly to 0 at
@@ -33,15 +33,7 @@ def _plane_of_sums(s00, s01, s02, s11, s12, s22, sx, sy, sz, n):
     """From the raw sums of n offsets (products and coordinates): their mean, the eigenvalues
     ``a <= b <= c`` of the scatter about it (``a``: the squared residual of the plane fit,
     summed) and the plane's unit normal."""
-    mx = sx / n
-    my = sy / n
-    mz = sz / n
-    m00 = s00 - n * mx * mx
-    m01 = s01 - n * mx * my
-    m02 = s02 - n * mx * mz
-    m11 = s11 - n * my * my
-    m12 = s12 - n * my * mz
-    m22 = s22 - n * mz * mz
+    mx, my, mz, m00, m01, m02, m11, m12, m22 = about_mean(s00, s01, s02, s11, s12, s22, sx, sy, sz, n)
     a, b, cc = eigvalsh3(m00, m01, m02, m11, m12, m22)
     nx, ny, nz = smallest_eigvec3(m00, m01, m02, m11, m12, m22, a)
     return mx, my, mz, a, b, cc, nx, ny, nz
