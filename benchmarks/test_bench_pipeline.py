@@ -34,3 +34,11 @@ def test_detect(benchmark, cloud):
     res = benchmark.pedantic(fastfeat.detect, args=(cloud,), kwargs={"threads": THREADS}, rounds=3)
     benchmark.extra_info["stages"] = {k: w for k, (w, _) in res.timings.items()}
     benchmark.extra_info["cpu_over_wall"] = {k: (c / w if w else 0) for k, (w, c) in res.timings.items()}
+
+
+def test_feature_lines(benchmark, cloud):
+    res = fastfeat.detect(cloud, threads=THREADS)
+    lines = benchmark.pedantic(fastfeat.feature_lines, args=(cloud, res.is_feature, res.spacing),
+                               kwargs={"threads": THREADS}, rounds=3)
+    benchmark.extra_info["feature_points"] = res.n_features
+    benchmark.extra_info["polylines"] = len(lines.polylines)

@@ -204,7 +204,8 @@ def _lines(args) -> int:
     else:
         res = fastfeat.detect(cloud.xyz, params=_params_from(args), threads=args.threads, nonfinite="drop")
         mask, spacing, how = res.is_feature, args.spacing or res.spacing, "detected now"
-    lines = feature_lines(cloud.xyz, mask, spacing, radius=args.radius, step=args.step, min_length=args.min_length)
+    lines = feature_lines(cloud.xyz, mask, spacing, radius=args.radius, step=args.step, min_length=args.min_length,
+                          threads=args.threads)
     write_lines(args.output, lines, overwrite=args.overwrite)
     if not args.quiet:
         print(f"{args.output}: {len(lines.polylines):,} polylines, {lines.vertices.shape[0]:,} vertices, "

@@ -17,6 +17,7 @@ import numpy as np
 
 from fastfeat.kernels.lines import line_projection, prune_spurs, spanning_forest, trace_polylines
 from fastfeat.knn import neighbors
+from fastfeat.threads import using_threads
 from fastfeat.validate import as_points
 
 LINE_NEIGHBORS = 24  # feature neighbours a line fit may use (those within `radius`)
@@ -62,7 +63,8 @@ def _check_length(name, value):
 
 
 def feature_lines(points, features, spacing: float, *, radius: float = 2.5, step: float = 1.0,
-                  link: float = 2.5, min_length: float = 8.0, iterations: int = 2) -> FeatureLines:
+                  link: float = 2.5, min_length: float = 8.0, iterations: int = 2,
+                  threads: int | None = None) -> FeatureLines:
     """Polylines along the sharp features marked by a feature mask.
 
     Parameters
@@ -87,6 +89,9 @@ def feature_lines(points, features, spacing: float, *, radius: float = 2.5, step
         spanning tree sprouts twigs that long.
     iterations : int, default 2
         Rounds of the line projection.
+    threads : int, optional
+        Threads for the kernels and neighbour queries (default: Numba's current
+        setting); the result does not depend on it.
 
     Notes
     -----
@@ -110,11 +115,16 @@ def feature_lines(points, features, spacing: float, *, radius: float = 2.5, step
     link, min_length = _check_length("link", link), _check_length("min_length", min_length)
     if isinstance(iterations, bool) or not isinstance(iterations, (int, np.integer)) or iterations < 0:
         raise ValueError(f"iterations must be an integer >= 0, got {iterations!r}")
-    q = np.ascontiguousarray(pts[mask], dtype=np.float64)
+    with using_threads(threads):
+        return _lines(np.ascontiguousarray(pts[mask], dtype=np.float64), spacing, radius, step, link,
+                      min_length, int(iterations))
+
+
+def _lines(q, spacing, radius, step, link, min_length, iterations):
     empty = FeatureLines(np.zeros((0, 3)), [])
     if q.shape[0] < 2:
         return empty
-    for _ in range(int(iterations)):
+    for _ in range(iterations):
         idx, dist = neighbors(q, min(LINE_NEIGHBORS, q.shape[0] - 1))
         moved = np.empty_like(q)
         line_projection(q, idx, dist, radius * spacing, moved)

@@ -123,13 +123,7 @@ def test_lines_do_not_depend_on_point_order_or_threads(cube):
     perm = np.random.default_rng(5).permutation(len(s.points))
     shuffled = feature_lines(s.points[perm], res.is_feature[perm], res.spacing)
     assert _segments(base) == _segments(shuffled)
-    import numba
-    old = numba.get_num_threads()
-    try:
-        numba.set_num_threads(1)
-        single = feature_lines(s.points, res.is_feature, res.spacing)
-    finally:
-        numba.set_num_threads(old)
+    single = feature_lines(s.points, res.is_feature, res.spacing, threads=1)
     assert _segments(base) == _segments(single)
 
 
