@@ -22,6 +22,17 @@ from fastfeat.validate import as_points
 
 LINE_NEIGHBORS = 24  # feature neighbours a line fit may use (those within `radius`)
 LINK_NEIGHBORS = 8  # candidate edges per node of the spanning forest
+# a corner's band of feature points is no line, so the lines stop about 2 spacings short of it (or
+# meet inside it): ends within CORNER_REACH spacings of each other meet at the point nearest to all
+# their lines, if it lies ahead of each end, within that reach and within CORNER_OFF_LINE spacings
+# of every line (_snap_corners); each end's direction comes from its vertices CORNER_SKIP and
+# CORNER_SKIP + CORNER_TANGENT in
+CORNER_REACH = 6.0
+CORNER_OFF_LINE = 1.5
+CORNER_SKIP = 4
+CORNER_TANGENT = 8
+# (five clouds, mean line F1 at 1 spacing: 0.916 without; skip / tangent / off / reach 2 / 4 / 1 /
+# 5: 0.929, 3 / 6 / 1 / 5: 0.938, 4 / 8 / 1.5 / 6: 0.944, 5 / 6: 0.931, 6 / 6 / 1.5 / 7: 0.935)
 
 
 @dataclass(frozen=True)
@@ -143,6 +154,7 @@ def _lines(q, spacing, radius, step, link, min_length, iterations):
     lines = _drop_short_pieces(nodes, lines, min_length * spacing)
     if not lines:
         return empty
+    nodes, lines = _snap_corners(nodes, lines, CORNER_REACH * spacing, CORNER_OFF_LINE * spacing)
     used = np.unique(np.concatenate(lines))
     new = np.full(nodes.shape[0], -1, np.int64)
     new[used] = np.arange(used.size)
@@ -173,6 +185,91 @@ def _candidate_edges(nodes, reach):
     u, v, d = u[pair], v[pair], d[pair]
     order = np.lexsort((v, u, d))
     return u[order], v[order], d[order]
+
+
+def _end_ray(nodes, line, side):
+    """Anchor and unit direction (outwards) of a polyline at one end, from its vertices
+    CORNER_SKIP and CORNER_SKIP + CORNER_TANGENT in: the last few bend towards where the
+    band of feature points ended, which at a corner is inside it."""
+    n = len(line)
+    near, far = min(CORNER_SKIP, n - 1), min(CORNER_SKIP + CORNER_TANGENT, n - 1)
+    if far == near:
+        near, far = 0, n - 1
+    a = nodes[line[near] if side == 0 else line[-1 - near]]
+    b = nodes[line[far] if side == 0 else line[-1 - far]]
+    u = a - b
+    return a, u / max(float(np.linalg.norm(u)), 1e-300), near
+
+
+def _meet(anchors, dirs, reach, off_line):
+    """The point nearest (least squares) to the lines ``anchors + t * dirs``, or None where they
+    are parallel, or it lies behind an anchor, farther than ``reach`` from one, or farther than
+    ``off_line`` from one of the lines."""
+    proj = np.eye(3)[None] - dirs[:, :, None] * dirs[:, None, :]  # onto each line's normal plane
+    a_mat = proj.sum(axis=0)
+    if np.linalg.cond(a_mat) > 1e8:
+        return None
+    x = np.linalg.solve(a_mat, np.einsum("gij,gj->i", proj, anchors))
+    off = np.linalg.norm(np.einsum("gij,gj->gi", proj, x - anchors), axis=1)
+    ahead = np.einsum("gi,gi->g", x - anchors, dirs)
+    if (ahead < -off_line).any() or (np.linalg.norm(x - anchors, axis=1) > reach).any() or (off > off_line).any():
+        return None
+    return x
+
+
+def _snap_corners(nodes, lines, reach, off_line):
+    """Corners and junctions where the lines stop short of them: a junction node (the shared end
+    of three or more polylines) moves to the point nearest to all its lines, and free ends (an end
+    no other polyline shares) within ``reach`` of each other are extended to the point nearest to
+    theirs; each joined end's last CORNER_SKIP bent vertices are dropped. Returns (nodes, lines)."""
+    nodes = nodes.copy()
+    lines = list(lines)
+    ends = np.concatenate([[p[0], p[-1]] for p in lines])
+    count = np.bincount(ends, minlength=nodes.shape[0])
+    at_end = {}
+    for i, p in enumerate(lines):
+        for side in (0, -1):
+            at_end.setdefault(int(p[side]), []).append((i, side))
+    groups = [ends_ for node, ends_ in sorted(at_end.items()) if count[node] >= 3]
+    free = [e for node, ends_ in sorted(at_end.items()) if count[node] == 1 for e in ends_]
+    if len(free) >= 2:  # free ends within reach of each other, single link
+        tip = np.array([nodes[lines[i][side]] for i, side in free])
+        idx, dist = neighbors(tip, min(LINK_NEIGHBORS, len(free) - 1))
+        parent = np.arange(len(free))
+        for a in range(len(free)):
+            for b in idx[a][dist[a] <= reach]:
+                ra, rb = _find(parent, a), _find(parent, b)
+                parent[max(ra, rb)] = min(ra, rb)
+        roots = np.array([_find(parent, a) for a in range(len(free))])
+        groups += [[free[g] for g in np.flatnonzero(roots == r)] for r in np.unique(roots)
+                   if np.count_nonzero(roots == r) >= 2]
+    added = []
+    for group in groups:
+        rays = [_end_ray(nodes, lines[i], side) for i, side in group]
+        x = _meet(np.array([r[0] for r in rays]), np.array([r[1] for r in rays]), reach, off_line)
+        if x is None:
+            continue
+        shared = [int(lines[i][side]) for i, side in group]
+        if len(set(shared)) == 1:  # a junction: move it
+            k = shared[0]
+            nodes[k] = x
+        else:
+            k = nodes.shape[0] + len(added)
+            added.append(x)
+        for (i, side), (_, _, skip) in zip(group, rays):
+            p = lines[i]
+            lines[i] = np.r_[k, p[skip:]] if side == 0 else np.r_[p[:len(p) - skip], k]
+            if len(set(shared)) == 1:  # the junction itself stays the end
+                lines[i] = np.r_[k, p[skip + 1:]] if side == 0 else np.r_[p[:len(p) - skip - 1], k]
+    if added:
+        nodes = np.vstack([nodes, np.array(added)])
+    return nodes, lines
+
+
+def _find(parent, i):
+    while parent[i] != i:
+        i = parent[i]
+    return i
 
 
 def _drop_short_pieces(nodes, lines, min_length):

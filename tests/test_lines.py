@@ -94,11 +94,34 @@ def test_cube_lines_follow_its_edges(cube):
     s, res, (ta, tb) = cube
     lines = feature_lines(s.points, res.is_feature, res.spacing)
     sc = line_scores(lines.vertices, lines.edges, ta, tb, s.spacing)
-    assert sc["precision"] >= 0.9 and sc["recall"] >= 0.85, sc
+    assert sc["precision"] >= 0.95 and sc["recall"] >= 0.95, sc
     assert 8 <= len(lines.polylines) <= 30
+    # the lines reach the corners where three of them meet (at least 6 of the 8: where one
+    # polyline bends through a corner, it stays rounded)
+    corners = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float)
+    corners = corners * (s.points.max(axis=0) - s.points.min(axis=0)) + s.points.min(axis=0)
+    gap = np.linalg.norm(lines.vertices[None] - corners[:, None], axis=2).min(axis=1) / s.spacing
+    assert np.count_nonzero(gap <= 1.5) >= 6, gap
     assert sc["length"] == pytest.approx(lines.length)
     # the feature points themselves, unprojected and unthinned, score far worse as "lines"
     assert lines.vertices.shape[0] < 0.5 * res.n_features
+
+
+def test_line_ends_meet_at_the_corner_they_stop_short_of():
+    from fastfeat.lines import _snap_corners
+    # two straight lines along x and y, ending 2 units short of the corner at the origin
+    a = np.array([[x, 0.0, 0.0] for x in np.arange(2.0, 15.0)])
+    b = np.array([[0.0, y, 0.0] for y in np.arange(2.0, 15.0)])
+    nodes = np.vstack([a, b])
+    lines = [np.arange(13), np.arange(13, 26)[::-1]]  # the second one ends at its corner side
+    out_nodes, out_lines = _snap_corners(nodes, lines, 6.0, 1.5)
+    corner = out_nodes[out_lines[0][0]]
+    np.testing.assert_allclose(corner, [0, 0, 0], atol=1e-12)
+    assert out_lines[1][-1] == out_lines[0][0]  # both end at the new corner vertex
+    # parallel lines side by side have no corner between them
+    c = b + [1.0, 0, 0]
+    _, kept = _snap_corners(np.vstack([b, c]), [np.arange(13), np.arange(13, 26)], 6.0, 1.5)
+    assert [len(p) for p in kept] == [13, 13]
 
 
 def test_lines_on_noisy_fandisk():
