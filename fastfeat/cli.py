@@ -171,6 +171,8 @@ def _render(args) -> int:
     from fastfeat.io import read_points
     from fastfeat.render import render
 
+    if os.path.exists(args.output) and not args.overwrite:
+        raise _Usage(f"{args.output}: exists; pass --overwrite to replace it")
     cloud = read_points(args.input)
     if "feature_distance_filtered" in cloud.fields and "is_feature" in cloud.fields and not args.detect:
         values = cloud.fields["feature_distance_filtered"]
@@ -180,8 +182,16 @@ def _render(args) -> int:
     else:
         res = fastfeat.detect(cloud.xyz, params=_params_from(args), threads=args.threads, nonfinite="drop")
         values, mask, scatter, how = res.filtered, res.is_feature, res.feature_type == 2, "detected now"
+    lines = None
+    if args.lines:
+        from fastfeat.lines import feature_lines
+
+        ok = np.isfinite(cloud.xyz).all(axis=1)
+        spacing = float(fastfeat.neighbors(cloud.xyz[ok], 1, threads=args.threads)[1].mean())
+        keep = mask & ok & (scatter is None or ~np.asarray(scatter, bool))
+        lines = feature_lines(cloud.xyz[ok], keep[ok], spacing, threads=args.threads)
     render(cloud.xyz, values, args.output, is_feature=mask, scatter=scatter, width=args.width, height=args.height,
-           views=args.views.split(","), title=args.title or os.path.basename(args.input))
+           views=args.views.split(","), title=args.title or os.path.basename(args.input), lines=lines)
     if not args.quiet:
         print(f"{args.output}: {args.width}x{args.height} PNG ({how}, {int(mask.sum()):,} features)", file=sys.stderr)
     return EXIT_OK
@@ -322,11 +332,13 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser("render", help="PNG of the distance function and the features")
     r.add_argument("input", help="a detect output (uses its fields) or any point file (detects first)")
     r.add_argument("-o", "--output", required=True, help="PNG file")
+    r.add_argument("--overwrite", action="store_true", help="replace an existing output file")
     r.add_argument("--width", type=int, default=1600)
     r.add_argument("--height", type=int, default=900)
     r.add_argument("--views", default="front,side,top,iso", help="comma-separated: front, side, top, iso")
     r.add_argument("--title")
     r.add_argument("--detect", action="store_true", help="detect again even if the file has feature fields")
+    r.add_argument("--lines", action="store_true", help="draw the feature lines over the features")
     r.add_argument("--threads", type=int, default=None)
     r.add_argument("--quiet", action="store_true")
     _add_param_flags(r)

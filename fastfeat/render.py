@@ -12,20 +12,20 @@ from fastfeat.io.base import atomic_output
 VIEWS = {"front": (-90.0, 0.0), "side": (0.0, 0.0), "top": (-90.0, 90.0), "iso": (-60.0, 30.0)}
 
 
-def _project(points, azim, elev):
+def _project(points, azim, elev, center):
     a, e = math.radians(azim), math.radians(elev)
     forward = np.array([math.cos(e) * math.cos(a), math.cos(e) * math.sin(a), math.sin(e)])
     up0 = np.array([0.0, 0.0, 1.0]) if abs(elev) < 89.0 else np.array([0.0, 1.0, 0.0])
     right = np.cross(up0, forward)
     right /= np.linalg.norm(right)
     up = np.cross(forward, right)
-    c = points - points.mean(axis=0)
+    c = points - center
     return c @ right, c @ up, c @ forward
 
 
 def render(points, values, path, *, is_feature=None, scatter=None, width: int = 1600, height: int = 900,
            views=("front", "side", "top", "iso"), title: str | None = None, max_points: int = 400_000,
-           seed: int = 0) -> None:
+           seed: int = 0, lines=None) -> None:
     """Write a PNG: top row the distance function, bottom row the features.
 
     Parameters
@@ -52,6 +52,9 @@ def render(points, values, path, *, is_feature=None, scatter=None, width: int = 
         Larger clouds are randomly subsampled for drawing.
     seed : int, default 0
         Subsampling seed.
+    lines : FeatureLines, optional
+        Feature lines (:func:`fastfeat.feature_lines`), drawn over the features of
+        the bottom row in dark blue (needs ``is_feature``).
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -79,8 +82,10 @@ def render(points, values, path, *, is_feature=None, scatter=None, width: int = 
     vmax = float(np.percentile(np.maximum(vals, 0), 99)) or 1.0
     size = max(0.05, min(4.0, 2.0e4 / idx.size))
     mappable = None
+    center = pts.mean(axis=0)
+    seg = None if lines is None or feat is None else lines.vertices[lines.edges]  # (e, 2, 3)
     for col, name in enumerate(views):
-        x, y, depth = _project(pts, *VIEWS[name])
+        x, y, depth = _project(pts, *VIEWS[name], center)
         order = np.argsort(-depth, kind="stable")  # far first, so near points cover them
         ax = fig.add_subplot(rows, len(views), col + 1)
         mappable = ax.scatter(x[order], y[order], c=np.clip(vals[order], 0, vmax), s=size, cmap="viridis",
@@ -94,6 +99,12 @@ def render(points, values, path, *, is_feature=None, scatter=None, width: int = 
                 colour[scat[order]] = (0.6, 0.8, 0.2)
             ax2.scatter(x[order][~f], y[order][~f], c=colour[~f], s=size, linewidths=0, rasterized=True)
             ax2.scatter(x[order][f], y[order][f], c="crimson", s=size * 1.5, linewidths=0, rasterized=True)
+            if seg is not None and len(seg):
+                from matplotlib.collections import LineCollection
+
+                sx, sy, _ = _project(seg.reshape(-1, 3), *VIEWS[name], center)
+                ax2.add_collection(LineCollection(np.stack([sx, sy], axis=1).reshape(-1, 2, 2),
+                                                  colors="navy", linewidths=1.2))
         for a in fig.axes[-2:] if feat is not None else fig.axes[-1:]:
             a.set_aspect("equal")
             a.set_xticks([])

@@ -100,6 +100,13 @@ def test_render_command_on_detect_output(tmp_path):
     assert imread(tmp_path / "v.png").shape[:2] == (400, 800)
     p = run("render", src, "-o", tmp_path / "w.png", "--k-max", 32, "--views", "top")
     assert p.returncode == 0 and (tmp_path / "w.png").exists()
+    p = run("render", tmp_path / "d.las", "-o", tmp_path / "l.png", "--lines", "--views", "iso")
+    assert p.returncode == 0 and (tmp_path / "l.png").exists(), p.stderr
+    # an existing picture is kept unless asked
+    before = (tmp_path / "l.png").read_bytes()
+    p = run("render", tmp_path / "d.las", "-o", tmp_path / "l.png", "--views", "top")
+    assert p.returncode == 2 and "exists" in p.stderr and (tmp_path / "l.png").read_bytes() == before
+    assert run("render", tmp_path / "d.las", "-o", tmp_path / "l.png", "--views", "top", "--overwrite").returncode == 0
 
 
 def test_nonfinite_drop_through_cli(tmp_path):

@@ -47,6 +47,25 @@ def test_render_draws_scatter_green(tmp_path):
     assert green.sum() > 100
 
 
+def test_render_draws_feature_lines_navy(tmp_path):
+    from matplotlib.image import imread
+
+    from fastfeat.render import render
+
+    v, f = datasets.cube_mesh()
+    s = datasets.sample_mesh(v, f, 6000, seed=2)
+    res = fastfeat.detect(s.points)
+    lines = fastfeat.feature_lines(s.points, res.is_feature, res.spacing)
+    assert len(lines.polylines) > 0
+
+    def navy(path, **kw):
+        render(s.points, res.filtered, path, is_feature=res.is_feature, width=640, height=360, views=("iso",), **kw)
+        flat = imread(path)[..., :3].reshape(-1, 3)
+        return np.count_nonzero((flat[:, 2] > 0.35) & (flat[:, 0] < 0.15) & (flat[:, 1] < 0.15))
+
+    assert navy(tmp_path / "lines.png", lines=lines) > 200 + navy(tmp_path / "plain.png")
+
+
 def test_render_rejects_bad_arguments(tmp_path):
     from fastfeat.render import render
 
