@@ -243,7 +243,6 @@ def _snap_corners(nodes, lines, reach, off_line):
         roots = np.array([_find(parent, a) for a in range(len(free))])
         groups += [[free[g] for g in np.flatnonzero(roots == r)] for r in np.unique(roots)
                    if np.count_nonzero(roots == r) >= 2]
-    added = []
     for group in groups:
         rays = [_end_ray(nodes, lines[i], side) for i, side in group]
         x = _meet(np.array([r[0] for r in rays]), np.array([r[1] for r in rays]), reach, off_line)
@@ -253,16 +252,14 @@ def _snap_corners(nodes, lines, reach, off_line):
         if len(set(shared)) == 1:  # a junction: move it
             k = shared[0]
             nodes[k] = x
-        else:
-            k = nodes.shape[0] + len(added)
-            added.append(x)
+        else:  # a new vertex, at once: a later group may walk a line that reaches it
+            k = nodes.shape[0]
+            nodes = np.vstack([nodes, x[None]])
         for (i, side), (_, _, skip) in zip(group, rays):
             p = lines[i]
             lines[i] = np.r_[k, p[skip:]] if side == 0 else np.r_[p[:len(p) - skip], k]
             if len(set(shared)) == 1:  # the junction itself stays the end
                 lines[i] = np.r_[k, p[skip + 1:]] if side == 0 else np.r_[p[:len(p) - skip - 1], k]
-    if added:
-        nodes = np.vstack([nodes, np.array(added)])
     return nodes, lines
 
 
@@ -274,26 +271,15 @@ def _find(parent, i):
 
 def _drop_short_pieces(nodes, lines, min_length):
     """Drop the connected pieces of polylines whose total length is below ``min_length``."""
-    if not lines:
-        return lines
-    parent = {}
-
-    def root(i):
-        while parent.setdefault(i, i) != i:
-            i = parent[i]
-        return i
-
+    parent = np.arange(nodes.shape[0])
     for p in lines:
-        for a in (int(p[0]), int(p[-1])):
-            ra, r0 = root(a), root(int(p[0]))
-            if ra != r0:
-                parent[max(ra, r0)] = min(ra, r0)
+        ra, rb = _find(parent, int(p[0])), _find(parent, int(p[-1]))
+        parent[max(ra, rb)] = min(ra, rb)
     total = {}
     for p in lines:
-        seg = np.linalg.norm(np.diff(nodes[p], axis=0), axis=1).sum()
-        r = root(int(p[0]))
-        total[r] = total.get(r, 0.0) + seg
-    return [p for p in lines if total[root(int(p[0]))] >= min_length]
+        r = _find(parent, int(p[0]))
+        total[r] = total.get(r, 0.0) + float(np.linalg.norm(np.diff(nodes[p], axis=0), axis=1).sum())
+    return [p for p in lines if total[_find(parent, int(p[0]))] >= min_length]
 
 
 def write_lines(path, lines: FeatureLines, *, overwrite: bool = False) -> None:

@@ -124,6 +124,20 @@ def test_line_ends_meet_at_the_corner_they_stop_short_of():
     assert [len(p) for p in kept] == [13, 13]
 
 
+def test_a_short_line_joined_at_both_ends():
+    from fastfeat.lines import _snap_corners
+    # a short line along x between two corners, each with a line along y that stops 2 short
+    s_line = np.array([[x, 0.0, 0.0] for x in np.arange(2.0, 11.0)])  # 9 vertices, x = 2 .. 10
+    p_line = np.array([[0.0, y, 0.0] for y in np.arange(2.0, 15.0)])
+    q_line = np.array([[12.0, y, 0.0] for y in np.arange(2.0, 15.0)])
+    nodes = np.vstack([s_line, p_line, q_line])
+    lines = [np.arange(9), np.arange(9, 22), np.arange(22, 35)]
+    out_nodes, out_lines = _snap_corners(nodes, lines, 6.0, 1.5)
+    np.testing.assert_allclose(out_nodes[out_lines[0][0]], [0, 0, 0], atol=1e-9)
+    np.testing.assert_allclose(out_nodes[out_lines[0][-1]], [12, 0, 0], atol=1e-9)
+    assert out_lines[1][0] == out_lines[0][0] and out_lines[2][0] == out_lines[0][-1]
+
+
 def test_lines_on_noisy_fandisk():
     v, f = datasets.load_mesh(shared_file("fandisk.off"))
     s = datasets.sample_mesh(v, f, 50_000, seed=3, noise=0.2)
