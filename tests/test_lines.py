@@ -223,3 +223,24 @@ def test_line_scores():
     assert line_scores(v[:0], np.zeros((0, 2), int), ta, tb, 0.5)["f1"] == 0.0
     with pytest.raises(ValueError, match="r must be"):
         line_scores(v, np.array([[0, 1]]), ta, tb, 0.0)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 10_000), st.integers(2, 6), st.floats(0.0, 0.5))
+def test_feature_lines_never_break_on_random_bands(seed, n_lines, jitter):
+    """Random bands of points along random segments (crossing, touching, short), with jitter:
+    whatever the shape, the result is well formed."""
+    rng = np.random.default_rng(seed)
+    parts = []
+    for _ in range(n_lines):
+        a, b = rng.random(3) * 30, rng.random(3) * 30
+        t = rng.random(int(rng.integers(5, 200)))[:, None]
+        parts.append(a + t * (b - a) + rng.normal(size=(t.size, 3)) * jitter)
+    pts = np.vstack(parts)
+    mask = rng.random(len(pts)) < 0.9
+    lines = feature_lines(pts, mask, 0.5)
+    assert lines.vertices.ndim == 2 and lines.vertices.shape[1] == 3 and np.isfinite(lines.vertices).all()
+    for p in lines.polylines:
+        assert p.dtype == np.int64 and len(p) >= 2 and p.min() >= 0 and p.max() < len(lines.vertices)
+    used = np.unique(np.concatenate(lines.polylines)) if lines.polylines else np.zeros(0, int)
+    assert used.size == len(lines.vertices)  # every vertex is on a polyline
