@@ -187,7 +187,7 @@ def _render(args) -> int:
         from fastfeat.lines import feature_lines
 
         ok = np.isfinite(cloud.xyz).all(axis=1)
-        spacing = float(fastfeat.neighbors(cloud.xyz[ok], 1, threads=args.threads)[1].mean())
+        spacing = _robust_spacing(cloud.xyz[ok], args.threads)
         keep = mask & ok & (scatter is None or ~np.asarray(scatter, bool))
         lines = feature_lines(cloud.xyz[ok], keep[ok], spacing, threads=args.threads)
     render(cloud.xyz, values, args.output, is_feature=mask, scatter=scatter, width=args.width, height=args.height,
@@ -195,6 +195,21 @@ def _render(args) -> int:
     if not args.quiet:
         print(f"{args.output}: {args.width}x{args.height} PNG ({how}, {int(mask.sum()):,} features)", file=sys.stderr)
     return EXIT_OK
+
+
+def _robust_spacing(xyz, threads):
+    """Mean nearest-neighbour distance as method 'robust' reads it: the nearest at a non-zero
+    distance, strays farther than SPACING_CUT x the median left out (a detect output does not
+    store the spacing its lengths were in)."""
+    import fastfeat
+    from fastfeat.pipeline import SPACING_CUT
+
+    d = fastfeat.neighbors(xyz, min(8, len(xyz) - 1), threads=threads)[1]
+    nn = np.where(d > 0, d, np.inf).min(axis=1)
+    nn = nn[np.isfinite(nn)]
+    if not nn.size:
+        raise _Usage("all points coincide: no spacing to measure lengths in; pass --spacing")
+    return float(nn[nn <= SPACING_CUT * np.median(nn)].mean())
 
 
 def _lines(args) -> int:
@@ -209,7 +224,7 @@ def _lines(args) -> int:
         mask = np.asarray(cloud.fields["is_feature"]).astype(bool)
         if "feature_type" in cloud.fields:
             mask &= np.asarray(cloud.fields["feature_type"]) != 2
-        spacing = args.spacing or float(fastfeat.neighbors(cloud.xyz, 1, threads=args.threads)[1].mean())
+        spacing = args.spacing or _robust_spacing(cloud.xyz, args.threads)
         how = "features of a detect output"
     else:
         res = fastfeat.detect(cloud.xyz, params=_params_from(args), threads=args.threads, nonfinite="drop")

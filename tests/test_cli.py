@@ -88,6 +88,14 @@ def test_lines_command(tmp_path):
     assert p.returncode == 2 and "exists" in p.stderr
     p = run("lines", tmp_path / "cube.npy", "-o", tmp_path / "l.txt", "--overwrite")
     assert p.returncode == 2 and ".obj or .ply" in p.stderr and not (tmp_path / "l.txt").exists()
+    # far strays do not stretch the spacing the lengths are in (as detect reads it; the plain mean: 2.9x)
+    strays = np.random.default_rng(4).random((160, 3)) * 20 - 10
+    np.save(tmp_path / "strays.npy", np.vstack([pts, strays]))
+    assert run("detect", tmp_path / "strays.npy", "-o", tmp_path / "s.ply").returncode == 0
+    p = run("lines", tmp_path / "s.ply", "-o", tmp_path / "s.obj")
+    got = float(p.stderr.rsplit("spacing ", 1)[1].rstrip(")\n"))
+    ref = fastfeat.detect(np.vstack([pts, strays])).spacing
+    assert p.returncode == 0 and abs(got / ref - 1) < 0.01, (got, ref)
 
 
 def test_render_command_on_detect_output(tmp_path):
