@@ -198,18 +198,13 @@ def _render(args) -> int:
 
 
 def _robust_spacing(xyz, threads):
-    """Mean nearest-neighbour distance as method 'robust' reads it: the nearest at a non-zero
-    distance, strays farther than SPACING_CUT x the median left out (a detect output does not
-    store the spacing its lengths were in)."""
-    import fastfeat
-    from fastfeat.pipeline import SPACING_CUT
+    """The spacing a detect output's lengths were in (the file does not store it)."""
+    from fastfeat.pipeline import robust_spacing
 
-    d = fastfeat.neighbors(xyz, min(8, len(xyz) - 1), threads=threads)[1]
-    nn = np.where(d > 0, d, np.inf).min(axis=1)
-    nn = nn[np.isfinite(nn)]
-    if not nn.size:
+    spacing = robust_spacing(xyz, threads=threads)
+    if not spacing > 0:
         raise _Usage("all points coincide: no spacing to measure lengths in; pass --spacing")
-    return float(nn[nn <= SPACING_CUT * np.median(nn)].mean())
+    return spacing
 
 
 def _lines(args) -> int:

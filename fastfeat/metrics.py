@@ -115,7 +115,7 @@ def distance_rmse(estimate, truth_distance, cap) -> float:
 
 
 def _points_along(a, b, step):
-    """Points every ``step`` or less along the segments ``a[i] -> b[i]`` (ends included), and
+    """The midpoints of pieces at most ``step`` long that cut the segments ``a[i] -> b[i]``, and
     the length each one stands for."""
     seg = b - a
     length = np.linalg.norm(seg, axis=1)

@@ -168,6 +168,20 @@ def _nearest_distinct(d2):
     return out
 
 
+def robust_spacing(points, *, threads: int | None = None) -> float:
+    """Mean nearest-neighbour spacing of a cloud as method 'robust' reads it (input units): the
+    nearest distance at a non-zero distance, strays beyond SPACING_CUT x the median left out
+    (:func:`spacing_cut`; detect takes the median over its noise sample, this over every point).
+    For lengths in spacings of a cloud whose detection result is gone (a detect output file)."""
+    pts = as_points(points, min_points=2)
+    width = min(8, pts.shape[0] - 1)
+    with using_threads(threads):
+        _, _, search = sorted_search(pts, width)
+        _, d2, _ = search.rows(np.arange(pts.shape[0]), width)
+    nn = _nearest_distinct(d2)
+    return _mean_spacing(nn, spacing_cut(Parameters(), nn))
+
+
 def _check_extent(spacing):
     if not spacing > 0.0:
         raise ValueError("points: all points coincide (no two distinct positions within any "
@@ -402,6 +416,12 @@ class PlaneTolerance(NamedTuple):
     def active(self) -> bool:
         """Whether h is the plane estimate (else the radius)."""
         return self.tau > 0.0
+
+    @property
+    def default_threshold(self):
+        """The default threshold in mean spacings for :func:`resolve_threshold` where h is the
+        plane estimate, else None (the radius's)."""
+        return self.threshold if self.active else None
 
 
 class SampleEstimates(NamedTuple):
@@ -1017,7 +1037,7 @@ def detect(points, *, neighbors=None, nn_ptr=None, params: Parameters | None = N
             del vals
             g.f_rows = spts = None  # free before the outputs are un-permuted
         with timer.stage("extract"):
-            th = resolve_threshold(params, spacing, max_h, est.plane.active, est.plane.threshold if est.plane.active else None)
+            th = resolve_threshold(params, spacing, max_h, est.plane.active, est.plane.default_threshold)
             is_feature, feature_type = classify(filtered, th, g.scatter)
             g.scatter = None
             # one array at a time, each sorted copy dropped once restored: the peak holds one extra

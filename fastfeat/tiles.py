@@ -828,8 +828,7 @@ def detect_tiled(source, *, output=None, memory_limit=None, tile_points: int | N
                              "neighbourhood); there is no surface to analyse")
         g.spacing = spacing
         g.max_h = float(sink.max_radius)
-        g.threshold = resolve_threshold(params, spacing, g.max_h, g.plane.active,
-                                        g.plane.threshold if g.plane.active else None)
+        g.threshold = resolve_threshold(params, spacing, g.max_h, g.plane.active, g.plane.default_threshold)
         t0 = (time.perf_counter(), time.process_time())
         tick = ticker("filter")
 
