@@ -1,6 +1,6 @@
 """Feature-detection quality against ground truth, one table for all models and noise levels.
 
-    python benchmarks/quality.py [--points 50000] [--band 2] [--models fandisk,block,...]
+    python benchmarks/quality.py [--points 50000] [--band 2] [--models fandisk,block,...|held-out]
                                  [--noise 0,0.1,...] [--density-ratio 1]
                                  [--noise-model normal|isotropic] [--sampling poisson|uniform]
 
@@ -17,6 +17,10 @@ true edge distance over points within their own k_max radius of an edge (both
 truncated there, in mean spacings). Then median and pooled F1, the models where the
 default is more than 0.03 below its best threshold, and the median RMSE over models.
 Truth: "within --band mean spacings of a sharp edge (dihedral > 30 deg)".
+
+``--models held-out`` scores generated parts no default was fitted on instead: eight random turned
+parts (``lathe-<seed>``: fastfeat.datasets.lathe_mesh) and four random prisms (``prism-<seed>``:
+fastfeat.datasets.prism_mesh).
 """
 from __future__ import annotations
 
@@ -33,7 +37,8 @@ from fastfeat.metrics import best_threshold, distance_rmse, mask_scores
 DATA = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "shared", "data")
 MODELS = ["fandisk", "block", "casting", "joint", "sharp_sphere", "bumpy-cube", "crank", "rocker-arm",
           "convex-1", "convex-2"]
-# "convex-<seed>": fastfeat.datasets.convex_polyhedron_mesh(seed=...), 12 faces, needs no file
+# "convex-<seed>", "lathe-<seed>", "prism-<seed>": fastfeat.datasets.generated_mesh(family, seed), no file
+HELD_OUT = [f"lathe-{seed}" for seed in range(8)] + [f"prism-{seed}" for seed in range(4)]
 NOISE = [0.0, 0.1, 0.2, 0.4, 0.6]
 BASELINE_T = 0.05
 
@@ -63,10 +68,12 @@ def evaluate(sample, band):
 
 
 def load_model(model):
-    """(vertices, faces) of a model name (a file of ../shared/data, or "convex-<seed>"), or None,
+    """(vertices, faces) of a model name (a file of ../shared/data, or a generated family's
+    "convex-<seed>", "lathe-<seed>", "prism-<seed>"), or None,
     with the reason printed, where it is missing or has no sharp edge."""
-    if model.startswith("convex-"):
-        return datasets.convex_polyhedron_mesh(seed=int(model.split("-", 1)[1]))
+    family, _, seed = model.partition("-")
+    if family in ("convex", "lathe", "prism") and seed.isdigit():
+        return datasets.generated_mesh(family, int(seed))
     paths = [os.path.join(DATA, model + ext) for ext in (".off", ".obj", ".ply")]
     path = next((p for p in paths if os.path.exists(p)), None)
     if path is None:
@@ -84,7 +91,8 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--points", type=int, default=50_000)
     ap.add_argument("--band", type=float, default=2.0)
-    ap.add_argument("--models", default=",".join(MODELS))
+    ap.add_argument("--models", default=",".join(MODELS),
+                    help="comma-separated; 'held-out' stands for the generated parts no default was fitted on")
     ap.add_argument("--noise", default=",".join(map(str, NOISE)))
     ap.add_argument("--density-ratio", type=float, default=1.0,
                     help="non-uniform density (datasets.sample_mesh): this many times sparser at one end")
@@ -93,7 +101,7 @@ def main():
     ap.add_argument("--sampling", default="poisson", choices=datasets.SAMPLINGS,
                     help="Poisson-disk or i.i.d. uniform samples (datasets.sample_mesh)")
     args = ap.parse_args()
-    models = [m for m in args.models.split(",") if m]
+    models = [x for m in args.models.split(",") if m for x in (HELD_OUT if m == "held-out" else [m])]
     noises = [float(x) for x in args.noise.split(",")]
     rows = []
     for model in models:

@@ -449,6 +449,125 @@ def convex_polyhedron_mesh(faces: int = 12, seed: int = 0, min_angle: float = 35
     return verts, np.array(tris, dtype=np.int64)
 
 
+def _outward(vertices, triangles):
+    """The triangles of a closed, consistently oriented mesh turned outward (positive volume)."""
+    a, b, c = (vertices[triangles[:, i]] for i in range(3))
+    volume = np.einsum("ij,ij->i", a, np.cross(b, c)).sum()
+    return vertices, (triangles if volume > 0 else np.ascontiguousarray(triangles[:, ::-1]))
+
+
+def _check_seed(seed):
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+        raise ValueError(f"seed must be an integer, got {seed!r}")
+
+
+def lathe_mesh(seed: int = 0, segments: int = 160):
+    """A random turned part: a profile of 3 to 5 random cylinders, cones and shoulders, in
+    the (r, z) half-plane, revolved about the z axis.
+
+    The profile starts on the axis (a flat bottom disc), rises monotonically in z and ends on
+    the axis (a flat top disc), so the surface is closed and simple.  A sharp edge is a ring
+    where the profile turns by more than :func:`sharp_edges`' angle: right-angled shoulders
+    and discs, and cone junctions of any angle -- gentle turns (below 30 degrees) are rings
+    that are no feature, and the curved faces (radius 0.25 to 1) test curvature against
+    creases.  Typical size: 1-2 units; every seed is a different part.
+
+    Parameters
+    ----------
+    seed : int, default 0
+        Seed of the profile; the same seed gives the same part.
+    segments : int, default 160
+        Facets around the axis (2.25 degrees each at 160: the facets' own edges are flat);
+        at least 16.
+
+    Returns
+    -------
+    vertices : (V, 3) float64
+    triangles : (F, 3) int64
+        Outward-oriented triangles of the closed surface.
+    """
+    _check_seed(seed)
+    if isinstance(segments, bool) or not isinstance(segments, (int, np.integer)) or segments < 16:
+        raise ValueError(f"segments must be an integer >= 16, got {segments!r}")
+    rng = np.random.default_rng(seed)
+    r, z = rng.uniform(0.5, 1.0), 0.0
+    profile = [(0.0, 0.0), (r, 0.0)]
+    for step in range(int(rng.integers(3, 6))):
+        # a shoulder (radial step, then a cylinder) never first: it would fold back over the bottom disc
+        op = rng.choice(["cylinder", "cone"] if step == 0 else ["cylinder", "cone", "shoulder"])
+        if op == "cylinder":
+            z += rng.uniform(0.2, 0.6)
+        elif op == "cone":
+            z += rng.uniform(0.15, 0.5)
+            r = rng.uniform(0.25, 1.0)
+        else:
+            r = rng.uniform(0.25, 1.0)
+            profile.append((r, z))
+            z += rng.uniform(0.2, 0.5)
+        profile.append((r, z))
+    profile.append((0.0, z))
+    theta = 2 * np.pi * np.arange(segments) / segments
+    vertices, rings = [], []
+    for r, z in profile:
+        if r == 0.0:  # a point on the axis: every "ring" index is that one vertex
+            rings.append(np.full(segments, len(vertices)))
+            vertices.append([0.0, 0.0, z])
+        else:
+            rings.append(np.arange(len(vertices), len(vertices) + segments))
+            vertices += np.column_stack([r * np.cos(theta), r * np.sin(theta), np.full(segments, z)]).tolist()
+    triangles = []
+    for a, b in zip(rings[:-1], rings[1:]):
+        a1, b1 = np.roll(a, -1), np.roll(b, -1)
+        for t in (np.column_stack([a, a1, b1]), np.column_stack([a, b1, b])):
+            keep = (t[:, 0] != t[:, 1]) & (t[:, 1] != t[:, 2]) & (t[:, 0] != t[:, 2])  # fans at the axis
+            triangles.append(t[keep])
+    return _outward(np.array(vertices, dtype=np.float64), np.concatenate(triangles).astype(np.int64))
+
+
+def prism_mesh(seed: int = 0):
+    """A random prism: a star-shaped polygon of 5 to 9 corners (radii 0.4 to 1 about the
+    origin, corners 20 to 150 degrees apart) extruded by a random height (0.3 to 1).
+
+    Its sharp edges are the rims of the two caps (right angles) and the vertical edges whose
+    polygon corner turns by more than 30 degrees, convex or concave (reflex corners: concave
+    creases, which the convex polyhedra do not have).
+
+    Parameters
+    ----------
+    seed : int, default 0
+        Seed of the polygon and height; the same seed gives the same prism.
+
+    Returns
+    -------
+    vertices : (2 n + 2, 3) float64
+        The two caps' centres, then the bottom and the top corners.
+    triangles : (4 n, 3) int64
+        Outward-oriented triangles (the caps as fans about their centres).
+    """
+    _check_seed(seed)
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(5, 10))
+    while True:
+        angle = np.sort(rng.uniform(0.0, 2 * np.pi, n))
+        gaps = np.diff(np.r_[angle, angle[0] + 2 * np.pi])
+        if gaps.min() > math.radians(20.0) and gaps.max() < math.radians(150.0):  # the caps' fans stay flat
+            break
+    radius = rng.uniform(0.4, 1.0, n)
+    height = rng.uniform(0.3, 1.0)
+    xy = np.column_stack([radius * np.cos(angle), radius * np.sin(angle)])
+    vertices = np.vstack([[0.0, 0.0, 0.0], [0.0, 0.0, height],
+                          np.column_stack([xy, np.zeros(n)]), np.column_stack([xy, np.full(n, height)])])
+    i = np.arange(n)
+    j = (i + 1) % n
+    bottom_i, bottom_j, top_i, top_j = 2 + i, 2 + j, 2 + n + i, 2 + n + j
+    triangles = np.concatenate([
+        np.column_stack([np.zeros(n, np.int64), bottom_j, bottom_i]),
+        np.column_stack([np.ones(n, np.int64), top_i, top_j]),
+        np.column_stack([bottom_i, bottom_j, top_j]),
+        np.column_stack([bottom_i, top_j, top_i])])
+    return _outward(vertices, triangles.astype(np.int64))
+
+
 def _hull_triangles(p):
     """Facets (i, j, k) of the convex hull of unit vectors ``p`` (brute force over triples;
     a few dozen points), or None unless the origin is strictly inside and there are
@@ -467,16 +586,22 @@ def _hull_triangles(p):
     return out if len(out) == 2 * m - 4 else None
 
 
-GENERATED = ("box_cylinder", "cube", "convex")
+GENERATED = ("box_cylinder", "cube", "convex", "lathe", "prism")
 
 
 def generated_mesh(name: str, seed: int = 0):
-    """A generated CAD shape by name: 'box_cylinder', 'cube' or 'convex' (a random convex
-    polyhedron with 12 faces, :func:`convex_polyhedron_mesh`; ``seed`` picks it)."""
+    """A generated CAD shape by name: 'box_cylinder', 'cube', or one of the random families
+    'convex' (a convex polyhedron with 12 faces, :func:`convex_polyhedron_mesh`), 'lathe' (a
+    turned part, :func:`lathe_mesh`) and 'prism' (an extruded star polygon, :func:`prism_mesh`),
+    whose member ``seed`` picks."""
     if name == "cube":
         return cube_mesh()
     if name == "box_cylinder":
         return box_cylinder_mesh()
     if name == "convex":
         return convex_polyhedron_mesh(seed=seed)
+    if name == "lathe":
+        return lathe_mesh(seed=seed)
+    if name == "prism":
+        return prism_mesh(seed=seed)
     raise ValueError(f"unknown generated shape {name!r}; use one of {', '.join(map(repr, GENERATED))}")

@@ -80,3 +80,62 @@ def test_density_ratio_thins_the_sample_along_the_longest_axis(sampling):
     for bad in (0.5, np.nan, np.inf):
         with pytest.raises(ValueError, match="density_ratio"):
             ds.sample_mesh(v, f, 1000, density_ratio=bad)
+
+
+def _closed_and_outward(v, f):
+    edges = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
+    _, counts = np.unique(edges, axis=0, return_counts=True)
+    return np.all(counts == 2) and _signed_volume(v, f) > 0
+
+
+def _turns(points):
+    """Turning angles (degrees) at the inner corners of an open 2-D polyline."""
+    d = np.diff(points, axis=0)
+    a = np.arctan2(d[:, 1], d[:, 0])
+    return np.degrees(np.abs((np.diff(a) + np.pi) % (2 * np.pi) - np.pi))
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_lathe_part_is_closed_and_its_sharp_rings_are_the_profile_turns(seed):
+    v, f = ds.lathe_mesh(seed=seed, segments=64)
+    assert _closed_and_outward(v, f)
+    profile = v[(np.abs(v[:, 1]) < 1e-12) & (v[:, 0] >= 0)][:, [0, 2]]  # the theta = 0 vertices, in order
+    assert profile[0, 0] == 0 and profile[-1, 0] == 0 and np.all(np.diff(profile[:, 1]) >= 0)
+    sharp = int(np.count_nonzero(_turns(profile) > 30.0))
+    assert len(ds.sharp_edges(v, f)) == 64 * sharp and sharp >= 2  # a ring of 64 edges per sharp turn
+    assert np.array_equal(ds.generated_mesh("lathe", seed=seed)[0][:, 2].max(), v[:, 2].max())
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_prism_is_closed_and_its_sharp_edges_are_the_rims_and_the_sharp_corners(seed):
+    v, f = ds.prism_mesh(seed=seed)
+    n = (len(v) - 2) // 2
+    assert f.shape == (4 * n, 3) and _closed_and_outward(v, f)
+    corners = v[2:2 + n, :2]
+    ring = np.vstack([corners[-1], corners, corners[0]])
+    sharp_corners = int(np.count_nonzero(_turns(ring) > 30.0))
+    assert len(ds.sharp_edges(v, f)) == 2 * n + sharp_corners
+    assert np.array_equal(ds.generated_mesh("prism", seed=seed)[0], v)
+
+
+def test_lathe_and_prism_are_seeded_and_check_their_arguments():
+    a, b, c = (ds.lathe_mesh(seed=s)[0] for s in (2, 2, 3))
+    assert np.array_equal(a, b) and not (a.shape == c.shape and np.array_equal(a, c))
+    with pytest.raises(ValueError, match="segments"):
+        ds.lathe_mesh(segments=8)
+    with pytest.raises(ValueError, match="seed"):
+        ds.prism_mesh(seed=1.5)
+    with pytest.raises(ValueError, match="'lathe'"):
+        ds.generated_mesh("torus")
+
+
+def test_features_found_on_a_turned_part_at_the_default_threshold():
+    # cylinders, cones and a gentle (22 degree) turn that is no feature: the default threshold is
+    # within 0.03 of the best one, and the curved faces are not flagged
+    v, f = ds.lathe_mesh(seed=0)
+    s = ds.sample_mesh(v, f, 30_000, seed=0)
+    truth = s.edge_distance <= 2 * s.spacing
+    r = fastfeat.detect(s.points)
+    f1 = mask_scores(r.is_feature, truth)["f1"]
+    assert f1 > 0.9 and f1 > best_threshold(r.filtered, truth)[0] - 0.03
+    assert np.mean(r.is_feature[s.edge_distance > 6 * s.spacing]) < 0.01
