@@ -255,7 +255,7 @@ def _demo(args) -> int:
     import fastfeat
     from fastfeat import datasets
 
-    v, f = datasets.generated_mesh(args.shape)
+    v, f = datasets.generated_mesh(args.shape, seed=args.seed)
     t0 = time.perf_counter()
     sample = datasets.sample_mesh(v, f, args.points, seed=0)
     t1 = time.perf_counter()
@@ -265,7 +265,7 @@ def _demo(args) -> int:
     tp = int(np.count_nonzero(res.is_feature & truth))
     f1 = 2 * tp / max(res.n_features + int(truth.sum()), 1)
     summary = {
-        "shape": args.shape, "points": int(len(sample.points)), "features": res.n_features,
+        "shape": args.shape, "seed": args.seed, "points": int(len(sample.points)), "features": res.n_features,
         "f1_vs_2_spacings": round(f1, 4), "mean_spacing": res.spacing,
         "distance_estimate": res.distance_estimate, "threshold_spacings": round(res.threshold / res.spacing, 4),
         "sample_seconds": round(t1 - t0, 3), "detect_seconds": round(t2 - t1, 3),
@@ -357,7 +357,9 @@ def build_parser() -> argparse.ArgumentParser:
     i.add_argument("input")
     i.set_defaults(func=_info)
     m = sub.add_parser("demo", help="sample a generated CAD model, detect its edges, print a summary")
-    m.add_argument("--shape", default="box_cylinder", choices=["box_cylinder", "cube", "convex"])
+    m.add_argument("--shape", default="box_cylinder", choices=["box_cylinder", "cube", "convex", "lathe", "prism"],
+                   help="a generated model (fastfeat.datasets.generated_mesh); convex, lathe and prism are random families")
+    m.add_argument("--seed", type=int, default=0, help="member of a random family (default 0)")
     m.add_argument("--points", type=int, default=100_000)
     m.add_argument("--threads", type=int, default=None)
     m.add_argument("-o", "--output", help="folder for the result file and its picture")

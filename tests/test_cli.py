@@ -62,6 +62,10 @@ def test_info_and_demo(tmp_path):
     assert demo["features"] > 0 and (tmp_path / "box_cylinder_features.ply").exists()
     # clean: 'auto' = plane, Th 2.15 in-plane spacings, which the mean spacing matches within a few %
     assert demo["distance_estimate"] == "plane" and 2.0 <= demo["threshold_spacings"] <= 2.15
+    p = run("demo", "--shape", "lathe", "--seed", 3, "--points", 20000)
+    assert p.returncode == 0, p.stderr
+    demo = json.loads(p.stdout)
+    assert (demo["shape"], demo["seed"]) == ("lathe", 3) and demo["f1_vs_2_spacings"] > 0.9
 
 
 def test_lines_command(tmp_path):
