@@ -10,6 +10,7 @@ from fastfeat.io.base import atomic_output
 
 # (azimuth, elevation) in degrees of the viewing direction
 VIEWS = {"front": (-90.0, 0.0), "side": (0.0, 0.0), "top": (-90.0, 90.0), "iso": (-60.0, 30.0)}
+_COLORBAR_PX = 110  # right margin: bar (12 px), tick labels and the bar's label
 
 
 def _project(points, azim, elev, center):
@@ -109,8 +110,12 @@ def render(points, values, path, *, is_feature=None, scatter=None, width: int = 
             a.set_aspect("equal")
             a.set_xticks([])
             a.set_yticks([])
-    fig.subplots_adjust(left=0.01, right=0.9, top=0.92, bottom=0.02, wspace=0.02, hspace=0.08)
-    cax = fig.add_axes([0.92, 0.55 if feat is not None else 0.1, 0.015, 0.35 if feat is not None else 0.8])
+    # the colour bar, its tick labels and its label get a fixed strip of pixels at the right
+    # (a fraction of the width cut the label off narrow pictures)
+    right = 1.0 - _COLORBAR_PX / width
+    fig.subplots_adjust(left=0.01, right=right, top=0.92, bottom=0.02, wspace=0.02, hspace=0.08)
+    cax = fig.add_axes([right + 10 / width, 0.55 if feat is not None else 0.1, 12 / width,
+                        0.35 if feat is not None else 0.8])
     fig.colorbar(mappable, cax=cax, label="distance to nearest feature")
     if title:
         fig.suptitle(title, fontsize=11)

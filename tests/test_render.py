@@ -27,6 +27,24 @@ def test_render_png_size_and_content(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["view.png"]
 
 
+@pytest.mark.parametrize("width, views", [(400, ("iso",)), (800, ("iso",)), (1600, ("front", "side", "top", "iso"))])
+def test_render_colour_bar_label_is_not_cut(tmp_path, width, views):
+    from matplotlib.image import imread
+
+    from fastfeat.render import render
+
+    v, f = datasets.cube_mesh()
+    s = datasets.sample_mesh(v, f, 3000, seed=2)
+    res = fastfeat.detect(s.points)
+    out = tmp_path / "view.png"
+    render(s.points, res.filtered * 1000.0, out, is_feature=res.is_feature, width=width, height=400, views=views)
+    img = imread(out)[..., :3]
+    assert img.shape[:2] == (400, width)
+    dark = img.max(axis=2) < 0.5  # text and the bar's outline
+    cols = np.flatnonzero(dark.any(axis=0))
+    assert cols.max() < width - 4  # the label ends inside the picture (it was cut at the edge)
+
+
 def test_render_draws_scatter_green(tmp_path):
     from matplotlib.image import imread
 
