@@ -137,7 +137,8 @@ def _grow_all(spts, rows, params, timer, progress=None, plane=None, reach=False,
             if g.plane is not None:
                 plane_distance(spts, q, idx, d2, cnt, params.k_min, params.k_max, plane.tau, plane.far_radius,
                                plane.far_rms, _SIN_MIN, PLANE_MIN_SPREAD, g.plane[sl], disp, plane.company,
-                               plane.area_r2, min(NOISE_K, params.k_max), PLANE_DENSE, plane.angle_gain)
+                               plane.area_r2, min(NOISE_K, params.k_max), PLANE_DENSE, plane.angle_gain,
+                               plane.gap)
         if progress is not None:
             progress("grow", start + q.size, n)
     return g
@@ -250,6 +251,21 @@ PLANE_COMPANY = 3.0
 # plus 0.2 spacings of noise 0.818 -> 0.851; even density unchanged but 0.4 spacings, 0.763 ->
 # 0.762: near creases the 3D distances shrink, so 1.2 already moved creases' planes)
 PLANE_DENSE = 1.4
+# The nearest off-plane neighbour lies past where the surface leaves the plane by about a sampling
+# gap, and the gap shrinks with the local spacing: where the sampling is denser a curved face reads
+# nearer a feature (fandisk clean at a 30x density ratio: 17% of the densest fifth's points more
+# than 6 spacings from any crease flagged, 0.6% at even density; their h was 0.4 spacings below
+# the same surface's at even density). So in a row q > 1 times denser than typical whose h is that
+# neighbour's (not the crease line: that is measured, no sample's position), h grows by PLANE_GAP
+# mean spacings x (1 - 1/sqrt(q)), the local spacing's shortfall (at most 3/4). Nine models / the 12
+# held-out parts, median default F1 before -> after: at a 4x density ratio clean 0.906 / 0.931 ->
+# 0.935 / 0.943, at 0.2 spacings 0.867 / 0.889 -> 0.870 / 0.913; 10x 0.865 / 0.907 -> 0.901 /
+# 0.927, 0.861 / 0.862 -> 0.881 / 0.891; 30x at 0.2 0.800 / 0.833 -> 0.871 / 0.866 (models more
+# than 0.03 below their best 4 / 7 -> 1 / 3); even density within 0.004 (clean sharp_sphere no
+# longer off), i.i.d. and isotropic within 0.002. 0.8 and 1.3 spacings were worse at 4x and 30x;
+# the sparse side too (h lowered where q < 1: 30x clean median 0.872 against 0.900); so was
+# growing h on the crease line's rows as well (0.895).
+PLANE_GAP = 1.0
 # Under noise the plane estimate's error follows the crease angle: the denoising rounds creases off
 # and the far-face fit sees the far face flatter than it is, so at right angles the crease line falls
 # short (fandisk at 0.6 spacings: -0.3 spacings at a true 2), while at gentle ones (30-60 degrees)
@@ -320,7 +336,8 @@ def sample_globals(params, nv, nn_sample, rk2_sample, inplane_sample):
                                PLANE_FAR_RADIUS * max(sample_spacing, density),
                                max(PLANE_FAR_RMS * sample_spacing, PLANE_FAR_Z * left), th,
                                PLANE_COMPANY * sample_spacing, area_r2,
-                               PLANE_ANGLE_GAIN * max(0.0, small - PLANE_ANGLE_NOISE) * sample_spacing)
+                               PLANE_ANGLE_GAIN * max(0.0, small - PLANE_ANGLE_NOISE) * sample_spacing,
+                               PLANE_GAP * sample_spacing)
     return SampleEstimates(k, sigma if params.method == "robust" else 0.0, plane, cut)
 
 
@@ -411,6 +428,7 @@ class PlaneTolerance(NamedTuple):
     company: float = 0.0  # an off-plane neighbour counts only with another off-plane one this near
     area_r2: float = 0.0  # typical squared distance of the NOISE_K-th neighbour (the plane's fit area)
     angle_gain: float = 0.0  # h moves by this times the crease angle's offset from 65 degrees (per radian)
+    gap: float = 0.0  # h grows by this times the local spacing's shortfall where the sampling is denser
 
     @property
     def active(self) -> bool:

@@ -41,7 +41,8 @@ def _plane_of_sums(s00, s01, s02, s11, s12, s22, sx, sy, sz, n):
 
 @njit(parallel=True, cache=True)
 def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, far_rms, sin_min, min_spread,
-                   out, disp=None, company=0.0, area_r2=0.0, k_ref=0, dense=1.4, angle_gain=0.0):
+                   out, disp=None, company=0.0, area_r2=0.0, k_ref=0, dense=1.4, angle_gain=0.0,
+                   gap=0.0):
     """In-plane distance from each query to the nearest neighbour that leaves its tangent plane,
     or to the crease line where the surface beyond is a plane.
 
@@ -109,6 +110,14 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, 
         >= 0; below 25 degrees the move fades linearly to 0 at 10 (:func:`_angle_move`). Under
         noise the estimate overshoots at gentle creases and falls short at steep ones (see
         ``fastfeat.pipeline.PLANE_ANGLE_GAIN``).
+    gap : float, default 0
+        Where positive (input units) and ``area_r2`` is given: in a row denser than typical
+        (density q > 1 as above) whose result is its nearest off-plane neighbour's distance
+        (not the ``k_max`` radius, not the crease line), the result grows by ``gap`` times
+        (1 - max(1/4, 1/sqrt(q))).  That neighbour lies beyond where the surface leaves the
+        plane by about a sampling gap, which shrinks with the local spacing: without this a
+        curved face reads nearer a feature where the sampling is denser (see
+        ``fastfeat.pipeline.PLANE_GAP``).
     """
     m = query.shape[0]
     company2 = company * company
@@ -118,6 +127,7 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, 
         qdx, qdy, qdz = query_disp(disp, q)
         kmax = min(k_max, count[r])
         kp = min(k_plane, count[r])
+        q_dense = 0.0  # the row's density against the typical (0: not read)
         if area_r2 > 0.0 and count[r] >= k_ref and d2[r, k_ref - 1] > 0.0:
             q_dense = area_r2 / d2[r, k_ref - 1]
             if q_dense >= dense:
@@ -128,6 +138,7 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, 
         if kmax > 0:
             dx, dy, dz = moved_offset(pts, disp, nbr[r, kmax - 1], px, py, pz, qdx, qdy, qdz)
             best = _dist2(d2, r, kmax - 1, disp, dx, dy, dz)
+        cap2 = best
         if not b > min_spread * c:  # neighbours along a line (a scan line): no tangent plane to leave
             out[r] = np.sqrt(best)
             continue
@@ -148,12 +159,17 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, 
                     best = ip2
                     bj = -1 if sheet else j
         h = np.sqrt(best)
+        nearest = best < cap2  # h is an off-plane neighbour's distance
         if bj >= 0 and far_radius > 0.0:
             line, angle = _crease_line(pts, disp, nbr, d2, r, kmax, px, py, pz, qdx, qdy, qdz, nx, ny, nz, off0,
                                        tau, bj, far_radius, far_rms, sin_min)
-            h = min(h, line)
+            if line < h:
+                h = line
+                nearest = False
             if angle_gain > 0.0 and angle > ANGLE_FADE:
                 h = max(0.0, h + angle_gain * _angle_move(angle))
+        if gap > 0.0 and nearest and q_dense > 1.0:
+            h += gap * (1.0 - max(0.25, 1.0 / np.sqrt(q_dense)))
         out[r] = h
 
 

@@ -150,7 +150,7 @@ def detect(points, k_min=8, k_max=64, k_step=1, ratio_threshold=0.1, ratio_kind=
 
 
 def plane_distance(points, k_plane, k_max, tau, far_radius=0.0, far_rms=0.0, sin_min=0.5, min_spread=0.0,
-                   rows_from=None, company=0.0, area_r2=0.0, k_ref=0, dense=1.4, angle_gain=0.0):
+                   rows_from=None, company=0.0, area_r2=0.0, k_ref=0, dense=1.4, angle_gain=0.0, gap=0.0):
     """In-plane distance to the nearest of the k_max neighbours farther than tau from the
     plane fitted (about the mean) to the point and its k_plane neighbours, or the full distance
     for a neighbour more than 45 degrees off the plane; at most the k_max radius.  Where that
@@ -167,23 +167,38 @@ def plane_distance(points, k_plane, k_max, tau, far_radius=0.0, far_rms=0.0, sin
     (at most k_max) instead.  ``angle_gain`` > 0: where that far face has 5 or more points (tests
     passed or not), the result moves by angle_gain x (the angle between the planes, at most 90
     degrees, less 65 degrees, in radians; below 25 degrees fading linearly to 0 at 10), and
-    stays >= 0."""
+    stays >= 0.  ``gap`` > 0 (with ``area_r2``): where the density q = area_r2 / d2 of the
+    k_ref-th neighbour exceeds 1 and the result is the nearest off-plane neighbour's distance
+    (below the k_max radius, not the crease line), it grows by gap x (1 - max(1/4, 1/sqrt(q))).
+    """
+    out = np.empty(len(points))
+    for i, (h, nearest, q) in enumerate(_plane_distance_parts(points, k_plane, k_max, tau, far_radius, far_rms,
+                                                               sin_min, min_spread, rows_from, company, area_r2,
+                                                               k_ref, dense, angle_gain)):
+        out[i] = h + gap * (1.0 - max(0.25, 1.0 / np.sqrt(q))) if gap > 0 and nearest and q > 1 else h
+    return out
+
+
+def _plane_distance_parts(points, k_plane, k_max, tau, far_radius, far_rms, sin_min, min_spread, rows_from, company,
+                          area_r2, k_ref, dense, angle_gain):
+    """Per point of :func:`plane_distance`: (h before the gap, whether h is the nearest
+    off-plane neighbour's distance, the row's density q, 0 where not read)."""
     idx, d2 = knn(points if rows_from is None else rows_from, k_max)
     rows_d2 = d2  # the density reads the rows' own distances
     if rows_from is not None:
         d2 = ((points[idx] - points[:, None, :]) ** 2).sum(axis=2)
     dist = np.sqrt(d2)
-    out = np.empty(len(points))
     for i, p in enumerate(points):
         kp = k_plane
-        if area_r2 > 0 and rows_d2[i, k_ref - 1] > 0 and area_r2 / rows_d2[i, k_ref - 1] >= dense:
-            kp = min(k_max, int(k_plane * area_r2 / rows_d2[i, k_ref - 1] + 0.5))
+        q_dense = area_r2 / rows_d2[i, k_ref - 1] if area_r2 > 0 and rows_d2[i, k_ref - 1] > 0 else 0.0
+        if q_dense >= dense:
+            kp = min(k_max, int(k_plane * q_dense + 0.5))
         nb = np.vstack([p, points[idx[i, :kp]]])
         c = nb.mean(axis=0)
         w, v = np.linalg.eigh((nb - c).T @ (nb - c))
         n = v[:, 0]
         if not w[1] > min_spread * w[2]:
-            out[i] = dist[i, -1]
+            yield dist[i, -1], False, q_dense
             continue
         q = points[idx[i]]
         off = np.abs((q - c) @ n) > tau
@@ -195,14 +210,12 @@ def plane_distance(points, k_plane, k_max, tau, far_radius=0.0, far_rms=0.0, sin
             apart2 = ((q[:, None, :] - q[None, :, :]) ** 2).sum(axis=2)
             near = (apart2 <= company ** 2) & off[None, :] & ~np.eye(len(q), dtype=bool)
             seen &= near.any(axis=1)
-        out[i] = min(dist[i, -1], inplane[seen].min()) if seen.any() else dist[i, -1]
-        if not seen.any() or far_radius <= 0:
-            continue
-        j = np.flatnonzero(seen)[np.argmin(inplane[seen])]
-        if sheet[j] or inplane[j] >= dist[i, -1]:
-            continue
-        far = q[off & ~sheet & (((q - q[j]) ** 2).sum(axis=1) < far_radius ** 2)]
-        if len(far) < 5:
+        h = min(dist[i, -1], inplane[seen].min()) if seen.any() else dist[i, -1]
+        nearest = h < dist[i, -1]
+        j = np.flatnonzero(seen)[np.argmin(inplane[seen])] if seen.any() else -1
+        far = q[off & ~sheet & (((q - q[j]) ** 2).sum(axis=1) < far_radius ** 2)] if j >= 0 else q[:0]
+        if far_radius <= 0 or not nearest or sheet[j] or len(far) < 5:
+            yield h, nearest, q_dense
             continue
         m = far.mean(axis=0)
         w2, v2 = np.linalg.eigh((far - m).T @ (far - m))
@@ -210,12 +223,14 @@ def plane_distance(points, k_plane, k_max, tau, far_radius=0.0, far_rms=0.0, sin
         u = f - (f @ n) * n  # the far normal within the tangent plane, length sin(angle)
         if not (w2[0] > far_rms ** 2 * len(far) or np.linalg.norm(u) <= sin_min):
             p0 = p + ((c - p) @ n) * n  # the point on its tangent plane
-            out[i] = min(out[i], abs((p0 - m) @ f) / np.linalg.norm(u))
+            line = abs((p0 - m) @ f) / np.linalg.norm(u)
+            if line < h:
+                h, nearest = line, False
         angle = np.degrees(np.arccos(min(1.0, abs(f @ n))))
         if angle_gain > 0 and angle > 10.0:
             move = min(angle, 90.0) - 65.0 if angle >= 25.0 else (25.0 - 65.0) * (angle - 10.0) / 15.0
-            out[i] = max(0.0, out[i] + angle_gain * np.radians(move))
-    return out
+            h = max(0.0, h + angle_gain * np.radians(move))
+        yield h, nearest, q_dense
 
 
 def sphericity(points, k):

@@ -269,3 +269,21 @@ def test_far_face_fit_spans_density_spacings_on_clumped_samples():
         best, _ = best_threshold(np.where(res.feature_type == 2, np.inf, res.filtered), truth)
         score = f1_score(res.is_feature, truth)
         assert score >= least and score >= best - 0.03, (kw, score, best)
+
+
+def test_denser_sampling_does_not_turn_curved_faces_into_features(monkeypatch):
+    # fandisk with a 30x density ratio, clean: where the sampling is denser the nearest off-plane
+    # neighbour sits a smaller sampling gap past where a curved face leaves the plane; without the
+    # gap term 17% of the densest fifth's points far (> 6 spacings) from any crease were flagged
+    import fastfeat.pipeline as pipeline
+
+    v, f = datasets.load_mesh(__import__("conftest").shared_file("fandisk.off"))
+    s = datasets.sample_mesh(v, f, 40000, seed=0, density_ratio=30.0)
+    truth = s.edge_distance <= 2 * s.spacing
+    nn = fastfeat.neighbors(s.points, 1)[1][:, 0]
+    far_dense = (s.edge_distance > 6 * s.spacing) & (nn <= np.quantile(nn, 0.2))
+    r = fastfeat.detect(s.points)
+    monkeypatch.setattr(pipeline, "PLANE_GAP", 0.0)
+    plain = fastfeat.detect(s.points)
+    assert r.is_feature[far_dense].mean() < 0.07 < 0.12 < plain.is_feature[far_dense].mean()
+    assert f1_score(r.is_feature, truth) > f1_score(plain.is_feature, truth) + 0.04

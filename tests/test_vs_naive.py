@@ -225,6 +225,33 @@ def test_plane_fit_area_follows_the_density_like_naive():
     assert np.array_equal(out[~dense], even[~dense]) and not np.allclose(out[dense], even[dense])
 
 
+def test_plane_distance_sampling_gap_matches_naive():
+    """Denser rows whose h is their nearest off-plane neighbour's grow by the gap times the local
+    spacing's shortfall (kernel == naive on a 9x density gradient, with and without the far fit);
+    rows at or below the typical density, the crease line's and the k_max radius's do not move."""
+    from fastfeat.kernels.plane import plane_distance
+
+    v, f = datasets.box_cylinder_mesh()
+    pts = datasets.sample_mesh(v, f, 1500, seed=3, density_ratio=9.0).points
+    idx, dist = fastfeat.neighbors(pts, 30)
+    sp = np.sqrt(naive.knn(pts, 1)[1]).mean()
+    area_r2 = float(np.median(dist[:, 23] ** 2))
+    q = area_r2 / dist[:, 23] ** 2
+    rows = (pts, np.arange(len(pts)), idx.astype(np.int32), dist ** 2, np.full(len(pts), 30), 8, 30)
+    for far in ((0.0, 0.0), (2.5 * sp, 0.03 * sp)):
+        args = (0.2 * sp, *far, 0.5, 0.05)
+        out, plain = np.empty(len(pts)), np.empty(len(pts))
+        plane_distance(*rows, *args, out, None, 0.0, area_r2, 24, 1.4, 0.0, sp)
+        plane_distance(*rows, *args, plain, None, 0.0, area_r2, 24, 1.4, 0.0, 0.0)
+        ref = naive.plane_distance(pts, 8, 30, *args, area_r2=area_r2, k_ref=24, dense=1.4, gap=sp)
+        assert np.allclose(out, ref, rtol=1e-7, atol=1e-12)
+        grown = out > plain + 1e-12
+        assert 0.1 < grown.mean() and np.all(q[grown] > 1.0)
+        assert np.array_equal(out[q <= 1.0], plain[q <= 1.0])
+        assert np.all(out - plain <= 0.75 * sp + 1e-12)
+        assert np.array_equal(out[plain >= dist[:, -1]], plain[plain >= dist[:, -1]])
+
+
 def test_a_lone_point_off_the_plane_is_no_crease():
     """A flat grid with single points 1.5 spacings above it: without company every grid point
     within ~2.5 spacings of one reads it as the far side of a crease; with it none does."""
