@@ -36,15 +36,17 @@ def test_convex_polyhedron_is_reproducible_and_seeded():
     assert ds.generated_mesh("convex", seed=3)[0].shape == a[0].shape
 
 
-def test_convex_polyhedron_bad_arguments_name_the_parameter():
-    with pytest.raises(ValueError, match="faces"):
-        ds.convex_polyhedron_mesh(faces=3)
-    with pytest.raises(ValueError, match="min_angle"):
-        ds.convex_polyhedron_mesh(min_angle=70)
-    with pytest.raises(ValueError, match="cannot place 40 face normals"):
-        ds.convex_polyhedron_mesh(faces=40, min_angle=40)
-    with pytest.raises(ValueError, match="'convex'"):
-        ds.generated_mesh("sphere")
+@pytest.mark.parametrize("make, kwargs, message", [
+    (ds.convex_polyhedron_mesh, {"faces": 3}, "faces"),
+    (ds.convex_polyhedron_mesh, {"min_angle": 70}, "min_angle"),
+    (ds.convex_polyhedron_mesh, {"faces": 40, "min_angle": 40}, "cannot place 40 face normals"),
+    (ds.lathe_mesh, {"segments": 8}, "segments"),
+    (ds.prism_mesh, {"seed": 1.5}, "seed"),
+    (ds.generated_mesh, {"name": "sphere"}, "'convex', 'lathe', 'prism'"),
+])
+def test_generated_shapes_name_the_bad_argument(make, kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        make(**kwargs)
 
 
 def test_features_found_on_a_convex_polyhedron():
@@ -118,15 +120,9 @@ def test_prism_is_closed_and_its_sharp_edges_are_the_rims_and_the_sharp_corners(
     assert np.array_equal(ds.generated_mesh("prism", seed=seed)[0], v)
 
 
-def test_lathe_and_prism_are_seeded_and_check_their_arguments():
+def test_lathe_part_is_seeded():
     a, b, c = (ds.lathe_mesh(seed=s)[0] for s in (2, 2, 3))
     assert np.array_equal(a, b) and not (a.shape == c.shape and np.array_equal(a, c))
-    with pytest.raises(ValueError, match="segments"):
-        ds.lathe_mesh(segments=8)
-    with pytest.raises(ValueError, match="seed"):
-        ds.prism_mesh(seed=1.5)
-    with pytest.raises(ValueError, match="'lathe'"):
-        ds.generated_mesh("torus")
 
 
 def test_features_found_on_a_turned_part_at_the_default_threshold():
