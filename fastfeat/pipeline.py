@@ -138,7 +138,7 @@ def _grow_all(spts, rows, params, timer, progress=None, plane=None, reach=False,
                 plane_distance(spts, q, idx, d2, cnt, params.k_min, params.k_max, plane.tau, plane.far_radius,
                                plane.far_rms, _SIN_MIN, PLANE_MIN_SPREAD, g.plane[sl], disp, plane.company,
                                plane.area_r2, min(NOISE_K, params.k_max), PLANE_DENSE, plane.angle_gain,
-                               plane.gap)
+                               plane.gap, PLANE_GAP_DENSE)
         if progress is not None:
             progress("grow", start + q.size, n)
     return g
@@ -253,19 +253,20 @@ PLANE_COMPANY = 3.0
 PLANE_DENSE = 1.4
 # The nearest off-plane neighbour lies past where the surface leaves the plane by about a sampling
 # gap, and the gap shrinks with the local spacing: where the sampling is denser a curved face reads
-# nearer a feature (fandisk clean at a 30x density ratio: 17% of the densest fifth's points more
+# nearer a feature (fandisk clean at a 30x density ratio: 21% of the densest fifth's points more
 # than 6 spacings from any crease flagged, 0.6% at even density; their h was 0.4 spacings below
-# the same surface's at even density). So in a row q > 1 times denser than typical whose h is that
-# neighbour's (not the crease line: that is measured, no sample's position), h grows by PLANE_GAP
-# mean spacings x (1 - 1/sqrt(q)), the local spacing's shortfall (at most 3/4). Nine models / the 12
-# held-out parts, median default F1 before -> after: at a 4x density ratio clean 0.906 / 0.931 ->
-# 0.935 / 0.943, at 0.2 spacings 0.867 / 0.889 -> 0.870 / 0.913; 10x 0.865 / 0.907 -> 0.901 /
-# 0.927, 0.861 / 0.862 -> 0.881 / 0.891; 30x at 0.2 0.800 / 0.833 -> 0.871 / 0.866 (models more
-# than 0.03 below their best 4 / 7 -> 1 / 3); even density within 0.004 (clean sharp_sphere no
-# longer off), i.i.d. and isotropic within 0.002. 0.8 and 1.3 spacings were worse at 4x and 30x;
-# the sparse side too (h lowered where q < 1: 30x clean median 0.872 against 0.900); so was
-# growing h on the crease line's rows as well (0.895).
+# the same surface's at even density). So in a row q >= PLANE_GAP_DENSE times denser than typical
+# whose h is that neighbour's (not the crease line: that is measured, no sample's position), h grows
+# by PLANE_GAP mean spacings x (1 - 1/sqrt(q)), the local spacing's shortfall (at most 3/4). Nine
+# models / the 12 held-out parts (seed 0 samples), median default F1 before -> after: at a 4x
+# density ratio clean 0.906 / 0.931 -> 0.929 / 0.941; 30x at 0.2 spacings 0.800 / 0.833 -> 0.870 /
+# 0.863 (models more than 0.03 below their best 4 / 7 -> 1 / 3); even density unchanged at 0.4 and
+# 0.6 spacings. From q > 1 instead (4x 0.935 / 0.943, 30x 0.871 / 0.866) even samples lost 0.003-0.005
+# under noise: near creases the 3-D ball holds more surface and q reads up to ~1.2 there.
+# 0.8 and 1.3 spacings were worse at 4x and 30x; so was lowering h where q < 1 (30x clean: median
+# 0.872 against 0.900) and growing the crease line's h too (0.895).
 PLANE_GAP = 1.0
+PLANE_GAP_DENSE = 1.2
 # Under noise the plane estimate's error follows the crease angle: the denoising rounds creases off
 # and the far-face fit sees the far face flatter than it is, so at right angles the crease line falls
 # short (fandisk at 0.6 spacings: -0.3 spacings at a true 2), while at gentle ones (30-60 degrees)

@@ -42,7 +42,7 @@ def _plane_of_sums(s00, s01, s02, s11, s12, s22, sx, sy, sz, n):
 @njit(parallel=True, cache=True)
 def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, far_rms, sin_min, min_spread,
                    out, disp=None, company=0.0, area_r2=0.0, k_ref=0, dense=1.4, angle_gain=0.0,
-                   gap=0.0):
+                   gap=0.0, gap_dense=1.2):
     """In-plane distance from each query to the nearest neighbour that leaves its tangent plane,
     or to the crease line where the surface beyond is a plane.
 
@@ -110,9 +110,11 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, 
         >= 0; below 25 degrees the move fades linearly to 0 at 10 (:func:`_angle_move`). Under
         noise the estimate overshoots at gentle creases and falls short at steep ones (see
         ``fastfeat.pipeline.PLANE_ANGLE_GAIN``).
-    gap : float, default 0
-        Where positive (input units) and ``area_r2`` is given: in a row denser than typical
-        (density q > 1 as above) whose result is its nearest off-plane neighbour's distance
+    gap, gap_dense : float, default 0, 1.2
+        Where ``gap`` is positive (input units) and ``area_r2`` is given: in a row at least
+        ``gap_dense`` times denser than typical (q as above; near creases q reads up to ~1.2
+        on even samples, the 3-D ball there holding more surface) whose result is its nearest
+        off-plane neighbour's distance
         (not the ``k_max`` radius, not the crease line), the result grows by ``gap`` times
         (1 - max(1/4, 1/sqrt(q))).  That neighbour lies beyond where the surface leaves the
         plane by about a sampling gap, which shrinks with the local spacing: without this a
@@ -168,7 +170,7 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, 
                 nearest = False
             if angle_gain > 0.0 and angle > ANGLE_FADE:
                 h = max(0.0, h + angle_gain * _angle_move(angle))
-        if gap > 0.0 and nearest and q_dense > 1.0:
+        if gap > 0.0 and nearest and q_dense >= gap_dense:
             h += gap * (1.0 - max(0.25, 1.0 / np.sqrt(q_dense)))
         out[r] = h
 

@@ -150,7 +150,8 @@ def detect(points, k_min=8, k_max=64, k_step=1, ratio_threshold=0.1, ratio_kind=
 
 
 def plane_distance(points, k_plane, k_max, tau, far_radius=0.0, far_rms=0.0, sin_min=0.5, min_spread=0.0,
-                   rows_from=None, company=0.0, area_r2=0.0, k_ref=0, dense=1.4, angle_gain=0.0, gap=0.0):
+                   rows_from=None, company=0.0, area_r2=0.0, k_ref=0, dense=1.4, angle_gain=0.0, gap=0.0,
+                   gap_dense=1.2):
     """In-plane distance to the nearest of the k_max neighbours farther than tau from the
     plane fitted (about the mean) to the point and its k_plane neighbours, or the full distance
     for a neighbour more than 45 degrees off the plane; at most the k_max radius.  Where that
@@ -168,14 +169,15 @@ def plane_distance(points, k_plane, k_max, tau, far_radius=0.0, far_rms=0.0, sin
     passed or not), the result moves by angle_gain x (the angle between the planes, at most 90
     degrees, less 65 degrees, in radians; below 25 degrees fading linearly to 0 at 10), and
     stays >= 0.  ``gap`` > 0 (with ``area_r2``): where the density q = area_r2 / d2 of the
-    k_ref-th neighbour exceeds 1 and the result is the nearest off-plane neighbour's distance
-    (below the k_max radius, not the crease line), it grows by gap x (1 - max(1/4, 1/sqrt(q))).
+    k_ref-th neighbour is at least gap_dense and the result is the nearest off-plane neighbour's
+    distance (below the k_max radius, not the crease line), it grows by gap x (1 - max(1/4,
+    1/sqrt(q))).
     """
     out = np.empty(len(points))
     for i, (h, nearest, q) in enumerate(_plane_distance_parts(points, k_plane, k_max, tau, far_radius, far_rms,
                                                                sin_min, min_spread, rows_from, company, area_r2,
                                                                k_ref, dense, angle_gain)):
-        out[i] = h + gap * (1.0 - max(0.25, 1.0 / np.sqrt(q))) if gap > 0 and nearest and q > 1 else h
+        out[i] = h + gap * (1.0 - max(0.25, 1.0 / np.sqrt(q))) if gap > 0 and nearest and q >= gap_dense else h
     return out
 
 

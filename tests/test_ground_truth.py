@@ -1,6 +1,5 @@
 """Default parameters on clean CAD samples find the sharp edges (F1 >= 0.9)."""
 import numpy as np
-import pytest
 
 import fastfeat
 from fastfeat import datasets

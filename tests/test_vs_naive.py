@@ -226,9 +226,10 @@ def test_plane_fit_area_follows_the_density_like_naive():
 
 
 def test_plane_distance_sampling_gap_matches_naive():
-    """Denser rows whose h is their nearest off-plane neighbour's grow by the gap times the local
-    spacing's shortfall (kernel == naive on a 9x density gradient, with and without the far fit);
-    rows at or below the typical density, the crease line's and the k_max radius's do not move."""
+    """Rows 1.2 times denser than typical or more whose h is their nearest off-plane neighbour's
+    grow by the gap times the local spacing's shortfall (kernel == naive on a 9x density gradient,
+    with and without the far fit); sparser rows, the crease line's and the k_max radius's do not
+    move."""
     from fastfeat.kernels.plane import plane_distance
 
     v, f = datasets.box_cylinder_mesh()
@@ -246,8 +247,8 @@ def test_plane_distance_sampling_gap_matches_naive():
         ref = naive.plane_distance(pts, 8, 30, *args, area_r2=area_r2, k_ref=24, dense=1.4, gap=sp)
         assert np.allclose(out, ref, rtol=1e-7, atol=1e-12)
         grown = out > plain + 1e-12
-        assert 0.1 < grown.mean() and np.all(q[grown] > 1.0)
-        assert np.array_equal(out[q <= 1.0], plain[q <= 1.0])
+        assert 0.1 < grown.mean() and np.all(q[grown] >= 1.2)
+        assert np.array_equal(out[q < 1.2], plain[q < 1.2])
         assert np.all(out - plain <= 0.75 * sp + 1e-12)
         assert np.array_equal(out[plain >= dist[:, -1]], plain[plain >= dist[:, -1]])
 
