@@ -138,7 +138,7 @@ def _grow_all(spts, rows, params, timer, progress=None, plane=None, reach=False,
                 plane_distance(spts, q, idx, d2, cnt, params.k_min, params.k_max, plane.tau, plane.far_radius,
                                plane.far_rms, _SIN_MIN, PLANE_MIN_SPREAD, g.plane[sl], disp, plane.company,
                                plane.area_r2, min(NOISE_K, params.k_max), PLANE_DENSE, plane.angle_gain,
-                               plane.gap, PLANE_GAP_DENSE)
+                               plane.gap, PLANE_GAP_DENSE, plane.rise)
         if progress is not None:
             progress("grow", start + q.size, n)
     return g
@@ -267,6 +267,19 @@ PLANE_DENSE = 1.4
 # 0.872 against 0.900) and growing the crease line's h too (0.895).
 PLANE_GAP = 1.0
 PLANE_GAP_DENSE = 1.2
+# On clouds that were not denoised (clean ones: the noise read leaves the plane test its base
+# tolerance), an off-plane neighbour must also rise above the tangent plane more steeply than
+# PLANE_RISE degrees as seen from the point: a bend gentler than about twice that leaves nothing off
+# the plane (the truth's sharp edges are those over 30 degrees; tessellated curved faces bend by
+# 5-25 degrees between facets), nor does a curved face nearer than about its radius x tan(8 deg).
+# Clean, nine models / 12 held-out parts, median default F1 0.954 / 0.960 -> 0.965 / 0.965, means
+# 0.876 / 0.940 -> 0.882 / 0.945 (sharp_sphere 0.772 -> 0.793, fandisk 0.954 -> 0.966, the lathe part
+# with 25-degree turns 0.934 -> 0.963; the convex polyhedra's 35-degree creases within 0.003); at a 4x
+# density ratio 0.929 / 0.941 -> 0.950 / 0.950. 6 degrees gained less, 10 cost the convex polyhedra
+# 0.007-0.011, 14 0.03. Under noise (denoised clouds) it is off: at 0.1 spacings it cost the convex
+# polyhedra 0.006-0.007 (the crease line, which corrects the steeper test's overshoot at gentle
+# creases, fails more often there) and i.i.d. samples at 0.2 the median 0.008.
+PLANE_RISE = 8.0
 # Under noise the plane estimate's error follows the crease angle: the denoising rounds creases off
 # and the far-face fit sees the far face flatter than it is, so at right angles the crease line falls
 # short (fandisk at 0.6 spacings: -0.3 spacings at a true 2), while at gentle ones (30-60 degrees)
@@ -338,7 +351,7 @@ def sample_globals(params, nv, nn_sample, rk2_sample, inplane_sample):
                                max(PLANE_FAR_RMS * sample_spacing, PLANE_FAR_Z * left), th,
                                PLANE_COMPANY * sample_spacing, area_r2,
                                PLANE_ANGLE_GAIN * max(0.0, small - PLANE_ANGLE_NOISE) * sample_spacing,
-                               PLANE_GAP * sample_spacing)
+                               PLANE_GAP * sample_spacing, 0.0 if k else math.tan(math.radians(PLANE_RISE)))
     return SampleEstimates(k, sigma if params.method == "robust" else 0.0, plane, cut)
 
 
@@ -430,6 +443,7 @@ class PlaneTolerance(NamedTuple):
     area_r2: float = 0.0  # typical squared distance of the NOISE_K-th neighbour (the plane's fit area)
     angle_gain: float = 0.0  # h moves by this times the crease angle's offset from 65 degrees (per radian)
     gap: float = 0.0  # h grows by this times the local spacing's shortfall where the sampling is denser
+    rise: float = 0.0  # off-plane neighbours must rise more steeply than this slope (tangent)
 
     @property
     def active(self) -> bool:

@@ -42,7 +42,7 @@ def _plane_of_sums(s00, s01, s02, s11, s12, s22, sx, sy, sz, n):
 @njit(parallel=True, cache=True)
 def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, far_rms, sin_min, min_spread,
                    out, disp=None, company=0.0, area_r2=0.0, k_ref=0, dense=1.4, angle_gain=0.0,
-                   gap=0.0, gap_dense=1.2):
+                   gap=0.0, gap_dense=1.2, rise=0.0):
     """In-plane distance from each query to the nearest neighbour that leaves its tangent plane,
     or to the crease line where the surface beyond is a plane.
 
@@ -120,6 +120,12 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, 
         plane by about a sampling gap, which shrinks with the local spacing: without this a
         curved face reads nearer a feature where the sampling is denser (see
         ``fastfeat.pipeline.PLANE_GAP``).
+    rise : float, default 0
+        Where positive, a neighbour is off the plane only if it also rises above it more steeply
+        than this slope as seen from the query: its offset exceeds ``rise`` times its in-plane
+        distance.  A bend gentler than about twice atan(``rise``) then leaves no neighbour off
+        the plane, nor does a curved face within about its radius times ``rise``; the far-face
+        fit and the company test still take every neighbour beyond ``tau``.
     """
     m = query.shape[0]
     company2 = company * company
@@ -150,7 +156,8 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, 
             along = dx * nx + dy * ny + dz * nz  # offset from p along the normal
             dd = _dist2(d2, r, j, disp, dx, dy, dz)
             ip2 = dd - along * along
-            if abs(along - off0) > tau:
+            height = along - off0
+            if abs(height) > tau and height * height > rise * rise * max(ip2, 0.0):
                 sheet = along * along > ip2  # steeper than 45 deg: another sheet, not a crease
                 if sheet:
                     ip2 = dd

@@ -151,7 +151,7 @@ def detect(points, k_min=8, k_max=64, k_step=1, ratio_threshold=0.1, ratio_kind=
 
 def plane_distance(points, k_plane, k_max, tau, far_radius=0.0, far_rms=0.0, sin_min=0.5, min_spread=0.0,
                    rows_from=None, company=0.0, area_r2=0.0, k_ref=0, dense=1.4, angle_gain=0.0, gap=0.0,
-                   gap_dense=1.2):
+                   gap_dense=1.2, rise=0.0):
     """In-plane distance to the nearest of the k_max neighbours farther than tau from the
     plane fitted (about the mean) to the point and its k_plane neighbours, or the full distance
     for a neighbour more than 45 degrees off the plane; at most the k_max radius.  Where that
@@ -171,18 +171,20 @@ def plane_distance(points, k_plane, k_max, tau, far_radius=0.0, far_rms=0.0, sin
     stays >= 0.  ``gap`` > 0 (with ``area_r2``): where the density q = area_r2 / d2 of the
     k_ref-th neighbour is at least gap_dense and the result is the nearest off-plane neighbour's
     distance (below the k_max radius, not the crease line), it grows by gap x (1 - max(1/4,
-    1/sqrt(q))).
+    1/sqrt(q))).  ``rise`` > 0: a neighbour is a candidate only if its offset from the plane also
+    exceeds rise x its in-plane distance (the far face and the company still take every neighbour
+    beyond tau).
     """
     out = np.empty(len(points))
     for i, (h, nearest, q) in enumerate(_plane_distance_parts(points, k_plane, k_max, tau, far_radius, far_rms,
                                                                sin_min, min_spread, rows_from, company, area_r2,
-                                                               k_ref, dense, angle_gain)):
+                                                               k_ref, dense, angle_gain, rise)):
         out[i] = h + gap * (1.0 - max(0.25, 1.0 / np.sqrt(q))) if gap > 0 and nearest and q >= gap_dense else h
     return out
 
 
 def _plane_distance_parts(points, k_plane, k_max, tau, far_radius, far_rms, sin_min, min_spread, rows_from, company,
-                          area_r2, k_ref, dense, angle_gain):
+                          area_r2, k_ref, dense, angle_gain, rise):
     """Per point of :func:`plane_distance`: (h before the gap, whether h is the nearest
     off-plane neighbour's distance, the row's density q, 0 where not read)."""
     idx, d2 = knn(points if rows_from is None else rows_from, k_max)
@@ -203,11 +205,13 @@ def _plane_distance_parts(points, k_plane, k_max, tau, far_radius, far_rms, sin_
             yield dist[i, -1], False, q_dense
             continue
         q = points[idx[i]]
-        off = np.abs((q - c) @ n) > tau
+        height = (q - c) @ n
+        off = np.abs(height) > tau
         along2 = ((q - p) @ n) ** 2
         sheet = along2 > dist[i] ** 2 - along2
-        inplane = np.sqrt(np.where(sheet, dist[i] ** 2, np.maximum(dist[i] ** 2 - along2, 0.0)))
-        seen = off.copy()  # the off-plane neighbours that count
+        flat2 = np.maximum(dist[i] ** 2 - along2, 0.0)  # squared in-plane distance
+        inplane = np.sqrt(np.where(sheet, dist[i] ** 2, flat2))
+        seen = off & (height ** 2 > rise ** 2 * flat2)  # the off-plane neighbours that count
         if company > 0:
             apart2 = ((q[:, None, :] - q[None, :, :]) ** 2).sum(axis=2)
             near = (apart2 <= company ** 2) & off[None, :] & ~np.eye(len(q), dtype=bool)

@@ -287,3 +287,22 @@ def test_denser_sampling_does_not_turn_curved_faces_into_features(monkeypatch):
     plain = fastfeat.detect(s.points)
     assert r.is_feature[far_dense].mean() < 0.07 < 0.12 < plain.is_feature[far_dense].mean()
     assert f1_score(r.is_feature, truth) > f1_score(plain.is_feature, truth) + 0.04
+
+
+def test_a_gentle_bend_is_no_crease_on_clean_clouds(monkeypatch):
+    # a turned part whose profile turns by 25 degrees twice (no sharp edge at 30): without the
+    # minimum rise the plane estimate reads the bends as creases
+    import fastfeat.pipeline as pipeline
+
+    v, f = datasets.lathe_mesh(seed=2)
+    s = datasets.sample_mesh(v, f, 30000, seed=0)
+    bends = datasets.sample_mesh(v, f, 30000, seed=0, angle=20.0).edge_distance
+    gentle = (bends <= 2 * s.spacing) & (s.edge_distance > 4 * s.spacing)
+    truth = s.edge_distance <= 2 * s.spacing
+    r = fastfeat.detect(s.points)
+    monkeypatch.setattr(pipeline, "PLANE_RISE", 0.0)
+    plain = fastfeat.detect(s.points)
+    assert gentle.sum() > 1000
+    assert r.is_feature[gentle].mean() < 0.05 < 0.07 < plain.is_feature[gentle].mean()
+    assert f1_score(r.is_feature, truth) > f1_score(plain.is_feature, truth) + 0.02
+    assert r.denoise_neighbors == 0  # clean: the rise applies; denoised clouds keep tau alone

@@ -253,6 +253,29 @@ def test_plane_distance_sampling_gap_matches_naive():
         assert np.array_equal(out[plain >= dist[:, -1]], plain[plain >= dist[:, -1]])
 
 
+@pytest.mark.parametrize("name", ["cube", "box_cylinder_noisy", "volume"])
+def test_plane_distance_with_a_minimum_rise_matches_naive(name):
+    from fastfeat.kernels.plane import plane_distance
+
+    pts = CLOUDS[name]
+    idx, dist = fastfeat.neighbors(pts, 30)
+    sp = np.sqrt(naive.knn(pts, 1)[1]).mean()
+    args = (0.05 * sp, 2.5 * sp, 0.03 * sp, 0.5, 0.05)
+    rows = (pts, np.arange(len(pts)), idx.astype(np.int32), dist ** 2, np.full(len(pts), 30), 8, 30)
+    out, plain = np.empty(len(pts)), np.empty(len(pts))
+    rise = np.tan(np.radians(8.0))
+    plane_distance(*rows, *args, out, None, 1.0 * sp, 0.0, 0, 1.4, 0.0, 0.0, 1.2, rise)
+    plane_distance(*rows, *args, plain, None, 1.0 * sp)
+    ref = naive.plane_distance(pts, 8, 30, *args, company=1.0 * sp, rise=rise)
+    assert np.allclose(out, ref, rtol=1e-7, atol=1e-12)
+    assert (np.abs(out - plain) > 1e-9).mean() > 0.01
+    # without the crease line (which another nearest neighbour may place nearer) h only grows
+    near = (0.05 * sp, 0.0, 0.0, 0.5, 0.05)
+    plane_distance(*rows, *near, out, None, 1.0 * sp, 0.0, 0, 1.4, 0.0, 0.0, 1.2, rise)
+    plane_distance(*rows, *near, plain, None, 1.0 * sp)
+    assert np.all(out >= plain - 1e-12) and (out > plain + 1e-9).mean() > 0.01
+
+
 def test_a_lone_point_off_the_plane_is_no_crease():
     """A flat grid with single points 1.5 spacings above it: without company every grid point
     within ~2.5 spacings of one reads it as the far side of a crease; with it none does."""
