@@ -282,6 +282,7 @@ def test_denser_sampling_does_not_turn_curved_faces_into_features(monkeypatch):
     truth = s.edge_distance <= 2 * s.spacing
     nn = fastfeat.neighbors(s.points, 1)[1][:, 0]
     far_dense = (s.edge_distance > 6 * s.spacing) & (nn <= np.quantile(nn, 0.2))
+    monkeypatch.setattr(pipeline, "PLANE_RISE", 0.0)  # the gap alone (the minimum rise helps there too)
     r = fastfeat.detect(s.points)
     monkeypatch.setattr(pipeline, "PLANE_GAP", 0.0)
     plain = fastfeat.detect(s.points)
