@@ -267,8 +267,8 @@ PLANE_DENSE = 1.4
 # 0.872 against 0.900) and growing the crease line's h too (0.895).
 PLANE_GAP = 1.0
 PLANE_GAP_DENSE = 1.2
-# On clouds that were not denoised (clean ones: the noise read leaves the plane test its base
-# tolerance), an off-plane neighbour must also rise above the tangent plane more steeply than
+# On clouds that were not denoised (clean ones, and noise that reads alike below 0.09 spacings), an
+# off-plane neighbour must also rise above the tangent plane more steeply than
 # PLANE_RISE degrees as seen from the point: a bend gentler than about twice that leaves nothing off
 # the plane (the truth's sharp edges are those over 30 degrees; tessellated curved faces bend by
 # 5-25 degrees between facets), nor does a curved face nearer than about its radius x tan(8 deg).

@@ -114,12 +114,11 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, 
         Where ``gap`` is positive (input units) and ``area_r2`` is given: in a row at least
         ``gap_dense`` times denser than typical (q as above; near creases q reads up to ~1.2
         on even samples, the 3-D ball there holding more surface) whose result is its nearest
-        off-plane neighbour's distance
-        (not the ``k_max`` radius, not the crease line), the result grows by ``gap`` times
-        (1 - max(1/4, 1/sqrt(q))).  That neighbour lies beyond where the surface leaves the
-        plane by about a sampling gap, which shrinks with the local spacing: without this a
-        curved face reads nearer a feature where the sampling is denser (see
-        ``fastfeat.pipeline.PLANE_GAP``).
+        off-plane neighbour's distance (not the ``k_max`` radius, not the crease line), the
+        result grows by ``gap`` times (1 - max(1/4, 1/sqrt(q))).  That neighbour lies beyond
+        where the surface leaves the plane by about a sampling gap, which shrinks with the
+        local spacing: without this a curved face reads nearer a feature where the sampling
+        is denser (see ``fastfeat.pipeline.PLANE_GAP``).
     rise : float, default 0
         Where positive, a neighbour is off the plane only if it also rises above it more steeply
         than this slope as seen from the query: its offset exceeds ``rise`` times its in-plane
