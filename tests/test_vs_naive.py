@@ -186,16 +186,21 @@ def test_plane_distance_with_company_matches_naive(name, company):
         assert not np.allclose(ref, naive.plane_distance(pts, 8, 30, *args), rtol=1e-7, atol=1e-12)
 
 
+def _plane_rows(name, k=30):
+    """A small cloud, its k-neighbour distances, mean spacing and the plane_distance row arguments."""
+    pts = CLOUDS[name]
+    idx, dist = fastfeat.neighbors(pts, k)
+    sp = np.sqrt(naive.knn(pts, 1)[1]).mean()
+    return pts, dist, sp, (pts, np.arange(len(pts)), idx.astype(np.int32), dist ** 2, np.full(len(pts), k), 8, k)
+
+
 @pytest.mark.parametrize("name", ["cube", "box_cylinder_noisy", "volume"])
 def test_plane_distance_angle_correction_matches_naive(name):
     from fastfeat.kernels.plane import plane_distance
 
-    pts = CLOUDS[name]
-    idx, dist = fastfeat.neighbors(pts, 30)
-    sp = np.sqrt(naive.knn(pts, 1)[1]).mean()
+    pts, dist, sp, rows = _plane_rows(name)
     args = (0.05 * sp, 2.5 * sp, 0.3 * sp, 0.5, 0.05)
     out, plain = np.empty(len(pts)), np.empty(len(pts))
-    rows = (pts, np.arange(len(pts)), idx.astype(np.int32), dist ** 2, np.full(len(pts), 30), 8, 30)
     plane_distance(*rows, *args, out, None, 0.0, 0.0, 0, 1.4, 0.4 * sp)
     plane_distance(*rows, *args, plain, None, 0.0, 0.0, 0, 1.4, 0.0)
     ref = naive.plane_distance(pts, 8, 30, *args, angle_gain=0.4 * sp)
@@ -257,11 +262,8 @@ def test_plane_distance_sampling_gap_matches_naive():
 def test_plane_distance_with_a_minimum_rise_matches_naive(name):
     from fastfeat.kernels.plane import plane_distance
 
-    pts = CLOUDS[name]
-    idx, dist = fastfeat.neighbors(pts, 30)
-    sp = np.sqrt(naive.knn(pts, 1)[1]).mean()
+    pts, dist, sp, rows = _plane_rows(name)
     args = (0.05 * sp, 2.5 * sp, 0.03 * sp, 0.5, 0.05)
-    rows = (pts, np.arange(len(pts)), idx.astype(np.int32), dist ** 2, np.full(len(pts), 30), 8, 30)
     out, plain = np.empty(len(pts)), np.empty(len(pts))
     rise = np.tan(np.radians(8.0))
     plane_distance(*rows, *args, out, None, 1.0 * sp, 0.0, 0, 1.4, 0.0, 0.0, 1.2, rise)
