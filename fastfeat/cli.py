@@ -79,13 +79,18 @@ class _Progress:
             bar.close()
 
 
+def _refuse_existing_output(args):
+    """Stop before any work when the output exists and --overwrite is not given."""
+    if os.path.exists(args.output) and not args.overwrite:
+        raise _Usage(f"{args.output}: exists; pass --overwrite to replace it")
+
+
 def _detect(args) -> int:
     import fastfeat
     from fastfeat.io import read_points, write_points
 
     params = _params_from(args)
-    if os.path.exists(args.output) and not args.overwrite:
-        raise _Usage(f"{args.output}: exists; pass --overwrite to replace it")
+    _refuse_existing_output(args)
     if _use_tiles(args):
         return _detect_tiled(args, params)
     t0 = time.perf_counter()
@@ -171,8 +176,7 @@ def _render(args) -> int:
     from fastfeat.io import read_points
     from fastfeat.render import render
 
-    if os.path.exists(args.output) and not args.overwrite:
-        raise _Usage(f"{args.output}: exists; pass --overwrite to replace it")
+    _refuse_existing_output(args)
     cloud = read_points(args.input)
     if "feature_distance_filtered" in cloud.fields and "is_feature" in cloud.fields and not args.detect:
         values = cloud.fields["feature_distance_filtered"]
@@ -212,8 +216,7 @@ def _lines(args) -> int:
     from fastfeat.io import read_points
     from fastfeat.lines import feature_lines, write_lines
 
-    if os.path.exists(args.output) and not args.overwrite:
-        raise _Usage(f"{args.output}: exists; pass --overwrite to replace it")
+    _refuse_existing_output(args)
     cloud = read_points(args.input)
     if "is_feature" in cloud.fields and not args.detect:
         mask = np.asarray(cloud.fields["is_feature"]).astype(bool)

@@ -257,9 +257,8 @@ def _snap_corners(nodes, lines, reach, off_line):
             nodes = np.vstack([nodes, x[None]])
         for (i, side), (_, _, skip) in zip(group, rays):
             p = lines[i]
-            lines[i] = np.r_[k, p[skip:]] if side == 0 else np.r_[p[:len(p) - skip], k]
-            if len(set(shared)) == 1:  # the junction itself stays the end
-                lines[i] = np.r_[k, p[skip + 1:]] if side == 0 else np.r_[p[:len(p) - skip - 1], k]
+            cut = skip + 1 if len(set(shared)) == 1 else skip  # a junction itself stays the end
+            lines[i] = np.r_[k, p[cut:]] if side == 0 else np.r_[p[:len(p) - cut], k]
     return nodes, lines
 
 
@@ -294,14 +293,14 @@ def write_lines(path, lines: FeatureLines, *, overwrite: bool = False) -> None:
     overwrite : bool, default False
         An existing file is replaced only if set (never left half-written).
     """
+    from fastfeat.io import check_output
     from fastfeat.io.base import InputError, atomic_output
 
     path = os.fspath(path)
     ext = os.path.splitext(path)[1].lower()
     if ext not in (".obj", ".ply"):
         raise InputError(f"{path}: feature lines are written as .obj or .ply, not {ext or 'no extension'!r}")
-    if os.path.exists(path) and not overwrite:
-        raise InputError(f"{path}: exists; pass overwrite=True (CLI: --overwrite) to replace it")
+    check_output(path, overwrite=overwrite)
     with atomic_output(path) as tmp:
         with open(tmp, "wb") as fh:
             (_write_obj if ext == ".obj" else _write_ply)(fh, lines)
