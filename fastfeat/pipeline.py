@@ -134,7 +134,8 @@ def _grow_all(spts, rows, params, timer, progress=None, plane=None, reach=False,
                 g.f_rows.put(start, idx, cnt)
             if reach:
                 g.reach2[sl] = np.where(cnt >= width, d2[:, width - 1], np.inf)
-            if g.plane is not None:
+        if g.plane is not None:
+            with timer.stage("plane"):
                 plane_distance(spts, q, idx, d2, cnt, params.k_min, params.k_max, plane.tau, plane.far_radius,
                                plane.far_rms, _SIN_MIN, PLANE_MIN_SPREAD, g.plane[sl], disp, plane.company,
                                plane.area_r2, min(NOISE_K, params.k_max), PLANE_DENSE, plane.angle_gain,

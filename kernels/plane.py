@@ -127,58 +127,79 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, 
         fit and the company test still take every neighbour beyond ``tau``.
     """
     m = query.shape[0]
+    if m == 0:
+        return
+    # rows in blocks, each with scratch for its rows' moved offsets (no allocation per row)
+    nblocks = min(m, 64)
+    per = (m + nblocks - 1) // nblocks
+    for b in prange(nblocks):
+        off = np.empty((nbr.shape[1], 4), np.float64)
+        for r in range(b * per, min(m, (b + 1) * per)):
+            out[r] = _row_distance(pts, query, nbr, d2, count, r, k_plane, k_max, tau, far_radius, far_rms,
+                                   sin_min, min_spread, disp, company, area_r2, k_ref, dense, angle_gain, gap,
+                                   gap_dense, rise, off)
+
+
+@njit(cache=True)
+def _row_distance(pts, query, nbr, d2, count, r, k_plane, k_max, tau, far_radius, far_rms, sin_min, min_spread,
+                  disp, company, area_r2, k_ref, dense, angle_gain, gap, gap_dense, rise, off):
+    """:func:`plane_distance` of row ``r``; ``off`` (W, 4) scratch: each neighbour's moved
+    offset from the query and its squared distance, read once and reused by every test."""
+    q = query[r]
+    px, py, pz = point(pts, q)
+    qdx, qdy, qdz = query_disp(disp, q)
+    kmax = min(k_max, count[r])
+    kp = min(k_plane, count[r])
+    q_dense = 0.0  # the row's density against the typical (0: not read)
+    if area_r2 > 0.0 and count[r] >= k_ref and d2[r, k_ref - 1] > 0.0:
+        q_dense = area_r2 / d2[r, k_ref - 1]
+        if q_dense >= dense:
+            kp = min(kmax, int(kp * q_dense + 0.5))
+    for j in range(max(kmax, kp)):
+        dx, dy, dz = moved_offset(pts, disp, nbr[r, j], px, py, pz, qdx, qdy, qdz)
+        off[j, 0] = dx
+        off[j, 1] = dy
+        off[j, 2] = dz
+        off[j, 3] = _dist2(d2, r, j, disp, dx, dy, dz)
+    # the tangent plane: moments of p (a zero offset) and its first kp neighbours about p
+    s00 = s01 = s02 = s11 = s12 = s22 = sx = sy = sz = 0.0
+    for j in range(kp):
+        s00, s01, s02, s11, s12, s22, sx, sy, sz = add_offset(s00, s01, s02, s11, s12, s22, sx, sy, sz,
+                                                              off[j, 0], off[j, 1], off[j, 2])
+    mx, my, mz, a, b, c, nx, ny, nz = _plane_of_sums(s00, s01, s02, s11, s12, s22, sx, sy, sz, kp + 1.0)
+    off0 = mx * nx + my * ny + mz * nz  # the plane's offset from p along the normal
+    best = off[kmax - 1, 3] if kmax > 0 else 0.0
+    cap2 = best
+    if not b > min_spread * c:  # neighbours along a line (a scan line): no tangent plane to leave
+        return np.sqrt(best)
     company2 = company * company
-    for r in prange(m):
-        q = query[r]
-        px, py, pz = point(pts, q)
-        qdx, qdy, qdz = query_disp(disp, q)
-        kmax = min(k_max, count[r])
-        kp = min(k_plane, count[r])
-        q_dense = 0.0  # the row's density against the typical (0: not read)
-        if area_r2 > 0.0 and count[r] >= k_ref and d2[r, k_ref - 1] > 0.0:
-            q_dense = area_r2 / d2[r, k_ref - 1]
-            if q_dense >= dense:
-                kp = min(kmax, int(kp * q_dense + 0.5))
-        mx, my, mz, nx, ny, nz, a, b, c = _fit_plane(pts, disp, nbr, r, px, py, pz, qdx, qdy, qdz, kp)
-        off0 = mx * nx + my * ny + mz * nz  # the plane's offset from p along the normal
-        best = 0.0
-        if kmax > 0:
-            dx, dy, dz = moved_offset(pts, disp, nbr[r, kmax - 1], px, py, pz, qdx, qdy, qdz)
-            best = _dist2(d2, r, kmax - 1, disp, dx, dy, dz)
-        cap2 = best
-        if not b > min_spread * c:  # neighbours along a line (a scan line): no tangent plane to leave
-            out[r] = np.sqrt(best)
-            continue
-        bj = -1  # the nearest off-plane neighbour, if it is not on another sheet
-        for j in range(kmax):
-            dx, dy, dz = moved_offset(pts, disp, nbr[r, j], px, py, pz, qdx, qdy, qdz)
-            along = dx * nx + dy * ny + dz * nz  # offset from p along the normal
-            dd = _dist2(d2, r, j, disp, dx, dy, dz)
-            ip2 = dd - along * along
-            height = along - off0
-            if abs(height) > tau and height * height > rise * rise * max(ip2, 0.0):
-                sheet = along * along > ip2  # steeper than 45 deg: another sheet, not a crease
-                if sheet:
-                    ip2 = dd
-                if ip2 < 0.0:
-                    ip2 = 0.0
-                if ip2 < best and (company2 <= 0.0 or _has_company(pts, disp, nbr, r, kmax, j, px, py, pz, qdx, qdy,
-                                                                   qdz, nx, ny, nz, off0, tau, company2)):
-                    best = ip2
-                    bj = -1 if sheet else j
-        h = np.sqrt(best)
-        nearest = best < cap2  # h is an off-plane neighbour's distance
-        if bj >= 0 and far_radius > 0.0:
-            line, angle = _crease_line(pts, disp, nbr, d2, r, kmax, px, py, pz, qdx, qdy, qdz, nx, ny, nz, off0,
-                                       tau, bj, far_radius, far_rms, sin_min)
-            if line < h:
-                h = line
-                nearest = False
-            if angle_gain > 0.0 and angle > ANGLE_FADE:
-                h = max(0.0, h + angle_gain * _angle_move(angle))
-        if gap > 0.0 and nearest and q_dense >= gap_dense:
-            h += gap * (1.0 - max(0.25, 1.0 / np.sqrt(q_dense)))
-        out[r] = h
+    bj = -1  # the nearest off-plane neighbour, if it is not on another sheet
+    for j in range(kmax):
+        along = off[j, 0] * nx + off[j, 1] * ny + off[j, 2] * nz  # offset from p along the normal
+        dd = off[j, 3]
+        ip2 = dd - along * along
+        height = along - off0
+        if abs(height) > tau and height * height > rise * rise * max(ip2, 0.0):
+            sheet = along * along > ip2  # steeper than 45 deg: another sheet, not a crease
+            if sheet:
+                ip2 = dd
+            if ip2 < 0.0:
+                ip2 = 0.0
+            if ip2 < best and (company2 <= 0.0 or _has_company(off, kmax, j, nx, ny, nz, off0, tau, company2)):
+                best = ip2
+                bj = -1 if sheet else j
+    h = np.sqrt(best)
+    nearest = best < cap2  # h is an off-plane neighbour's distance
+    if bj >= 0 and far_radius > 0.0:
+        line, angle = _crease_line(off, kmax, nx, ny, nz, off0, tau, bj, far_radius, far_rms, sin_min)
+        if line < h:
+            h = line
+            nearest = False
+        if angle_gain > 0.0 and angle > ANGLE_FADE:
+            h = max(0.0, h + angle_gain * _angle_move(angle))
+    if gap > 0.0 and nearest and q_dense >= gap_dense:
+        h += gap * (1.0 - max(0.25, 1.0 / np.sqrt(q_dense)))
+    return h
 
 
 @njit(cache=True)
@@ -192,20 +213,19 @@ def _angle_move(angle):
 
 
 @njit(cache=True)
-def _has_company(pts, disp, nbr, r, kmax, j, px, py, pz, qdx, qdy, qdz, nx, ny, nz, off0, tau, company2):
-    """Whether another of row ``r``'s first ``kmax`` neighbours within sqrt(``company2``) of
-    neighbour ``j`` is off p's plane too (normal n, offset off0 from p, tolerance tau)."""
-    q = nbr[r, j]
-    qx, qy, qz = point(pts, q)
-    bdx, bdy, bdz = query_disp(disp, q)
+def _has_company(off, kmax, j, nx, ny, nz, off0, tau, company2):
+    """Whether another of the first ``kmax`` neighbours (offsets ``off`` from p) within
+    sqrt(``company2``) of neighbour ``j`` is off p's plane too (normal n, offset off0 from p,
+    tolerance tau)."""
     for c in range(kmax):
         if c == j:
             continue
-        ex, ey, ez = moved_offset(pts, disp, nbr[r, c], qx, qy, qz, bdx, bdy, bdz)
+        ex = off[c, 0] - off[j, 0]
+        ey = off[c, 1] - off[j, 1]
+        ez = off[c, 2] - off[j, 2]
         if ex * ex + ey * ey + ez * ez > company2:
             continue
-        dx, dy, dz = moved_offset(pts, disp, nbr[r, c], px, py, pz, qdx, qdy, qdz)
-        if abs(dx * nx + dy * ny + dz * nz - off0) > tau:
+        if abs(off[c, 0] * nx + off[c, 1] * ny + off[c, 2] * nz - off0) > tau:
             return True
     return False
 
@@ -220,26 +240,23 @@ def _dist2(d2, r, j, disp, dx, dy, dz):
 
 
 @njit(cache=True)
-def _crease_line(pts, disp, nbr, d2, r, kmax, px, py, pz, qdx, qdy, qdz, nx, ny, nz, off0, tau, bj, far_radius,
-                 far_rms, sin_min):
+def _crease_line(off, kmax, nx, ny, nz, off0, tau, bj, far_radius, far_rms, sin_min):
     """In-plane distance from p to where the plane of the off-plane, not-another-sheet neighbours
     within ``far_radius`` of neighbour ``bj`` meets p's tangent plane (normal n, offset off0
-    from p); infinity where that far face is no plane or too parallel (see plane_distance)."""
-    q = nbr[r, bj]
-    qx, qy, qz = point(pts, q)
-    bdx, bdy, bdz = query_disp(disp, q)
+    from p; ``off``: the neighbours' offsets from p and squared distances); infinity where that
+    far face is no plane or too parallel (see plane_distance)."""
     fr2 = far_radius * far_radius
-    # moments of the far face about q (small offsets)
+    # moments of the far face about q = neighbour bj (small offsets)
     s00 = s01 = s02 = s11 = s12 = s22 = sx = sy = sz = 0.0
     cnt = 0
     for j in range(kmax):
-        c = nbr[r, j]
-        ex, ey, ez = moved_offset(pts, disp, c, qx, qy, qz, bdx, bdy, bdz)
+        ex = off[j, 0] - off[bj, 0]
+        ey = off[j, 1] - off[bj, 1]
+        ez = off[j, 2] - off[bj, 2]
         if ex * ex + ey * ey + ez * ez >= fr2:
             continue
-        dx, dy, dz = moved_offset(pts, disp, c, px, py, pz, qdx, qdy, qdz)
-        along = dx * nx + dy * ny + dz * nz
-        ip2 = _dist2(d2, r, j, disp, dx, dy, dz) - along * along
+        along = off[j, 0] * nx + off[j, 1] * ny + off[j, 2] * nz
+        ip2 = off[j, 3] - along * along
         if abs(along - off0) <= tau or along * along > ip2:
             continue
         s00, s01, s02, s11, s12, s22, sx, sy, sz = add_offset(s00, s01, s02, s11, s12, s22, sx, sy, sz, ex, ey, ez)
@@ -258,12 +275,11 @@ def _crease_line(pts, disp, nbr, d2, r, kmax, px, py, pz, qdx, qdy, qdz, nx, ny,
         return np.inf, angle
     if sin <= sin_min:
         return np.inf, angle
-    # p projected onto its plane, its height over the far plane (offsets from p: no cancellation
+    # p projected onto its plane and its height over the far plane (offsets from p: no cancellation
     # at UTM-sized coordinates), and the slope along u
-    vx, vy, vz = moved_offset(pts, disp, q, px, py, pz, qdx, qdy, qdz)  # q from p
-    hx = off0 * nx - (vx + mx)
-    hy = off0 * ny - (vy + my)
-    hz = off0 * nz - (vz + mz)
+    hx = off0 * nx - (off[bj, 0] + mx)
+    hy = off0 * ny - (off[bj, 1] + my)
+    hz = off0 * nz - (off[bj, 2] + mz)
     return abs(hx * fx + hy * fy + hz * fz) / sin, angle
 
 
