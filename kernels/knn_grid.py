@@ -202,7 +202,8 @@ def grid_rows(pts, cell_codes, cell_start, level, lo, fine, queries, width,
     this one: its ``width`` neighbours plus the previous query itself all lie
     within ``r_prev + |q - q_prev|`` of q, hence so do q's ``width`` nearest.
     Only candidates inside a bound are kept and sorted: first a tight guess
-    (1.05 r_prev), then that triangle bound, then all.  Any bound that keeps at
+    ((1 + 0.4 / sqrt(width)) r_prev: 1.05 r_prev at 64 neighbours, 1.14 at 8), then that
+    triangle bound, then all.  Any bound that keeps at
     least ``width`` candidates is exact, and the count is checked, so a guess
     can cost time but never correctness.
 
@@ -226,6 +227,9 @@ def grid_rows(pts, cell_codes, cell_start, level, lo, fine, queries, width,
         where the block did not prove the row exact.
     """
     m = queries.shape[0]
+    # the tight guess: the width-th neighbour's distance moves between consecutive queries by
+    # about 1/sqrt(width) of itself (1.05 at 64; a guess that fails costs a second scan)
+    guess2 = (1.0 + 0.4 / np.sqrt(width)) ** 2
     inv_fine = 1.0 / fine
     shift = 21 - level
     ncell = 1 << level
@@ -304,7 +308,7 @@ def grid_rows(pts, cell_codes, cell_start, level, lo, fine, queries, width,
                 ddz = pz - qz
                 t2 = prev_r + np.sqrt(ddx * ddx + ddy * ddy + ddz * ddz)
                 tau_safe = t2 * t2 * (1.0 + 1e-12)
-                tau = min(tau_safe, prev_r * prev_r * 1.1025)
+                tau = min(tau_safe, prev_r * prev_r * guess2)
             size = 0
             for attempt in range(3):
                 size = 0
@@ -316,10 +320,10 @@ def grid_rows(pts, cell_codes, cell_start, level, lo, fine, queries, width,
                         ddy = pts[j, 1] - py
                         ddz = pts[j, 2] - pz
                         d2 = ddx * ddx + ddy * ddy + ddz * ddz
-                        if d2 <= tau and j != q:
-                            bd[size] = d2
-                            bi[size] = j
-                            size += 1
+                        # written always, kept by the count: no branch to mispredict (cap >= the block)
+                        bd[size] = d2
+                        bi[size] = j
+                        size += (d2 <= tau) & (j != q)
                 if size >= width or tau == np.inf:
                     break
                 tau = tau_safe if tau < tau_safe else np.inf
