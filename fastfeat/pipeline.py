@@ -191,7 +191,7 @@ def _check_extent(spacing):
 
 
 NOISE_K = 24  # neighbourhood size of the noise estimate
-NOISE_SAMPLES = 32768  # expected number of points sampled for it
+NOISE_SAMPLES = 8192  # expected number of points sampled for it (32768 before: the same F1 to 0.001, 4x the time)
 
 
 # below this noise (in mean spacings) 'robust' does not denoise (its growth is the paper's): with
