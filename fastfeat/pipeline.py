@@ -491,7 +491,8 @@ def denoise_points(spts, rows, k, sigma=0.0, reach=False):
     With the noise ``sigma`` (input units; 0: off), a point whose own plane fits worse than the
     noise explains (it straddles a crease) is projected instead onto the best-fitting of its
     ``k`` neighbours' planes that it lies within 2.2 sigma of
-    (:func:`fastfeat.kernels.plane.shift_projection`).
+    (:func:`fastfeat.kernels.plane.shift_projection`); their rows are kept from the first pass
+    for the second (4k + 16 bytes a straddling point while it runs) rather than queried again.
 
     Returns the (N, 3) float32 displacements (the moved points are ``spts + disp``; 12 bytes
     a point instead of a 24-byte moved copy) and, with ``reach``, the squared distance of each
@@ -503,20 +504,22 @@ def denoise_points(spts, rows, k, sigma=0.0, reach=False):
     reach2 = np.empty(n, np.float64) if reach else None
     shift = sigma > 0.0
     fits = np.empty((n if shift else 0, 7), np.float32)  # 28 bytes a point while it runs
+    gate = SHIFT_GATE * sigma * sigma * (k - 2)
+    straddlers = []  # (points, their rows) of each chunk, kept for the second pass: no second query
     for start in range(0, n, CHUNK):
         q = np.arange(start, min(n, start + CHUNK))
         idx, d2, cnt = rows(q, k)
         project_to_plane(spts, q, idx, cnt, k, out[start:start + q.size], fits)
         if reach:
             reach2[start:start + q.size] = np.where(cnt >= k, d2[:, k - 1], np.inf)
-    if shift:
-        straddle = np.flatnonzero(fits[:, 6] > SHIFT_GATE * sigma * sigma * (k - 2))
-        for start in range(0, straddle.size, CHUNK):
-            q = straddle[start:start + CHUNK]
-            idx, _, cnt = rows(q, k)
-            moved = out[q]
-            shift_projection(spts, q, idx, cnt, k, fits, SHIFT_TOL * sigma, moved)
-            out[q] = moved
+        if shift:
+            mine = np.flatnonzero(fits[start:start + q.size, 6] > gate)
+            straddlers.append((q[mine], idx[mine], cnt[mine]))
+    # the second pass reads the neighbours' planes, all kept by now
+    for q, idx, cnt in straddlers:
+        moved = out[q]
+        shift_projection(spts, q, idx, cnt, k, fits, SHIFT_TOL * sigma, moved)
+        out[q] = moved
     return out, reach2
 
 
