@@ -17,6 +17,7 @@ import numpy as np
 
 from fastfeat.kernels.lines import line_projection, prune_spurs, spanning_forest, trace_polylines
 from fastfeat.knn import neighbors
+from fastfeat.params import _check_real
 from fastfeat.threads import using_threads
 from fastfeat.validate import as_points
 
@@ -66,11 +67,8 @@ class FeatureLines:
 
 
 def _check_length(name, value):
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise TypeError(f"{name} must be a number, got {type(value).__name__}")
-    if not (math.isfinite(value) and value > 0):
-        raise ValueError(f"{name} must be a finite number > 0, got {value}")
-    return float(value)
+    """``value`` as a float, checked to be a finite real > 0 (in input units)."""
+    return float(_check_real(name, value, 0.0, math.inf, low_open=True))
 
 
 def feature_lines(points, features, spacing: float, *, radius: float = 2.5, step: float = 1.0,

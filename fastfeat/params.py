@@ -186,5 +186,8 @@ def _check_real(name, value, low, high, low_open=False):
         raise ValueError(f"{name} must be finite, got {value}")
     ok = (value > low if low_open else value >= low) and value <= high
     if not ok:
+        if high == math.inf:
+            raise ValueError(f"{name} must be {'>' if low_open else '>='} {low}, got {value}")
         lo = "(" if low_open else "["
         raise ValueError(f"{name} must be in {lo}{low}, {high}], got {value}")
+    return value

@@ -174,16 +174,17 @@ def test_no_features_no_lines(cube):
 @pytest.mark.parametrize("kw, match", [
     (dict(features=np.zeros(5, bool)), "features must be a boolean array of shape"),
     (dict(features=np.zeros(20_000)), "features must be a boolean array"),
-    (dict(spacing=0.0), "spacing must be a finite number > 0"),
-    (dict(spacing=float("nan")), "spacing must be a finite number > 0"),
-    (dict(step=-1.0), "step must be a finite number > 0"),
+    (dict(spacing=0.0), "spacing must be > 0"),
+    (dict(spacing=float("nan")), "spacing must be finite"),
+    (dict(step=-1.0), "step must be > 0"),
+    (dict(radius="2"), "radius must be a real number"),
     (dict(iterations=-1), "iterations must be an integer >= 0"),
 ])
 def test_bad_input_names_the_parameter(cube, kw, match):
     s, res, _ = cube
     args = dict(features=res.is_feature, spacing=res.spacing)
     args.update(kw)
-    with pytest.raises(ValueError, match=match):
+    with pytest.raises((TypeError, ValueError), match=match):
         feature_lines(s.points, args.pop("features"), args.pop("spacing"), **args)
 
 
