@@ -204,6 +204,71 @@ def smallest_eigvec3(m00, m01, m02, m11, m12, m22, lam):
 
 
 @njit(cache=True)
+def plane_eigh3(m00, m01, m02, m11, m12, m22):
+    """Eigenvalues ``a <= b <= c`` and the unit eigenvector of ``a`` of a positive
+    semi-definite 3x3 matrix, fast where ``a`` is isolated, as in a plane fit's scatter.
+
+    ``a`` is the smallest root of the characteristic cubic, by Newton's method from
+    ``det / m2`` (a lower bound: ``1 / (1/a + 1/b + 1/c)``; the cubic is convex below ``a``, so
+    the iterates rise monotonically and converge fast where ``b`` is well above ``a``); ``b``
+    and ``c`` are the roots of the remaining quadratic, the vector the largest cross product
+    of two rows of ``M - a I`` (sign as :func:`smallest_eigvec3`).  About a third of the time
+    of :func:`eigvalsh3` plus :func:`smallest_eigvec3`, to ~1e-15 of ``a`` and ~1e-12 of
+    ``c``; where Newton does not settle within 8 steps, ``b - a <= 1e-3 c``, ``c - b <= 1e-3
+    (b + c)``, or the matrix is zero, non-finite or tiny, it returns exactly their result
+    instead.  (Iterative, unlike :func:`eigvalsh3`: the growth's ratio test keeps the closed form;
+    this serves the plane fits of :mod:`fastfeat.kernels.plane`.)
+    """
+    scale = max(m00, m11, m22)  # the largest |entry| of a PSD matrix is on its diagonal
+    if not (scale > 1e-290) or not math.isfinite(scale):
+        return _eigh3_general(m00, m01, m02, m11, m12, m22)
+    inv = 1.0 / scale
+    a00 = m00 * inv
+    a01 = m01 * inv
+    a02 = m02 * inv
+    a11 = m11 * inv
+    a12 = m12 * inv
+    a22 = m22 * inv
+    tr = a00 + a11 + a22
+    c00 = a11 * a22 - a12 * a12
+    m2 = c00 + (a00 * a22 - a02 * a02) + (a00 * a11 - a01 * a01)
+    det = a00 * c00 - a01 * (a01 * a22 - a12 * a02) + a02 * (a01 * a12 - a11 * a02)
+    lam = 0.0
+    settled = True
+    if det > 0.0 and m2 > 0.0:
+        lam = det / m2
+        settled = False
+        for _ in range(8):
+            p = det - lam * (m2 - lam * (tr - lam))
+            dp = m2 - lam * (2.0 * tr - 3.0 * lam)
+            if not dp > 0.0:
+                break
+            step = p / dp
+            lam += step
+            if abs(step) <= 1e-14 * lam:
+                settled = True
+                break
+    s = tr - lam
+    q = m2 - lam * s  # b c
+    disc = s * s - 4.0 * q  # (c - b)^2: near 0 its square root would cost half the digits
+    c = 0.5 * (s + math.sqrt(max(disc, 0.0)))
+    b = q / c if c > 0.0 else 0.0
+    if not settled or not (b - lam > 1e-3 * c) or not disc > 1e-6 * s * s:
+        return _eigh3_general(m00, m01, m02, m11, m12, m22)
+    x, y, z = _nullvec(a00 - lam, a01, a02, a11 - lam, a12, a22 - lam)
+    if z < 0.0 or (z == 0.0 and (y < 0.0 or (y == 0.0 and x < 0.0))):
+        x, y, z = -x, -y, -z
+    return lam * scale, b * scale, c * scale, x, y, z
+
+
+@njit(cache=True)
+def _eigh3_general(m00, m01, m02, m11, m12, m22):
+    a, b, c = eigvalsh3(m00, m01, m02, m11, m12, m22)
+    x, y, z = smallest_eigvec3(m00, m01, m02, m11, m12, m22, a)
+    return a, b, c, x, y, z
+
+
+@njit(cache=True)
 def ratio_from_eigvals(a, b, c, kind, offset=0.0):
     """Flatness ratio of eigenvalues ``a <= b <= c``.
 

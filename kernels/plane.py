@@ -5,7 +5,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .eig3 import eigvalsh3, smallest_eigvec3
+from .eig3 import plane_eigh3
 from .moments import about_mean, add_moments, add_offset, moved_offset, offset, point, query_disp
 
 # the angle correction of plane_distance (radians): h moves by the gain times the angle between the
@@ -34,8 +34,7 @@ def _plane_of_sums(s00, s01, s02, s11, s12, s22, sx, sy, sz, n):
     ``a <= b <= c`` of the scatter about it (``a``: the squared residual of the plane fit,
     summed) and the plane's unit normal."""
     mx, my, mz, m00, m01, m02, m11, m12, m22 = about_mean(s00, s01, s02, s11, s12, s22, sx, sy, sz, n)
-    a, b, cc = eigvalsh3(m00, m01, m02, m11, m12, m22)
-    nx, ny, nz = smallest_eigvec3(m00, m01, m02, m11, m12, m22, a)
+    a, b, cc, nx, ny, nz = plane_eigh3(m00, m01, m02, m11, m12, m22)
     return mx, my, mz, a, b, cc, nx, ny, nz
 
 

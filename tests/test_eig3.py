@@ -3,8 +3,8 @@ import numpy as np
 import pytest
 from hypothesis import given, strategies as st
 
-from fastfeat.kernels.eig3 import (approx_normal3, eigvalsh3, ratio_at_most, ratio_from_eigvals, rayleigh_at_most,
-                                   smallest_eigvec3)
+from fastfeat.kernels.eig3 import (approx_normal3, eigvalsh3, plane_eigh3, ratio_at_most, ratio_from_eigvals,
+                                   rayleigh_at_most, smallest_eigvec3)
 
 
 def _rotation(q):
@@ -66,6 +66,35 @@ def test_smallest_eigvec(q, a, b, exp):
     assert abs(np.linalg.norm(v) - 1) < 1e-12
     # well-separated smallest eigenvalue: the eigenvector is determined up to sign
     assert abs(abs(v @ r[:, 0]) - 1) < 1e-8 / (b - a)
+
+
+@given(quat, rel, rel, st.integers(-12, 12))
+def test_plane_eigh_matches_eigh(q, r1, r2, exp):
+    # PSD matrices of every spread: a plane fit's (a << b), near-repeated and zero eigenvalues
+    scale = 10.0 ** exp
+    lam = np.array([r1 * r2, r2, 1.0]) * scale
+    r = _rotation(q)
+    m = r @ np.diag(lam) @ r.T
+    m = 0.5 * (m + m.T)
+    a, b, c, *v = plane_eigh3(*_entries(m))
+    w, vecs = np.linalg.eigh(m)
+    np.testing.assert_allclose([a, b, c], w, rtol=0, atol=1e-12 * scale * 8)
+    v = np.array(v)
+    assert abs(np.linalg.norm(v) - 1) < 1e-12
+    if w[1] - w[0] > 1e-6 * w[2]:  # a well-separated smallest eigenvalue: its vector up to sign
+        assert abs(abs(v @ vecs[:, 0]) - 1) < 1e-9 * w[2] / (w[1] - w[0])
+    # the same vector (sign included) as the general path where that is well defined
+    ref = np.array(smallest_eigvec3(*_entries(m), eigvalsh3(*_entries(m))[0]))
+    if w[1] - w[0] > 1e-3 * w[2]:
+        np.testing.assert_allclose(v, ref, atol=1e-8 * w[2] / (w[1] - w[0]))
+
+
+def test_plane_eigh_falls_back_on_degenerate_input():
+    for m in [np.zeros((3, 3)), np.eye(3), np.diag([1.0, 0, 0]), np.diag([0.0, 0, 5]), np.diag([2.0, 2.0, 2.0 + 1e-9]),
+              np.full((3, 3), np.nan), np.diag([1e-300, 2e-300, 3e-300])]:
+        got = plane_eigh3(*_entries(m))
+        ref = (*eigvalsh3(*_entries(m)), *smallest_eigvec3(*_entries(m), eigvalsh3(*_entries(m))[0]))
+        np.testing.assert_array_equal(got, ref)
 
 
 def test_eigvec_degenerate_is_unit_and_deterministic():
