@@ -3,6 +3,7 @@
     python benchmarks/quality.py [--points 50000] [--band 2] [--models fandisk,block,...|held-out]
                                  [--noise 0,0.1,...] [--density-ratio 1]
                                  [--noise-model normal|isotropic] [--sampling poisson|uniform]
+                                 [--quantize 0]
 
 For the CAD models of ../shared/data (fandisk, block, casting, joint, sharp_sphere,
 bumpy-cube, crank, rocker-arm) and two random convex polyhedra (Poisson-disk samples, noise along the normal in
@@ -17,6 +18,9 @@ true edge distance over points within their own k_max radius of an edge (both
 truncated there, in mean spacings). Then median and pooled F1, the models where the
 default is more than 0.03 below its best threshold, and the median RMSE over models.
 Truth: "within --band mean spacings of a sharp edge (dihedral > 30 deg)".
+
+``--quantize Q`` rounds every coordinate to a multiple of Q mean spacings after the noise, as LAS
+files store coordinates (integers times a scale); the truth stays that of the unrounded samples.
 
 ``--models held-out`` scores generated parts no default was fitted on instead: eight random turned
 parts (``lathe-<seed>``: fastfeat.datasets.lathe_mesh) and four random prisms (``prism-<seed>``:
@@ -100,7 +104,11 @@ def main():
                     help="noise along the normal or isotropic (datasets.sample_mesh)")
     ap.add_argument("--sampling", default="poisson", choices=datasets.SAMPLINGS,
                     help="Poisson-disk or i.i.d. uniform samples (datasets.sample_mesh)")
+    ap.add_argument("--quantize", type=float, default=0.0,
+                    help="round coordinates to multiples of this many mean spacings (LAS-style; 0: off)")
     args = ap.parse_args()
+    if not (args.quantize >= 0.0):
+        ap.error(f"--quantize must be >= 0, got {args.quantize}")
     models = [x for m in args.models.split(",") if m for x in (HELD_OUT if m == "held-out" else [m])]
     noises = [float(x) for x in args.noise.split(",")]
     rows = []
@@ -112,6 +120,9 @@ def main():
         for noise in noises:
             s = datasets.sample_mesh(v, f, args.points, seed=1, noise=noise, density_ratio=args.density_ratio,
                                      noise_model=args.noise_model, sampling=args.sampling)
+            if args.quantize > 0.0:
+                step = args.quantize * s.spacing
+                s.points[:] = np.round(s.points / step) * step
             for method, (sc, f1b, rmse) in evaluate(s, args.band).items():
                 rows.append((model, noise, method, sc, f1b, rmse))
                 print(f"{model:>12} noise {noise:<4} {method:<17} F1 {sc['f1']:.3f}  best {f1b:.3f}  "

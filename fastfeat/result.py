@@ -86,7 +86,9 @@ class FeatureResult:
         What h is: 'radius' (of the stopping neighbourhood) or 'plane' (see
         ``Parameters.distance_estimate``; 'auto' resolves to one of them).
     timings : dict
-        ``{stage: (wall seconds, cpu seconds)}``.
+        ``{stage: (wall seconds, cpu seconds)}``, in order: 'order' (validation, Morton sort),
+        'noise' (the noise sample), 'denoise' (only where the robust method denoises),
+        'neighbors', 'grow', 'plane' (only with the plane distance estimate), 'filter', 'extract'.
     """
 
     distance: np.ndarray

@@ -132,7 +132,7 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, 
     nblocks = min(m, 64)
     per = (m + nblocks - 1) // nblocks
     for b in prange(nblocks):
-        off = np.empty((nbr.shape[1], 4), np.float64)
+        off = np.empty((nbr.shape[1], 5), np.float64)
         for r in range(b * per, min(m, (b + 1) * per)):
             out[r] = _row_distance(pts, query, nbr, d2, count, r, k_plane, k_max, tau, far_radius, far_rms,
                                    sin_min, min_spread, disp, company, area_r2, k_ref, dense, angle_gain, gap,
@@ -142,8 +142,9 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, 
 @njit(cache=True)
 def _row_distance(pts, query, nbr, d2, count, r, k_plane, k_max, tau, far_radius, far_rms, sin_min, min_spread,
                   disp, company, area_r2, k_ref, dense, angle_gain, gap, gap_dense, rise, off):
-    """:func:`plane_distance` of row ``r``; ``off`` (W, 4) scratch: each neighbour's moved
-    offset from the query and its squared distance, read once and reused by every test."""
+    """:func:`plane_distance` of row ``r``; ``off`` (W, 5) scratch: each neighbour's moved
+    offset from the query, its squared distance and its offset along the tangent plane's normal,
+    computed once and reused by every test."""
     q = query[r]
     px, py, pz = point(pts, q)
     qdx, qdy, qdz = query_disp(disp, q)
@@ -174,7 +175,9 @@ def _row_distance(pts, query, nbr, d2, count, r, k_plane, k_max, tau, far_radius
     company2 = company * company
     bj = -1  # the nearest off-plane neighbour, if it is not on another sheet
     for j in range(kmax):
-        along = off[j, 0] * nx + off[j, 1] * ny + off[j, 2] * nz  # offset from p along the normal
+        off[j, 4] = off[j, 0] * nx + off[j, 1] * ny + off[j, 2] * nz  # offset from p along the normal
+    for j in range(kmax):
+        along = off[j, 4]
         dd = off[j, 3]
         ip2 = dd - along * along
         height = along - off0
@@ -184,7 +187,7 @@ def _row_distance(pts, query, nbr, d2, count, r, k_plane, k_max, tau, far_radius
                 ip2 = dd
             if ip2 < 0.0:
                 ip2 = 0.0
-            if ip2 < best and (company2 <= 0.0 or _has_company(off, kmax, j, nx, ny, nz, off0, tau, company2)):
+            if ip2 < best and (company2 <= 0.0 or _has_company(off, kmax, j, off0, tau, company2)):
                 best = ip2
                 bj = -1 if sheet else j
     h = np.sqrt(best)
@@ -212,10 +215,10 @@ def _angle_move(angle):
 
 
 @njit(cache=True)
-def _has_company(off, kmax, j, nx, ny, nz, off0, tau, company2):
-    """Whether another of the first ``kmax`` neighbours (offsets ``off`` from p) within
-    sqrt(``company2``) of neighbour ``j`` is off p's plane too (normal n, offset off0 from p,
-    tolerance tau)."""
+def _has_company(off, kmax, j, off0, tau, company2):
+    """Whether another of the first ``kmax`` neighbours (``off``: offsets from p, and along p's
+    normal in column 4) within sqrt(``company2``) of neighbour ``j`` is off p's plane too
+    (offset off0 from p, tolerance tau)."""
     for c in range(kmax):
         if c == j:
             continue
@@ -224,7 +227,7 @@ def _has_company(off, kmax, j, nx, ny, nz, off0, tau, company2):
         ez = off[c, 2] - off[j, 2]
         if ex * ex + ey * ey + ez * ez > company2:
             continue
-        if abs(off[c, 0] * nx + off[c, 1] * ny + off[c, 2] * nz - off0) > tau:
+        if abs(off[c, 4] - off0) > tau:
             return True
     return False
 
@@ -242,8 +245,8 @@ def _dist2(d2, r, j, disp, dx, dy, dz):
 def _crease_line(off, kmax, nx, ny, nz, off0, tau, bj, far_radius, far_rms, sin_min):
     """In-plane distance from p to where the plane of the off-plane, not-another-sheet neighbours
     within ``far_radius`` of neighbour ``bj`` meets p's tangent plane (normal n, offset off0
-    from p; ``off``: the neighbours' offsets from p and squared distances); infinity where that
-    far face is no plane or too parallel (see plane_distance)."""
+    from p; ``off``: the neighbours' offsets from p, squared distances and offsets along n);
+    infinity where that far face is no plane or too parallel (see plane_distance)."""
     fr2 = far_radius * far_radius
     # moments of the far face about q = neighbour bj (small offsets)
     s00 = s01 = s02 = s11 = s12 = s22 = sx = sy = sz = 0.0
@@ -254,7 +257,7 @@ def _crease_line(off, kmax, nx, ny, nz, off0, tau, bj, far_radius, far_rms, sin_
         ez = off[j, 2] - off[bj, 2]
         if ex * ex + ey * ey + ez * ez >= fr2:
             continue
-        along = off[j, 0] * nx + off[j, 1] * ny + off[j, 2] * nz
+        along = off[j, 4]
         ip2 = off[j, 3] - along * along
         if abs(along - off0) <= tau or along * along > ip2:
             continue

@@ -145,12 +145,14 @@ def test_light_noise_is_denoised_only_where_it_reads_alike():
     alike = fastfeat.detect(_plane_cloud(40_000, lambda x: np.full(x.shape, 0.06)))
     assert 0.09 < alike.noise_sigma / alike.spacing < 0.13
     assert alike.denoise_neighbors >= 8 and alike.distance_estimate == "plane"
+    assert {"denoise", "plane"} <= set(alike.timings)  # each stage timed on its own
     # ... a smoother third beside rougher two thirds (whose ~0.11 spacings the median reads, not a
     # value between the two, as an even split could) is left as it is, with the paper's growth and radius
     mixed_pts = _plane_cloud(40_000, lambda x: np.where(x < 0.35, 0.02, 0.07))
     mixed = fastfeat.detect(mixed_pts)
     assert 0.09 < mixed.noise_sigma / mixed.spacing < 0.13
     assert mixed.denoise_neighbors == 0 and mixed.distance_estimate == "radius"
+    assert not {"denoise", "plane"} & set(mixed.timings)
     paper = fastfeat.detect(mixed_pts, method="paper")
     np.testing.assert_array_equal(mixed.is_feature, paper.is_feature)
     # Gaussian noise of 0.1 spacings on a CAD part reads alike too
