@@ -201,11 +201,11 @@ def grid_rows(pts, cell_codes, cell_start, level, lo, fine, queries, width,
     Consecutive queries are usually close (Morton order), so the previous row bounds
     this one: its ``width`` neighbours plus the previous query itself all lie
     within ``r_prev + |q - q_prev|`` of q, hence so do q's ``width`` nearest.
-    Only candidates inside a bound are kept and sorted: first a tight guess
-    ((1 + 0.4 / sqrt(width)) r_prev: 1.05 r_prev at 64 neighbours, 1.14 at 8), then that
-    triangle bound, then all.  Any bound that keeps at
-    least ``width`` candidates is exact, and the count is checked, so a guess
-    can cost time but never correctness.
+    Only candidates inside a bound are kept and sorted: first a tight guess,
+    (1 + 0.4 / sqrt(width)) r_prev (1.05 r_prev at 64 neighbours, 1.14 at 8),
+    then that triangle bound, then all.  Any bound that keeps at least
+    ``width`` candidates is exact, and the count is checked, so a guess can
+    cost time but never correctness.
 
     Parameters
     ----------
