@@ -326,22 +326,26 @@ def spacing_cut(params, nn_sample):
     return SPACING_CUT * med if params.method == "robust" and med > 0.0 else math.inf
 
 
-def sample_globals(params, nv, nn_sample, rk2_sample, inplane_sample):
+def sample_globals(params, nv, nn_sample, rk2_sample, inplane_sample, coords=None):
     """:class:`SampleEstimates` from the sample's :class:`NoiseReading` ``nv`` (see
-    :func:`noise_statistic`) and :func:`sample_distances` ``nn_sample``, ``rk2_sample``,
-    ``inplane_sample``."""
+    :func:`noise_statistic`), :func:`sample_distances` ``nn_sample``, ``rk2_sample``,
+    ``inplane_sample`` and the sampled points' ``coords`` (m, 3; the noise counts as alike
+    too where their rounding to a lattice explains at least half of it, ROUNDING_ALIKE)."""
     cut = spacing_cut(params, nn_sample)
     sample_spacing = _mean_spacing(nn_sample, cut)
     sigma = float(np.sqrt(nv.variance))
     # the noise read at 12 neighbours, in spacings (curvature adds almost nothing there)
     # (coincident points have no spacing: the growth's extent check reports them)
     small = np.sqrt(nv.variance_small) / _SMALL_BIAS / sample_spacing if sample_spacing > 0 else 0.0
+    alike = nv.homogeneous
+    if not alike and coords is not None and coords.shape[0] and sample_spacing > 0 and small > 0:
+        alike = rounding_sigma(coords, LATTICE_MAX_STEP * sample_spacing) >= ROUNDING_ALIKE * small * sample_spacing
     k = 0
     if params.method == "robust" and sample_spacing > 0 and (
-            small >= _ROBUST_MIN_NOISE or (nv.homogeneous and small >= _ROBUST_MIN_ALIKE_NOISE)):
+            small >= _ROBUST_MIN_NOISE or (alike and small >= _ROBUST_MIN_ALIKE_NOISE)):
         k = denoise_neighbors(params, sigma / sample_spacing)
     plane = PlaneTolerance()
-    if uses_plane(params, small, nv.homogeneous):  # against the noise left after denoising, if any
+    if uses_plane(params, small, alike):  # against the noise left after denoising, if any
         left = sigma / (math.sqrt(k + 1) if k else 1.0)
         area_r2 = float(np.median(rk2_sample)) if rk2_sample.size else 0.0
         density = DENSITY_SPACING * math.sqrt(area_r2)
@@ -524,7 +528,7 @@ def denoise_points(spts, rows, k, sigma=0.0, reach=False):
 
 
 def _noise_variance(spts, rows, params):
-    """(:class:`NoiseReading`, and the samples' :func:`sample_distances`) from sampled points.
+    """(:class:`NoiseReading`, the samples' :func:`sample_distances`, their coordinates) from sampled points.
 
     The variance is the median over the samples of a/k, k = 24, about the mean
     (and, to judge whether there is noise at all, the same at k = 12).
@@ -540,7 +544,7 @@ def _noise_variance(spts, rows, params):
     idx, d2, cnt = rows(q, noise_width(params))
     values = noise_values(spts, q, idx, d2, cnt, k)
     scatter = scatter_mask(spts, q, idx, d2, cnt, params)
-    return (noise_statistic(values, scatter), *sample_distances(spts, q, idx, d2, cnt, k))
+    return (noise_statistic(values, scatter), *sample_distances(spts, q, idx, d2, cnt, k), spts[q])
 
 
 def sample_distances(spts, q, idx, d2, cnt, k):
@@ -582,6 +586,47 @@ class NoiseReading(NamedTuple):
 # but sample_c.las reads q10/q25 <= 0.76 or q25/q50 <= 0.69 (autzen_trim 0.76/0.60, ahn3 0.53/0.51)
 HOMOGENEOUS_Q10 = 0.78  # q10/q25
 HOMOGENEOUS_Q25 = 0.70  # q25/q50
+
+
+# Coordinates rounded to a lattice (LAS stores integers times a scale) carry an error of step / sqrt(12)
+# per axis; along a face's normal it is 0 where the face is axis-aligned and about that elsewhere, so
+# it does not read alike at every sample, though it is storage noise, not the scene's roughness.
+# Where the sample's coordinates lie on lattices whose rounding error is at least this fraction of the
+# noise read at 12 neighbours, the noise counts as alike (nine models rounded to 0.25 / 0.5 mean
+# spacings, clean: median F1 0.929 / 0.905 -> 0.947 / 0.909; the real scans' rounding is at most 0.15
+# of their reading: append-bug.laz, 0.01 m at 0.086 m spacing). A step of 0.8 mean spacings or more is
+# the sampling itself (a raster's grid: one point a node), not rounding, and is left out.
+ROUNDING_ALIKE = 0.5
+LATTICE_MAX_STEP = 0.8
+_LATTICE_TOL = 1e-4  # coordinate differences within this fraction of a step of a whole multiple of it
+
+
+def lattice_steps(coords):
+    """Per axis, the step of the lattice the coordinates ``coords`` (m, 3) lie on: the smallest
+    positive difference between distinct values, where every difference is a whole multiple
+    of it (to 1e-4 of the step); 0 for an axis with fewer than 16 distinct values or whose
+    values are not on such a lattice (continuous coordinates, or a lattice too sparsely
+    occupied for adjacent values to appear)."""
+    out = np.zeros(3)
+    for a in range(3):
+        u = np.unique(coords[:, a])
+        if u.size < 16:
+            continue
+        d = np.diff(u)
+        step = d.min()
+        r = d / step
+        if step > 0.0 and np.all(np.abs(r - np.round(r)) <= _LATTICE_TOL * np.maximum(r, 1.0)):
+            out[a] = step
+    return out
+
+
+def rounding_sigma(coords, max_step=math.inf):
+    """RMS over the axes of the rounding error of lattice coordinates, step / sqrt(12) (input
+    units; an axis off any lattice, or whose step is ``max_step`` or more, counts 0; see
+    :func:`lattice_steps`)."""
+    steps = lattice_steps(coords)
+    steps[steps >= max_step] = 0.0
+    return float(np.sqrt(np.mean(steps ** 2) / 12.0))
 
 
 def noise_statistic(values, scatter=None):

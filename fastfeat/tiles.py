@@ -360,7 +360,7 @@ def noise_pass(tile, points, params, g: Globals, threads=None):
         if bad.any():
             return _retry(tile, s_gi[q], spts[q], reach2, ext, bad)
         return (noise_values(spts, q, idx, d2, cnt, k), scatter_mask(spts, q, idx, d2, cnt, params),
-                *sample_distances(spts, q, idx, d2, cnt, k))
+                *sample_distances(spts, q, idx, d2, cnt, k), spts[q])
 
 
 def _closure(g, core, iterations):
@@ -783,17 +783,18 @@ def detect_tiled(source, *, output=None, memory_limit=None, tile_points: int | N
 
         if params.method == "robust" or params.distance_estimate == "plane":
             t0 = (time.perf_counter(), time.process_time())
-            vals, scat, nn, rk2, inplane = [], [], [], [], []
+            vals, scat, nn, rk2, inplane, coords = [], [], [], [], [], []
             tick = ticker("noise")
 
             def keep_noise(t, res):
-                for out, a in zip((vals, scat, nn, rk2, inplane), res):
+                for out, a in zip((vals, scat, nn, rk2, inplane, coords), res):
                     out.append(a)
                 tick(t, res)
 
             rounds["noise"] = run_pass(executor, tileset, noise_pass, params, g, on_result=keep_noise)
             nv = noise_statistic(np.concatenate(vals), np.concatenate(scat)) if vals else NoiseReading()
-            est = sample_globals(params, nv, *(np.concatenate(a) if a else np.zeros(0) for a in (nn, rk2, inplane)))
+            est = sample_globals(params, nv, *(np.concatenate(a) if a else np.zeros(0) for a in (nn, rk2, inplane)),
+                                 np.concatenate(coords) if coords else None)
             g.denoise_k, g.plane, g.spacing_cut = est.denoise_k, est.plane, est.spacing_cut
             g.denoise_sigma = noise_sigma = est.noise_sigma
             since("noise", t0)

@@ -6,7 +6,7 @@ from pykdtree.kdtree import KDTree
 import fastfeat
 import naive
 from fastfeat import datasets
-from fastfeat.metrics import f1_score
+from fastfeat.metrics import f1_score, mask_scores
 
 
 @pytest.mark.parametrize("noise", [0.2, 0.4, 0.6])
@@ -310,3 +310,50 @@ def test_a_gentle_bend_is_no_crease_on_clean_clouds(monkeypatch):
     assert r.is_feature[gentle].mean() < 0.05 < 0.07 < plain.is_feature[gentle].mean()
     assert f1_score(r.is_feature, truth) > f1_score(plain.is_feature, truth) + 0.02
     assert r.denoise_neighbors == 0  # clean: the rise applies; denoised clouds keep tau alone
+
+
+def test_lattice_steps_find_las_rounding_and_nothing_else():
+    from fastfeat.pipeline import lattice_steps, rounding_sigma
+    rng = np.random.default_rng(3)
+    cont = rng.random((5000, 3)) * 100
+    np.testing.assert_array_equal(lattice_steps(cont), 0.0)
+    # LAS-style: UTM offsets plus integers times 0.01 in x and y, 0.001 in z
+    ints = rng.integers(0, 20_000, (5000, 3))
+    las = np.array([512_345.0, 5_701_234.0, 12.0]) + ints * np.array([0.01, 0.01, 0.001])
+    np.testing.assert_allclose(lattice_steps(las), [0.01, 0.01, 0.001], rtol=1e-6)
+    assert rounding_sigma(las) == pytest.approx(np.sqrt((2 * 0.01 ** 2 + 0.001 ** 2) / 3 / 12), rel=1e-6)
+    # one axis continuous, one with too few values
+    mixed = np.column_stack([las[:, 0], cont[:, 1], np.round(cont[:, 2] / 50) * 50])
+    got = lattice_steps(mixed)
+    assert got[0] == pytest.approx(0.01, rel=1e-6) and got[1] == 0.0 and got[2] == 0.0
+
+
+def test_coordinates_rounded_to_half_a_spacing_read_as_alike_noise():
+    # rounding is zero along axis-aligned faces and ~step/sqrt(12) on oblique ones: not alike by
+    # the quantiles, but storage noise; a turned part's cones and cylinders then keep the plane
+    # estimate, not the radius, whose threshold misses them
+    v, f = datasets.lathe_mesh(seed=1)
+    s = datasets.sample_mesh(v, f, 40_000, seed=1)
+    step = 0.5 * s.spacing
+    pts = np.round(s.points / step) * step
+    truth = s.edge_distance <= 2 * s.spacing
+    res = fastfeat.detect(pts)
+    assert res.distance_estimate == "plane"
+    radius = fastfeat.detect(pts, distance_estimate="radius")
+    f1 = mask_scores(res.is_feature, truth)["f1"]
+    assert f1 > 0.85 and f1 > mask_scores(radius.is_feature, truth)["f1"] + 0.05
+    # the same sample unrounded is untouched by the rule
+    assert fastfeat.detect(s.points).distance_estimate == "plane"
+
+
+def test_a_rasters_grid_is_sampling_not_rounding():
+    # points on a 1-unit x/y grid (a raster: one point a node) with mixed roughness in z: the grid
+    # step is the spacing itself, so the lattice rule leaves the reading as it is (not alike: radius)
+    side = 200
+    gx, gy = np.meshgrid(np.arange(side, dtype=float), np.arange(side, dtype=float))
+    xy = np.column_stack([gx.ravel(), gy.ravel()])
+    rng = np.random.default_rng(0)
+    z = rng.normal(size=len(xy)) * np.where(xy[:, 0] < 0.35 * side, 0.04, 0.14)
+    res = fastfeat.detect(np.column_stack([xy, z]))
+    assert 0.09 < res.noise_sigma / res.spacing < 0.15
+    assert res.distance_estimate == "radius" and res.denoise_neighbors == 0

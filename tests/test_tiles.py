@@ -82,12 +82,12 @@ def test_point_order_does_not_change_tiled_result():
     assert np.array_equal(a.k_stop[perm], b.k_stop)
 
 
-def _write_las(path, pts, offset):
+def _write_las(path, pts, offset, scale=0.001):
     import laspy
 
     h = laspy.LasHeader(point_format=6, version="1.4")
     h.offsets = offset
-    h.scales = [0.001] * 3
+    h.scales = [scale] * 3
     las = laspy.LasData(h)
     las.x, las.y, las.z = pts[:, 0], pts[:, 1], pts[:, 2]
     las.intensity = (np.arange(len(pts)) % 65535).astype(np.uint16)
@@ -119,6 +119,22 @@ def test_laz_file_streamed_in_tiles_equals_in_memory_and_keeps_fields(tmp_path, 
     assert np.array_equal(got.fields["feature_type"], ref.feature_type)
     assert np.allclose(got.fields["nx"], ref.normal[:, 0], atol=1e-6)
     assert not [p for p in os.listdir(tmp_path) if ".part" in p]
+
+
+def test_coarse_las_scale_reads_as_alike_noise_in_tiles_and_in_memory(tmp_path):
+    # a scale of half a spacing: the rounding is most of the noise the sample reads; both paths
+    # recognise the lattice from the same sampled points and agree exactly
+    v, f = ds.lathe_mesh(seed=3)
+    s = ds.sample_mesh(v, f, 60_000, seed=2)
+    src = tmp_path / "coarse.las"
+    _write_las(src, s.points * 100 + [500000, 4000000, 100], [500000, 4000000, 0], scale=0.5 * s.spacing * 100)
+    cloud = read_points(src)
+    ref = fastfeat.detect(cloud.xyz)
+    assert ref.distance_estimate == "plane"
+    run = detect_tiled(src, tile_points=15_000, chunk=20_000)
+    assert run.tiles >= 4
+    assert np.array_equal(run.result.filtered, ref.filtered)
+    assert np.array_equal(run.result.is_feature, ref.is_feature)
 
 
 def test_real_evlr_file_keeps_crs_and_evlrs(tmp_path):
