@@ -71,6 +71,12 @@ def _orthogonal(ux, uy, uz):
 
 
 @njit(cache=True)
+def _scaled(inv, m00, m01, m02, m11, m12, m22):
+    """The six entries times ``inv``."""
+    return m00 * inv, m01 * inv, m02 * inv, m11 * inv, m12 * inv, m22 * inv
+
+
+@njit(cache=True)
 def eigvalsh3(m00, m01, m02, m11, m12, m22):
     """Eigenvalues ``a <= b <= c`` of a symmetric 3x3 matrix, in closed form.
 
@@ -91,13 +97,7 @@ def eigvalsh3(m00, m01, m02, m11, m12, m22):
         # 1/scale would overflow: rescale by an exact power of two first
         a, b, c = eigvalsh3(m00 * _BIG, m01 * _BIG, m02 * _BIG, m11 * _BIG, m12 * _BIG, m22 * _BIG)
         return a / _BIG, b / _BIG, c / _BIG
-    inv = 1.0 / scale
-    a00 = m00 * inv
-    a01 = m01 * inv
-    a02 = m02 * inv
-    a11 = m11 * inv
-    a12 = m12 * inv
-    a22 = m22 * inv
+    a00, a01, a02, a11, a12, a22 = _scaled(1.0 / scale, m00, m01, m02, m11, m12, m22)
     a, b, c = _trig_eigvals(a00, a01, a02, a11, a12, a22)
     if c - a <= 0.0:
         return a * scale, a * scale, a * scale
@@ -222,13 +222,7 @@ def plane_eigh3(m00, m01, m02, m11, m12, m22):
     scale = max(m00, m11, m22)  # the largest |entry| of a PSD matrix is on its diagonal
     if not (scale > 1e-290) or not math.isfinite(scale):
         return _eigh3_general(m00, m01, m02, m11, m12, m22)
-    inv = 1.0 / scale
-    a00 = m00 * inv
-    a01 = m01 * inv
-    a02 = m02 * inv
-    a11 = m11 * inv
-    a12 = m12 * inv
-    a22 = m22 * inv
+    a00, a01, a02, a11, a12, a22 = _scaled(1.0 / scale, m00, m01, m02, m11, m12, m22)
     tr = a00 + a11 + a22
     c00 = a11 * a22 - a12 * a12
     m2 = c00 + (a00 * a22 - a02 * a02) + (a00 * a11 - a01 * a01)

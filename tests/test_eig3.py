@@ -16,6 +16,13 @@ def _rotation(q):
                      [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
 
 
+def _rotated(q, lam):
+    """The symmetric matrix with eigenvalues ``lam`` in the frame of quaternion ``q``."""
+    r = _rotation(q)
+    m = r @ np.diag(lam) @ r.T
+    return 0.5 * (m + m.T)
+
+
 def _entries(m):
     return m[0, 0], m[0, 1], m[0, 2], m[1, 1], m[1, 2], m[2, 2]
 
@@ -28,10 +35,7 @@ rel = st.one_of(st.just(0.0), st.just(1.0), st.floats(1e-8, 1.0))
 @given(quat, rel, rel, st.integers(-6, 6))
 def test_eigvals_match_eigvalsh(q, r1, r2, exp):
     scale = 10.0 ** exp
-    lam = np.array([r1 * r2, r2, 1.0]) * scale
-    r = _rotation(q)
-    m = r @ np.diag(lam) @ r.T
-    m = 0.5 * (m + m.T)
+    m = _rotated(q, np.array([r1 * r2, r2, 1.0]) * scale)
     got = np.array(eigvalsh3(*_entries(m)))
     ref = np.linalg.eigvalsh(m)
     assert np.all(np.diff(got) >= 0)
@@ -72,10 +76,7 @@ def test_smallest_eigvec(q, a, b, exp):
 def test_plane_eigh_matches_eigh(q, r1, r2, exp):
     # PSD matrices of every spread: a plane fit's (a << b), near-repeated and zero eigenvalues
     scale = 10.0 ** exp
-    lam = np.array([r1 * r2, r2, 1.0]) * scale
-    r = _rotation(q)
-    m = r @ np.diag(lam) @ r.T
-    m = 0.5 * (m + m.T)
+    m = _rotated(q, np.array([r1 * r2, r2, 1.0]) * scale)
     a, b, c, *v = plane_eigh3(*_entries(m))
     w, vecs = np.linalg.eigh(m)
     np.testing.assert_allclose([a, b, c], w, rtol=0, atol=1e-12 * scale * 8)
