@@ -329,8 +329,9 @@ def spacing_cut(params, nn_sample):
 def sample_globals(params, nv, nn_sample, rk2_sample, inplane_sample, coords=None):
     """:class:`SampleEstimates` from the sample's :class:`NoiseReading` ``nv`` (see
     :func:`noise_statistic`), :func:`sample_distances` ``nn_sample``, ``rk2_sample``,
-    ``inplane_sample`` and the sampled points' ``coords`` (m, 3; the noise counts as alike
-    too where their rounding to a lattice explains at least half of it, ROUNDING_ALIKE)."""
+    ``inplane_sample`` and the sampled points' ``coords`` (m, 3: where they lie on a lattice,
+    the noise is at least its rounding error, and counts as alike where that explains at least
+    half of it, ROUNDING_ALIKE)."""
     cut = spacing_cut(params, nn_sample)
     sample_spacing = _mean_spacing(nn_sample, cut)
     sigma = float(np.sqrt(nv.variance))
@@ -338,8 +339,13 @@ def sample_globals(params, nv, nn_sample, rk2_sample, inplane_sample, coords=Non
     # (coincident points have no spacing: the growth's extent check reports them)
     small = np.sqrt(nv.variance_small) / _SMALL_BIAS / sample_spacing if sample_spacing > 0 else 0.0
     alike = nv.homogeneous
-    if not alike and coords is not None and coords.shape[0] and sample_spacing > 0 and small > 0:
-        alike = rounding_sigma(coords, LATTICE_MAX_STEP * sample_spacing) >= ROUNDING_ALIKE * small * sample_spacing
+    if coords is not None and coords.shape[0] and sample_spacing > 0:
+        rounding = rounding_sigma(coords, LATTICE_MAX_STEP * sample_spacing)
+        if rounding > 0.0:
+            # at least the rounding's noise, even where exact axis-aligned faces are most samples
+            sigma = max(sigma, rounding)
+            small = max(small, rounding / sample_spacing)
+            alike = alike or rounding >= ROUNDING_ALIKE * small * sample_spacing
     k = 0
     if params.method == "robust" and sample_spacing > 0 and (
             small >= _ROBUST_MIN_NOISE or (alike and small >= _ROBUST_MIN_ALIKE_NOISE)):
@@ -594,8 +600,10 @@ HOMOGENEOUS_Q25 = 0.70  # q25/q50
 # Where the sample's coordinates lie on lattices whose rounding error is at least this fraction of the
 # noise read at 12 neighbours, the noise counts as alike (nine models rounded to 0.25 / 0.5 mean
 # spacings, clean: median F1 0.929 / 0.905 -> 0.947 / 0.909; the real scans' rounding is at most 0.15
-# of their reading: append-bug.laz, 0.01 m at 0.086 m spacing). A step of 0.8 mean spacings or more is
-# the sampling itself (a raster's grid: one point a node), not rounding, and is left out.
+# of their reading: append-bug.laz, 0.01 m at 0.086 m spacing). The rounding is also a floor of the
+# noise read: rounded prisms, whose exact axis-aligned faces are most samples, read none (F1 0.49-0.51,
+# with the floor 0.92-0.94). A step of 0.8 mean spacings or more is the sampling itself (a raster's
+# grid: one point a node), not rounding, and is left out.
 ROUNDING_ALIKE = 0.5
 LATTICE_MAX_STEP = 0.8
 _LATTICE_TOL = 1e-4  # coordinate differences within this fraction of a step of a whole multiple of it

@@ -346,6 +346,17 @@ def test_coordinates_rounded_to_half_a_spacing_read_as_alike_noise():
     assert fastfeat.detect(s.points).distance_estimate == "plane"
 
 
+def test_rounding_floors_the_noise_where_exact_faces_read_none():
+    # a prism's top and bottom are axis-aligned, so rounding leaves them exact and the median sample
+    # reads no noise; the walls' rounding error must still be tolerated, not read as creases
+    v, f = datasets.prism_mesh(seed=1)
+    s = datasets.sample_mesh(v, f, 40_000, seed=1)
+    step = 0.5 * s.spacing
+    res = fastfeat.detect(np.round(s.points / step) * step)
+    assert res.noise_sigma >= step / np.sqrt(12) * 0.99 and res.distance_estimate == "plane"
+    assert mask_scores(res.is_feature, s.edge_distance <= 2 * s.spacing)["f1"] > 0.85
+
+
 def test_a_rasters_grid_is_sampling_not_rounding():
     # points on a 1-unit x/y grid (a raster: one point a node) with mixed roughness in z: the grid
     # step is the spacing itself, so the lattice rule leaves the reading as it is (not alike: radius)
