@@ -620,10 +620,10 @@ def lattice_steps(coords):
         u = np.unique(coords[:, a])
         if u.size < 16:
             continue
-        d = np.diff(u)
+        d = np.diff(u)  # > 0: the values are distinct
         step = d.min()
         r = d / step
-        if step > 0.0 and np.all(np.abs(r - np.round(r)) <= _LATTICE_TOL * np.maximum(r, 1.0)):
+        if np.all(np.abs(r - np.round(r)) <= _LATTICE_TOL * np.maximum(r, 1.0)):
             out[a] = step
     return out
 
