@@ -2,11 +2,12 @@
 
     python benchmarks/method_cost.py [--points 1000000] [--noise 0,0.2,0.4,0.6] [--repeat 3]
                                      [--mesh ../shared/data/fandisk.off] [--threads 2]
-                                     [--sampling uniform|poisson]
+                                     [--sampling uniform|poisson] [--noise-model normal|isotropic|range]
 
 Samples the mesh (uniformly by default, i.i.d.: fast to make at a million points; ``--sampling
 poisson`` for the quality benchmarks' Poisson-disk samples, e.g. the issue's fandisk at 100,000
-points) with Gaussian noise along the normal, in mean spacings, warms both methods' kernels up on a small cut, then times
+points) with Gaussian noise along the normal (``--noise-model``: or isotropic, or along a scanner's
+rays, which reads differently face to face), in mean spacings, warms both methods' kernels up on a small cut, then times
 ``detect()`` with each method alternately, ``--repeat`` times, and prints the medians, their
 ratio and robust's stages (median seconds). One process, one cloud per noise level: the ratio
 within a row is what to compare on a shared machine.
@@ -47,17 +48,19 @@ def main():
     ap.add_argument("--mesh", default=MESH)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--sampling", choices=("uniform", "poisson"), default="uniform")
+    ap.add_argument("--noise-model", choices=datasets.NOISE_MODELS, default="normal")
     args = ap.parse_args()
     if not os.path.exists(args.mesh):
         raise SystemExit(f"mesh not found: {args.mesh} (../shared/data beside the checkout)")
     v, f = datasets.load_mesh(args.mesh)
     kind = "i.i.d." if args.sampling == "uniform" else "Poisson-disk"
-    print(f"{os.path.basename(args.mesh)}, {args.points:,} {kind} points, {args.threads} threads, "
-          f"median of {args.repeat}")
+    print(f"{os.path.basename(args.mesh)}, {args.points:,} {kind} points, {args.noise_model} noise, "
+          f"{args.threads} threads, median of {args.repeat}")
     print("| noise | paper s | robust s | robust / paper | robust's stages (s) |")
     print("|---:|---:|---:|---:|---|")
     for noise in (float(x) for x in args.noise.split(",") if x):
-        s = datasets.sample_mesh(v, f, args.points, seed=1, noise=noise, sampling=args.sampling)
+        s = datasets.sample_mesh(v, f, args.points, seed=1, noise=noise, sampling=args.sampling,
+                                 noise_model=args.noise_model)
         for m in METHODS:  # compile (or load) every kernel either method runs on this cloud
             fastfeat.detect(s.points[:20_000], method=m, threads=args.threads)
         res = time_methods(s.points, args.repeat, args.threads)

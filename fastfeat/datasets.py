@@ -17,7 +17,7 @@ from pykdtree.kdtree import KDTree
 
 from fastfeat.kernels.sampling import poisson_thin
 
-NOISE_MODELS = ("normal", "isotropic")
+NOISE_MODELS = ("normal", "isotropic", "range")
 SAMPLINGS = ("poisson", "uniform")
 
 
@@ -274,7 +274,7 @@ def _poisson_on_mesh(vertices, faces, n, rng, density_ratio=1.0):
 
 def sample_mesh(vertices, faces, n: int, *, angle: float = 30.0, noise: float = 0.0,
                 noise_model: str = "normal", outliers: float = 0.0, sampling: str = "poisson",
-                density_ratio: float = 1.0, seed: int = 0) -> Sample:
+                density_ratio: float = 1.0, viewpoint=None, seed: int = 0) -> Sample:
     """Sample about ``n`` points from a triangle mesh, with ground truth.
 
     Parameters
@@ -287,8 +287,10 @@ def sample_mesh(vertices, faces, n: int, *, angle: float = 30.0, noise: float = 
         Dihedral angle (degrees) above which an edge is sharp.
     noise : float, default 0
         Gaussian noise standard deviation in mean spacings of the clean sample.
-    noise_model : {'normal', 'isotropic'}, default 'normal'
-        Noise along the face normal, or in all three directions.
+    noise_model : {'normal', 'isotropic', 'range'}, default 'normal'
+        Noise along the face normal, in all three directions, or along the ray from
+        ``viewpoint`` (a scanner's range noise: its part along the normal follows the
+        incidence angle, so it differs from face to face; no occlusion is modelled).
     outliers : float, default 0
         Fraction of samples displaced uniformly within the bounding box.
     sampling : {'poisson', 'uniform'}, default 'poisson'
@@ -302,6 +304,9 @@ def sample_mesh(vertices, faces, n: int, *, angle: float = 30.0, noise: float = 
         the bounding box's longest axis, from the low end to ``density_ratio``
         times fewer at the high end (spacing sqrt(density_ratio) times wider;
         as a terrestrial scan thins with range).  1: uniform.
+    viewpoint : (3,) array_like, optional
+        The scanner's position for ``noise_model='range'`` (default: the bounding box's
+        centre plus its largest extent times (2.0, 1.3, 1.7), a view from above one corner).
     seed : int, default 0
         Random seed (the sample is a pure function of its arguments).
     """
@@ -316,6 +321,7 @@ def sample_mesh(vertices, faces, n: int, *, angle: float = 30.0, noise: float = 
     density_ratio = float(density_ratio)
     vertices = np.asarray(vertices, dtype=np.float64)
     faces = np.asarray(faces, dtype=np.int64)
+    view = _viewpoint(vertices, viewpoint) if noise_model == "range" else None
     rng = np.random.default_rng(seed)
     if sampling == "uniform":
         clean, nrm, _ = _uniform_with_density(vertices, faces, n, rng, density_ratio)
@@ -330,6 +336,10 @@ def sample_mesh(vertices, faces, n: int, *, angle: float = 30.0, noise: float = 
         sigma = noise * spacing
         if noise_model == "normal":
             pts += nrm * rng.normal(0.0, sigma, n)[:, None]
+        elif noise_model == "range":
+            ray = pts - view
+            ray /= np.linalg.norm(ray, axis=1)[:, None]
+            pts += ray * rng.normal(0.0, sigma, n)[:, None]
         else:
             pts += rng.normal(0.0, sigma, (n, 3))
     if outliers > 0:
@@ -338,6 +348,21 @@ def sample_mesh(vertices, faces, n: int, *, angle: float = 30.0, noise: float = 
         lo, hi = vertices.min(axis=0), vertices.max(axis=0)
         pts[pick] = lo + rng.random((m, 3)) * (hi - lo)
     return Sample(points=pts, normals=nrm, edge_distance=dist, spacing=spacing)
+
+
+def _viewpoint(vertices, viewpoint):
+    """The range noise's viewpoint (see :func:`sample_mesh`), validated: outside the mesh's
+    bounding box, so no sample lies on it."""
+    lo, hi = vertices.min(axis=0), vertices.max(axis=0)
+    if viewpoint is None:
+        return (lo + hi) / 2 + (hi - lo).max() * np.array([2.0, 1.3, 1.7])
+    v = np.asarray(viewpoint, dtype=np.float64)
+    if v.shape != (3,) or not np.all(np.isfinite(v)):
+        raise ValueError(f"viewpoint must be 3 finite coordinates, got {viewpoint!r}")
+    if np.all((v >= lo) & (v <= hi)):
+        raise ValueError(f"viewpoint {v.tolist()} lies within the mesh's bounding box {lo.tolist()} - "
+                         f"{hi.tolist()}; a scanner sees the part from outside")
+    return v
 
 
 def cube_mesh(size: float = 1.0):

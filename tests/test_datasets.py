@@ -135,3 +135,26 @@ def test_features_found_on_a_turned_part_at_the_default_threshold():
     f1 = mask_scores(r.is_feature, truth)["f1"]
     assert f1 > 0.9 and f1 > best_threshold(r.filtered, truth)[0] - 0.03
     assert np.mean(r.is_feature[s.edge_distance > 6 * s.spacing]) < 0.01
+
+
+def test_range_noise_runs_along_the_rays_from_the_viewpoint():
+    v, f = ds.cube_mesh()
+    clean = ds.sample_mesh(v, f, 5000, seed=4)
+    view = np.array([3.0, -2.0, 4.0])
+    s = ds.sample_mesh(v, f, 5000, seed=4, noise=0.3, noise_model="range", viewpoint=view)
+    move = s.points - clean.points
+    ray = clean.points - view
+    ray /= np.linalg.norm(ray, axis=1)[:, None]
+    along = np.einsum("ij,ij->i", move, ray)
+    np.testing.assert_allclose(move, along[:, None] * ray, atol=1e-12)  # only along the ray
+    assert np.std(along) == pytest.approx(0.3 * clean.spacing, rel=0.05)
+    # along the normal, the incidence angle's cosine of it: the cube's faces read different noise
+    normal_part = np.abs(np.einsum("ij,ij->i", move, clean.normals))
+    per_face = [normal_part[np.abs(clean.normals[:, a]) > 0.5].std() for a in range(3)]
+    assert max(per_face) > 1.3 * min(per_face)
+    # the default viewpoint is outside the part too; a viewpoint inside it is refused
+    assert ds.sample_mesh(v, f, 500, noise=0.3, noise_model="range").points.shape == (500, 3)
+    with pytest.raises(ValueError, match="viewpoint"):
+        ds.sample_mesh(v, f, 500, noise=0.3, noise_model="range", viewpoint=(0.5, 0.5, 0.5))
+    with pytest.raises(ValueError, match="viewpoint"):
+        ds.sample_mesh(v, f, 500, noise=0.3, noise_model="range", viewpoint=(1.0, np.nan, 2.0))
