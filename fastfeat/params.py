@@ -57,8 +57,9 @@ class Parameters:
     # clean fandisk 100k, RMSE vs the true edge distance over points within their k_max radius:
     # radius 1.41 spacings (bias +1.0), plane 0.44; benchmarks/quality.py, nine models, median F1:
     # plane 0.949 vs radius 0.785 clean (convex polyhedra 0.96 vs 0.63) and ahead under Gaussian
-    # noise, but on real scans (0.07-0.14 spacings of uneven roughness) the plane test flags rough
-    # ground: hence 'auto'
+    # noise. On real scans (uneven roughness) the plane test with one tolerance flagged rough ground,
+    # so 'auto' took the radius there; with each point's own tolerance it flags less ground than the
+    # radius did (ahn3_cropped_2 4.8% against 11.7%), hence 'auto' is the plane for method 'robust'
     distance_estimate: str = _p("auto", "h where the test did not fire at k_min: 'radius' of the stopping "
                                         "neighbourhood (paper); 'plane': in-plane distance to the nearest of "
                                         "the k_max neighbours off the k_min tangent plane by more than "
@@ -68,11 +69,12 @@ class Parameters:
                                         "crease), or to the line "
                                         "where the plane fitted to the off-plane neighbours beyond meets the "
                                         "tangent plane, if that fit is planar and over 30 degrees steep; "
-                                        "'auto': 'plane' where method 'robust' reads less noise than the plane "
-                                        "test's base tolerance allows (3.5 sigma <= 0.2 spacings: clean models) "
-                                        "or noise that reads alike at every sample (Gaussian noise: the 10th "
-                                        "percentile of the 12-neighbour noise >= 0.78 of the 25th, that >= 0.70 "
-                                        "of the median), else 'radius' (real scans: uneven roughness)",
+                                        "where the noise does not read alike at every sample (the 10th "
+                                        "percentile of the 12-neighbour noise < 0.78 of the 25th, or that < "
+                                        "0.70 of the median: real scans, a scanner's range noise) the sigmas "
+                                        "are each point's surroundings' (median over 25 points of their "
+                                        "8-neighbour planes' residuals); "
+                                        "'auto': 'plane' with method 'robust', 'radius' with 'paper'",
                                 "Sec. 3, h(p)",
                                 choices=DISTANCE_ESTIMATES)
     # ahn3 (Delft): 59% of the vegetation points exceed 0.3 at 32 neighbours, 2% of buildings, 1% of

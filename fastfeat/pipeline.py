@@ -16,8 +16,10 @@ import numpy as np
 from fastfeat.exactsum import ExactSum
 from fastfeat.kernels.bilateral import bilateral
 from fastfeat.kernels.grow import grow
+from fastfeat.kernels.local_noise import pooled_quantiles
 from fastfeat.kernels.order import scatter_back
-from fastfeat.kernels.plane import inplane_nearest, plane_distance, project_to_plane, shift_projection
+from fastfeat.kernels.plane import (inplane_nearest, plane_distance, plane_variance, project_to_plane,
+                                    shift_projection)
 from fastfeat.kernels.vote import majority
 from fastfeat.knn import sorted_search, table_rows
 from fastfeat.params import Parameters
@@ -87,24 +89,52 @@ def _prepare(points, params, neighbors, nn_ptr):
     return spts, None, rows, None
 
 
-def _denoised(spts, rows, search, params, k, sigma, timer):
-    """The growth's displacements: ``spts`` denoised with ``k`` plane neighbours and noise
-    ``sigma`` (None when k = 0; see :func:`denoise_points`).  The search then keeps only the
-    cell tables the growth and denoising ask for."""
+def _denoised(spts, rows, search, params, est, timer):
+    """What the growth needs of the points before it runs: their displacements (``spts``
+    denoised as :class:`SampleEstimates` ``est`` says, see :func:`denoise_points`; None when
+    not) and the per-point noise variance of the plane estimate's local tolerance (None when
+    it does not follow the local noise, see :func:`local_variance`).  The search then keeps
+    only the cell tables the growth and these ask for."""
+    k = est.denoise_k
+    mapped = est.plane.tau_per_sigma > 0.0  # the plane estimate reads the local noise
     if search is not None:
-        search.keep_only({grow_width(params)} | ({k} if k else set()))
-    if not k:
-        return None
-    with timer.stage("denoise"):
-        return denoise_points(spts, rows, k, sigma)[0]
+        search.keep_only({grow_width(params), k or (LOCAL_NOISE_K if mapped else 0)} - {0})
+    disp = var = None
+    if k:
+        with timer.stage("denoise"):
+            disp, var, _ = denoise_points(spts, rows, k, est.noise_sigma, local=est.local_noise)
+    elif mapped:
+        with timer.stage("noise map"):
+            var, _ = local_variance(spts, rows)
+    return disp, var if mapped else None
+
+
+def local_variance(spts, rows, reach=False):
+    """Per point (processing order), the noise variance along the normal read from the plane of
+    it and its LOCAL_NOISE_K nearest neighbours (float32, input units squared; see
+    :func:`fastfeat.kernels.plane.plane_variance`), for clouds the growth does not denoise (the
+    denoising reads the same from its own planes).  With ``reach``, also each point's squared
+    LOCAL_NOISE_K-th neighbour distance (inf where it has fewer), as :func:`denoise_points`."""
+    n = spts.shape[0]
+    var = np.empty(n, np.float32)
+    reach2 = np.empty(n, np.float64) if reach else None
+    k = LOCAL_NOISE_K
+    for start in range(0, n, CHUNK):
+        q = np.arange(start, min(n, start + CHUNK))
+        idx, d2, cnt = rows(q, k)
+        plane_variance(spts, q, idx, cnt, k, var)
+        if reach:
+            reach2[start:start + q.size] = np.where(cnt >= k, d2[:, k - 1], np.inf)
+    return var, reach2
 
 
 def _grow_all(spts, rows, params, timer, progress=None, plane=None, reach=False, filter_rows=True,
-              disp=None, spacing_cut=math.inf):
+              disp=None, spacing_cut=math.inf, local_var=None):
     """Grow every point of ``spts`` (processing order).  ``disp``: float32 displacements the
     growth sees the points moved by (denoised, see :func:`denoise_points`; default none); the
     rows, spacing and scatter test stay those of ``spts``, h is measured between moved points.
-    ``spacing_cut``: see :func:`spacing_cut`."""
+    ``spacing_cut``: see :func:`spacing_cut`; ``local_var``: the per-point noise variance the
+    plane estimate's tolerances follow where ``plane.tau_per_sigma`` > 0 (see :func:`_denoised`)."""
     n = spts.shape[0]
     nf = params.filter_neighbors
     width = grow_width(params)
@@ -139,7 +169,9 @@ def _grow_all(spts, rows, params, timer, progress=None, plane=None, reach=False,
                 plane_distance(spts, q, idx, d2, cnt, params.k_min, params.k_max, plane.tau, plane.far_radius,
                                plane.far_rms, _SIN_MIN, PLANE_MIN_SPREAD, g.plane[sl], disp, plane.company,
                                plane.area_r2, min(NOISE_K, params.k_max), PLANE_DENSE, plane.angle_gain,
-                               plane.gap, PLANE_GAP_DENSE, plane.rise)
+                               plane.gap, PLANE_GAP_DENSE, plane.rise,
+                               local_var if plane.tau_per_sigma > 0.0 else None, LOCAL_NOISE_POOL,
+                               plane.tau_per_sigma, plane.rms_per_sigma)
         if progress is not None:
             progress("grow", start + q.size, n)
     return g
@@ -221,6 +253,31 @@ DENOISE_K_MIN = 8
 DENOISE_K_MAX = 32
 
 
+# Noise that does not read alike at every sample -- a scanner's range noise, whose part along the
+# normal follows the incidence angle; noise growing with range; smooth roofs beside rough ground --
+# is read per point (follows_local_noise): the plane estimate's tolerances are at least PLANE_Z /
+# PLANE_FAR_Z times the sigma of the point's surroundings (less what the denoising removed) as well
+# as the cloud's: the median, over the point and its LOCAL_NOISE_POOL - 1 nearest neighbours, of the
+# residual variance of each one's plane (the denoising's own planes where it runs, else planes of
+# LOCAL_NOISE_K neighbours). The median keeps the surroundings' noise where a minority of the planes
+# straddle a crease (at 0.2-0.4 spacings of even noise it reads 0.96-0.99 of the true sigma far from
+# creases, 1.1-1.5x within a spacing of one; pools of 13 or 40 traded range noise against noise
+# ramping across the part). The denoising's crease test reads each point's surroundings too, from
+# the rows it already has: the median over its K-row of each one's lower quartile
+# (LOCAL_GATE_QUANTILE) over its own K-row -- next to a crease most planes of one row straddle it, so
+# one row's median (or the median over 25 re-queried neighbours, +0.6 s per 1M points) gated
+# less well. quality.py --noise-model range at 0.15 / 0.3 / 0.5 spacings, median default F1, one
+# sigma and the radius before -> now: nine models 0.776 / 0.752 / 0.701 -> 0.899 / 0.802 / 0.816
+# (models more than 0.03 below their best 3 / 4 / 6 -> 1 / 3 / 1), the 12 held-out parts 0.857 /
+# 0.812 / 0.741 -> 0.922 / 0.898 / 0.872 (1 / 2 / 3 -> 0); a plane whose noise steps from 0.05 to
+# 0.3 spacings flagged 15% of its rough half, now 2.5% (test_robust). Real airborne scans, ground
+# flagged: ahn3_cropped_2 11.7% -> 4.8% (buildings 22.5% -> 18.7%), autzen_trim 5.4% -> 4.2%;
+# append-bug.laz is the exception (ground 0% -> 4%, its vegetation 1% -> 15%; README).
+LOCAL_NOISE_POOL = 25
+LOCAL_NOISE_K = 8
+LOCAL_GATE_QUANTILE = 0.25
+
+
 PLANE_TOL = 0.2  # 'plane' distance: off-plane tolerance in mean spacings ...
 PLANE_Z = 3.5  # ... or this many noise sigmas, whichever is larger
 # crease-line estimate (kernels.plane._crease_line): the far face fitted within 2.5 spacings of the
@@ -268,7 +325,8 @@ PLANE_DENSE = 1.4
 # 0.872 against 0.900) and growing the crease line's h too (0.895).
 PLANE_GAP = 1.0
 PLANE_GAP_DENSE = 1.2
-# On clouds that were not denoised (clean ones, and noise that reads alike below 0.09 spacings), an
+# On clouds that were not denoised (clean ones, noise that reads alike below 0.09 spacings, and since
+# session 14 noise below 0.15 that does not, the real scans whose h was the radius before), an
 # off-plane neighbour must also rise above the tangent plane more steeply than
 # PLANE_RISE degrees as seen from the point: a bend gentler than about twice that leaves nothing off
 # the plane (the truth's sharp edges are those over 30 degrees; tessellated curved faces bend by
@@ -351,8 +409,9 @@ def sample_globals(params, nv, nn_sample, rk2_sample, inplane_sample, coords=Non
             small >= _ROBUST_MIN_NOISE or (alike and small >= _ROBUST_MIN_ALIKE_NOISE)):
         k = denoise_neighbors(params, sigma / sample_spacing)
     plane = PlaneTolerance()
-    if uses_plane(params, small, alike):  # against the noise left after denoising, if any
-        left = sigma / (math.sqrt(k + 1) if k else 1.0)
+    if uses_plane(params):  # against the noise left after denoising, if any
+        shrink = 1.0 / math.sqrt(k + 1) if k else 1.0
+        left = sigma * shrink
         area_r2 = float(np.median(rk2_sample)) if rk2_sample.size else 0.0
         density = DENSITY_SPACING * math.sqrt(area_r2)
         th = plane_threshold(small * sample_spacing, sample_spacing,
@@ -363,21 +422,26 @@ def sample_globals(params, nv, nn_sample, rk2_sample, inplane_sample, coords=Non
                                PLANE_COMPANY * sample_spacing, area_r2,
                                PLANE_ANGLE_GAIN * max(0.0, small - PLANE_ANGLE_NOISE) * sample_spacing,
                                PLANE_GAP * sample_spacing, 0.0 if k else math.tan(math.radians(PLANE_RISE)))
-    return SampleEstimates(k, sigma if params.method == "robust" else 0.0, plane, cut)
+    local = follows_local_noise(params, small, alike)
+    if local and plane.active:
+        plane = plane._replace(tau_per_sigma=PLANE_Z * shrink, rms_per_sigma=PLANE_FAR_Z * shrink)
+    return SampleEstimates(k, sigma if params.method == "robust" else 0.0, plane, cut, local)
 
 
-def uses_plane(params, noise, homogeneous=False):
-    """Whether h is the 'plane' estimate: asked for, or 'auto' with method 'robust' on a cloud
-    whose noise (read at 12 neighbours, in spacings) leaves the plane test its base tolerance,
-    3.5 sigma <= 0.2 spacings (about 0.057 spacings: clean models, remeshed or synthetic
-    samples), or reads alike at every sample (``homogeneous``, see :func:`noise_statistic`):
-    Gaussian noise, which denoising and the 3.5 sigma tolerance are made for. On real scans
-    (0.07-0.14 spacings, mixed roughness) 'auto' is the radius: there the plane test reads rough
-    ground and low vegetation as creases (autzen_trim flagged 23% instead of 14%, the ground
-    12% instead of 5%). The paper's method keeps the paper's radius."""
+def uses_plane(params):
+    """Whether h is the 'plane' estimate: asked for, or 'auto' with method 'robust' (the paper's
+    method keeps the paper's radius)."""
     return params.distance_estimate == "plane" or (
-        params.distance_estimate == "auto" and params.method == "robust"
-        and (PLANE_Z * noise <= PLANE_TOL or homogeneous))
+        params.distance_estimate == "auto" and params.method == "robust")
+
+
+def follows_local_noise(params, noise, homogeneous):
+    """Whether the denoising's crease test (:func:`_local_straddlers`) and the plane estimate's
+    tolerances (LOCAL_NOISE_POOL) follow each point's surrounding noise rather than the cloud's
+    median: with method 'robust' where the noise (read at 12 neighbours, in spacings) is above
+    what the base tolerance takes in (3.5 sigma > 0.2 spacings) and does not read alike at
+    every sample (``homogeneous``, see :func:`noise_statistic`)."""
+    return bool(params.method == "robust" and not homogeneous and PLANE_Z * noise > PLANE_TOL)
 
 
 # default Th in mean spacings: the best-F1 threshold against "within 2 spacings of a sharp edge"
@@ -455,6 +519,10 @@ class PlaneTolerance(NamedTuple):
     angle_gain: float = 0.0  # h moves by this times the crease angle's offset from 65 degrees (per radian)
     gap: float = 0.0  # h grows by this times the local spacing's shortfall where the sampling is denser
     rise: float = 0.0  # off-plane neighbours must rise more steeply than this slope (tangent)
+    # where > 0: each point's tau is at least this, and far_rms at least rms_per_sigma, times the
+    # noise sigma of its surroundings (LOCAL_NOISE_POOL); 0: one tolerance for the whole cloud
+    tau_per_sigma: float = 0.0
+    rms_per_sigma: float = 0.0
 
     @property
     def active(self) -> bool:
@@ -474,6 +542,7 @@ class SampleEstimates(NamedTuple):
     noise_sigma: float = 0.0  # noise sigma (input units; method 'robust' only)
     plane: PlaneTolerance = PlaneTolerance()  # tolerances of the 'plane' estimate, if it is used
     spacing_cut: float = math.inf  # nearest distances above it are left out of the mean spacing
+    local_noise: bool = False  # the denoising and the plane estimate follow each point's local noise
 
 
 def denoise_neighbors(params, sigma):
@@ -483,8 +552,8 @@ def denoise_neighbors(params, sigma):
     return int(min(k, DENOISE_K_MAX, params.k_max))
 
 
-# A point whose own K-plane fits worse than the noise explains -- residual sum of squares above
-# SHIFT_GATE x sigma^2 x (K - 2), about 4x its median (K + 1 points, 3 degrees of freedom fitted):
+# A point whose own K-plane fits worse than the noise explains -- residual variance (the sum of
+# squares over its K + 1 - 3 degrees of freedom) above SHIFT_GATE x sigma^2, about 4x its median:
 # the fit straddles a crease -- takes instead the best-fitting of its K neighbours' planes that it
 # lies within SHIFT_TOL sigmas of, so the projection keeps it on its own face rather than rounding
 # the crease off. Nine models at 0.2 spacings of noise: median F1 0.829 -> 0.849, fandisk 100k
@@ -494,7 +563,7 @@ SHIFT_GATE = 4.0
 SHIFT_TOL = 2.2
 
 
-def denoise_points(spts, rows, k, sigma=0.0, reach=False):
+def denoise_points(spts, rows, k, sigma=0.0, reach=False, local=False):
     """How far every point moves along its normal onto the plane fitted to it and its ``k``
     nearest neighbours (:func:`fastfeat.kernels.plane.project_to_plane`), in processing order.
 
@@ -503,34 +572,67 @@ def denoise_points(spts, rows, k, sigma=0.0, reach=False):
     ``k`` neighbours' planes that it lies within 2.2 sigma of
     (:func:`fastfeat.kernels.plane.shift_projection`); their rows are kept from the first pass
     for the second (4k + 16 bytes a straddling point while it runs) rather than queried again.
+    With ``local``, sigma is each point's surroundings' instead (:func:`_local_straddlers`;
+    every row is kept while it runs).
 
     Returns the (N, 3) float32 displacements (the moved points are ``spts + disp``; 12 bytes
-    a point instead of a 24-byte moved copy) and, with ``reach``, the squared distance of each
-    point's k-th neighbour (inf where it has fewer): a tile proves its projections exact with it
-    (a projection reads the k-rows of the point's k-row, see :func:`fastfeat.tiles.grow_pass`).
+    a point instead of a 24-byte moved copy), the (N,) float32 residual variance of each point's
+    own plane (the noise along its normal where the surface is smooth; None without ``sigma``)
+    and, with ``reach``, the squared distance of each point's k-th neighbour (inf where it has
+    fewer): a tile proves its projections exact with it (a projection reads the k-rows of the
+    point's k-row, see :func:`fastfeat.tiles.grow_pass`).
     """
     n = spts.shape[0]
     out = np.empty((n, 3), np.float32)
     reach2 = np.empty(n, np.float64) if reach else None
     shift = sigma > 0.0
     fits = np.empty((n if shift else 0, 7), np.float32)  # 28 bytes a point while it runs
-    gate = SHIFT_GATE * sigma * sigma * (k - 2)
-    straddlers = []  # (points, their rows) of each chunk, kept for the second pass: no second query
+    gate = SHIFT_GATE * sigma * sigma
+    straddlers = []  # (points, their rows, tolerances) of each chunk, for the second pass: no second query
+    kept = []  # with local: every chunk's rows
     for start in range(0, n, CHUNK):
         q = np.arange(start, min(n, start + CHUNK))
         idx, d2, cnt = rows(q, k)
         project_to_plane(spts, q, idx, cnt, k, out[start:start + q.size], fits)
         if reach:
             reach2[start:start + q.size] = np.where(cnt >= k, d2[:, k - 1], np.inf)
-        if shift:
+        if shift and local:
+            kept.append((q, idx, cnt))
+        elif shift:
             mine = np.flatnonzero(fits[start:start + q.size, 6] > gate)
-            straddlers.append((q[mine], idx[mine], cnt[mine]))
+            straddlers.append((q[mine], idx[mine], cnt[mine], np.full(mine.size, SHIFT_TOL * sigma)))
+    if kept:
+        straddlers = _local_straddlers(fits[:, 6], kept, k)
+        del kept
     # the second pass reads the neighbours' planes, all kept by now
-    for q, idx, cnt in straddlers:
+    for q, idx, cnt, tol in straddlers:
         moved = out[q]
-        shift_projection(spts, q, idx, cnt, k, fits, SHIFT_TOL * sigma, moved)
+        shift_projection(spts, q, idx, cnt, k, fits, tol, moved)
         out[q] = moved
-    return out, reach2
+    return out, (fits[:, 6].copy() if shift else None), reach2
+
+
+def _local_straddlers(var, kept, k):
+    """The denoising's straddlers where the noise differs across the cloud: (points, rows,
+    shift tolerances) per chunk of ``kept`` rows (the first pass's ``k``-rows), picked by
+    their own planes' residual variance ``var`` against their surroundings'.
+
+    The surroundings' variance is, over the point and its k-row, the median of each one's
+    lower quartile over its own k-row (LOCAL_GATE_QUANTILE): next to a crease most of a row's
+    planes straddle it, so a median of one row would read the crease as noise there.
+    """
+    low = np.empty(var.shape[0], np.float32)
+    for q, idx, cnt in kept:
+        part = np.empty(q.size)
+        pooled_quantiles(var, q, idx, cnt, k + 1, LOCAL_GATE_QUANTILE, part)
+        low[q] = part
+    out = []
+    for q, idx, cnt in kept:
+        around = np.empty(q.size)
+        pooled_quantiles(low, q, idx, cnt, k + 1, 0.5, around)
+        mine = np.flatnonzero(var[q] > SHIFT_GATE * around)
+        out.append((q[mine], idx[mine], cnt[mine], SHIFT_TOL * np.sqrt(around[mine])))
+    return out
 
 
 def _noise_variance(spts, rows, params):
@@ -938,10 +1040,10 @@ def distance_field(points, *, neighbors=None, nn_ptr=None, params: Parameters | 
         spts, perm, rows, search = _prepare(points, params, neighbors, nn_ptr)
         est = _sample_estimates(spts, rows, params)
         timer = _Timer()
-        disp = _denoised(spts, rows, search, params, est.denoise_k, est.noise_sigma, timer)
+        disp, var = _denoised(spts, rows, search, params, est, timer)
         g = _grow_all(spts, rows, params, timer, progress, est.plane, filter_rows=False, disp=disp,
-                      spacing_cut=est.spacing_cut)
-        del disp
+                      spacing_cut=est.spacing_cut, local_var=var)
+        del disp, var
     h = _raw_distance(g, params)
     spacing = g.nn_sum.value()
     _check_extent(spacing)
@@ -1109,9 +1211,10 @@ def detect(points, *, neighbors=None, nn_ptr=None, params: Parameters | None = N
             spts, perm, rows, search = _prepare(points, params, neighbors, nn_ptr)
         with timer.stage("noise"):
             est = _sample_estimates(spts, rows, params)
-        disp = _denoised(spts, rows, search, params, est.denoise_k, est.noise_sigma, timer)
-        g = _grow_all(spts, rows, params, timer, progress, est.plane, disp=disp, spacing_cut=est.spacing_cut)
-        rows = search = disp = None  # the search (Morton codes, cell tables) is not needed past the growth
+        disp, var = _denoised(spts, rows, search, params, est, timer)
+        g = _grow_all(spts, rows, params, timer, progress, est.plane, disp=disp, spacing_cut=est.spacing_cut,
+                      local_var=var)
+        rows = search = disp = var = None  # the search (Morton codes, cell tables) is not needed past the growth
         with timer.stage("filter"):
             h = _raw_distance(g, params)
             spacing = g.nn_sum.value()
@@ -1149,4 +1252,5 @@ def detect(points, *, neighbors=None, nn_ptr=None, params: Parameters | None = N
                          k_stop=k_stop, normal=normal,
                          eigenvalues=eig, params=params, spacing=spacing, max_distance=max_h, threshold=th,
                          noise_sigma=est.noise_sigma, denoise_neighbors=int(est.denoise_k),
-                         distance_estimate="plane" if est.plane.active else "radius", timings=dict(timer))
+                         distance_estimate="plane" if est.plane.active else "radius",
+                         local_noise=est.local_noise, timings=dict(timer))

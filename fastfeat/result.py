@@ -85,10 +85,16 @@ class FeatureResult:
     distance_estimate : str
         What h is: 'radius' (of the stopping neighbourhood) or 'plane' (see
         ``Parameters.distance_estimate``; 'auto' resolves to one of them).
+    local_noise : bool
+        Whether the plane estimate's tolerances (and the denoising's crease test) followed
+        each point's surrounding noise rather than the cloud's median: method 'robust' where
+        the noise did not read alike at every sample (see
+        :func:`fastfeat.pipeline.follows_local_noise`).
     timings : dict
         ``{stage: (wall seconds, cpu seconds)}``, in order: 'order' (validation, Morton sort),
-        'noise' (the noise sample), 'denoise' (only where the robust method denoises),
-        'neighbors', 'grow', 'plane' (only with the plane distance estimate), 'filter', 'extract'.
+        'noise' (the noise sample), 'denoise' (only where the robust method denoises), 'noise map'
+        (only where the tolerances follow the local noise of a cloud not denoised), 'neighbors',
+        'grow', 'plane' (only with the plane distance estimate), 'filter', 'extract'.
     """
 
     distance: np.ndarray
@@ -105,6 +111,7 @@ class FeatureResult:
     noise_sigma: float = 0.0
     denoise_neighbors: int = 0
     distance_estimate: str = "radius"
+    local_noise: bool = False
     timings: dict = field(default_factory=dict, compare=False)
 
     @property

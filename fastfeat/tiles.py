@@ -37,10 +37,10 @@ from fastfeat.io.base import atomic_output
 from fastfeat.kernels.balls import in_any_ball
 from fastfeat.knn import neighbors, sorted_search
 from fastfeat.params import Parameters
-from fastfeat.pipeline import (NOISE_K, NoiseReading, PlaneTolerance, SpacingSum, grow_width, sample_globals,
-                               denoise_points, _grow_all, _raw_distance, _Timer, filter_hops, sample_distances,
-                               filter_stage, classify, noise_sample, noise_statistic, noise_values,
-                               resolve_threshold, noise_width, scatter_mask, scatter_width)
+from fastfeat.pipeline import (LOCAL_NOISE_K, NOISE_K, NoiseReading, PlaneTolerance, SpacingSum, grow_width,
+                               sample_globals, denoise_points, local_variance, _grow_all, _raw_distance, _Timer,
+                               filter_hops, sample_distances, filter_stage, classify, noise_sample, noise_statistic,
+                               noise_values, resolve_threshold, noise_width, scatter_mask, scatter_width)
 from fastfeat.result import FeatureResult
 from fastfeat.sources import ArraySource, open_source
 from fastfeat.spatial import coordinate_sample
@@ -188,11 +188,11 @@ HALO_SAMPLE = 50_000  # points picked (by coordinate hash) to measure neighbourh
 HALO_QUANTILE = 0.995
 
 
-def estimate_halo(sc: Scan, params: Parameters, denoise_k: int = 0) -> float:
+def estimate_halo(sc: Scan, params: Parameters, denoise_k: int = 0, local: bool = False) -> float:
     """A first halo (input units): the 99.5th percentile of the radius holding a point's
     neighbour row, plus the filter's reach (and, with ``denoise_k`` plane neighbours, the
-    reach of the projections the growth sees, see :func:`grow_pass`), measured on a
-    coordinate-hash sample.
+    reach of the projections the growth sees; with ``local``, of the local noise they and the
+    plane estimate read: see :func:`grow_pass`), measured on a coordinate-hash sample.
 
     In a sample of a fraction f of the cloud, the radius of the (w f)-th neighbour
     estimates the radius of the w-th in the whole cloud (the density scales by f,
@@ -216,8 +216,10 @@ def estimate_halo(sc: Scan, params: Parameters, denoise_k: int = 0) -> float:
         return float(np.quantile(r, HALO_QUANTILE))
 
     reach = radius(width) + (iters * radius(max(params.filter_neighbors, 1)) if iters else 0.0)
-    if denoise_k:  # 4r + 3rk, see grow_pass
-        reach += 3.0 * (radius(width) + radius(denoise_k))
+    if denoise_k:  # 4r + 3rk, or 8r + 7rk reading the local noise: see grow_pass
+        reach += (7.0 if local else 3.0) * (radius(width) + radius(denoise_k))
+    elif local:  # 2r + rk: the local noise map's planes
+        reach += radius(width) + radius(LOCAL_NOISE_K)
     return 1.2 * reach
 
 
@@ -336,6 +338,7 @@ class Globals:
     denoise_sigma: float = 0.0  # the noise sigma it reads (input units)
     plane: PlaneTolerance = PlaneTolerance()  # 'plane' distance estimate's tolerances
     spacing_cut: float = math.inf  # nearest distances left out of the mean spacing (pipeline.spacing_cut)
+    local_noise: bool = False  # denoising and plane tolerances follow the local noise (pipeline.follows_local_noise)
     spacing: float = 0.0
     max_h: float = 0.0
     threshold: float = 0.0
@@ -381,20 +384,34 @@ def grow_pass(tile, points, params, g: Globals, h_path, threads=None):
     with using_threads(threads):
         spts, perm, search = sorted_search(xyz, grow_width(params))
         s_gi = gi[perm]
-        disp = k_reach2 = None
+        disp = var = k_reach2 = l_reach2 = None
+        mapped = g.plane.tau_per_sigma > 0.0  # the plane estimate reads the local noise
         if g.denoise_k:
-            disp, k_reach2 = denoise_points(spts, search.rows, g.denoise_k, g.denoise_sigma, reach=True)
-        grown = _grow_all(spts, search.rows, params, _Timer(), None, g.plane, reach=True, disp=disp)
+            disp, var, k_reach2 = denoise_points(spts, search.rows, g.denoise_k, g.denoise_sigma, reach=True,
+                                                 local=g.local_noise)
+        elif mapped:
+            var, l_reach2 = local_variance(spts, search.rows, reach=True)
+        grown = _grow_all(spts, search.rows, params, _Timer(), None, g.plane, reach=True, disp=disp,
+                          local_var=var if mapped else None)
     core = _in_box(spts, tile.box, 0.0)
     need = _closure(grown, core, filter_hops(params))
     ext = _exterior(spts, s_gi, tile)
     reach2 = grown.reach2
-    if k_reach2 is not None:
+    if k_reach2 is not None and g.local_noise:
+        # as below, but whether j straddles depends on the planes of the k-rows of j's k-row (two
+        # hops from j: c, then e within |e - p| <= 4r + 3rk), each fitted to e's k-row, within
+        # rk(e) <= |e - p| + rk of e: everything p's growth sees is within 8r + 7rk
+        reach2 = (8.0 * np.sqrt(reach2) + 7.0 * np.sqrt(k_reach2)) ** 2
+    elif k_reach2 is not None:
         # a row neighbour j lies within r = reach(p) of p, and j's k-th neighbour within
         # rk(j) <= r + rk(p) of j (p and p's k-row are that close to j); j's projection may take
         # the plane of any c in its k-row (c within 2r + rk of p), fitted to c's k-row, within
         # rk(c) <= |c - p| + rk of c: everything p's growth sees is within 4r + 3rk
         reach2 = (4.0 * np.sqrt(reach2) + 3.0 * np.sqrt(k_reach2)) ** 2
+    elif l_reach2 is not None:
+        # the local noise of p pools the planes of its row neighbours j (within r), each fitted to
+        # j's k-row, within rk(j) <= r + rk(p) of j: within 2r + rk of p
+        reach2 = (2.0 * np.sqrt(reach2) + np.sqrt(l_reach2)) ** 2
     bad = need & (reach2 >= np.maximum(ext, 0.0) ** 2) & (g.total > spts.shape[0])
     if bad.any():
         return _retry(tile, s_gi, spts, reach2, ext, bad)
@@ -659,6 +676,7 @@ class TiledRun:
         The global quantities, as in :class:`fastfeat.FeatureResult`.
     denoise_neighbors : int
     distance_estimate : str
+    local_noise : bool
         As in :class:`fastfeat.FeatureResult`.
     tiles : int
         Number of tiles.
@@ -687,6 +705,7 @@ class TiledRun:
     noise_sigma: float
     denoise_neighbors: int
     distance_estimate: str
+    local_noise: bool
     tiles: int
     tile_points: int
     halo: float
@@ -795,12 +814,13 @@ def detect_tiled(source, *, output=None, memory_limit=None, tile_points: int | N
             nv = noise_statistic(np.concatenate(vals), np.concatenate(scat)) if vals else NoiseReading()
             est = sample_globals(params, nv, *(np.concatenate(a) if a else np.zeros(0) for a in (nn, rk2, inplane)),
                                  np.concatenate(coords) if coords else None)
-            g.denoise_k, g.plane, g.spacing_cut = est.denoise_k, est.plane, est.spacing_cut
+            g.denoise_k, g.plane, g.spacing_cut, g.local_noise = (est.denoise_k, est.plane, est.spacing_cut,
+                                                                  est.local_noise)
             g.denoise_sigma = noise_sigma = est.noise_sigma
             since("noise", t0)
-            if g.denoise_k:  # the growth will see projected neighbours: cut the tiles again, wider
+            if g.denoise_k or g.local_noise:  # the growth reads beyond its rows: cut the tiles again, wider
                 t0 = (time.perf_counter(), time.process_time())
-                halo = estimate_halo(sc, params, g.denoise_k)
+                halo = estimate_halo(sc, params, g.denoise_k, g.local_noise)
                 old = os.path.join(base, "tiles")
                 tileset = TileSet(src, boxes, halo, os.path.join(base, "denoise"), chunk)
                 shutil.rmtree(old, ignore_errors=True)
@@ -850,7 +870,7 @@ def detect_tiled(source, *, output=None, memory_limit=None, tile_points: int | N
                                    k_stop=a["k_stop"], normal=a["normal"], eigenvalues=a["eigenvalues"],
                                    params=params, spacing=spacing, max_distance=g.max_h, threshold=g.threshold,
                                    noise_sigma=noise_sigma, denoise_neighbors=g.denoise_k,
-                                   distance_estimate=estimate, timings=dict(timer))
+                                   distance_estimate=estimate, local_noise=g.local_noise, timings=dict(timer))
         else:
             from fastfeat.tiled_output import write_streamed
 
@@ -858,7 +878,9 @@ def detect_tiled(source, *, output=None, memory_limit=None, tile_points: int | N
         since("write", t0)
         return TiledRun(points=src.count, features=int(counts[1]), scatter=int(counts[2]), spacing=spacing,
                         max_distance=g.max_h, threshold=g.threshold, noise_sigma=noise_sigma,
-                        denoise_neighbors=g.denoise_k, distance_estimate=estimate, tiles=n_tiles, tile_points=int(tile_points),
+                        denoise_neighbors=g.denoise_k, distance_estimate=estimate, local_noise=g.local_noise,
+                        tiles=n_tiles,
+                        tile_points=int(tile_points),
                         halo=float(halo), loaded=loaded[0], rounds=rounds,
                         seconds={k: w for k, (w, _) in timer.items()}, result=result,
                         output=None if output is None else os.fspath(output))

@@ -6,6 +6,7 @@ import numpy as np
 from numba import njit, prange
 
 from .eig3 import plane_eigh3
+from .local_noise import pooled_quantile
 from .moments import about_mean, add_moments, add_offset, moved_offset, offset, point, query_disp
 
 # the angle correction of plane_distance (radians): h moves by the gain times the angle between the
@@ -41,7 +42,8 @@ def _plane_of_sums(s00, s01, s02, s11, s12, s22, sx, sy, sz, n):
 @njit(parallel=True, cache=True)
 def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, far_rms, sin_min, min_spread,
                    out, disp=None, company=0.0, area_r2=0.0, k_ref=0, dense=1.4, angle_gain=0.0,
-                   gap=0.0, gap_dense=1.2, rise=0.0):
+                   gap=0.0, gap_dense=1.2, rise=0.0, local_var=None, local_n=25, tau_per_sigma=0.0,
+                   rms_per_sigma=0.0):
     """In-plane distance from each query to the nearest neighbour that leaves its tangent plane,
     or to the crease line where the surface beyond is a plane.
 
@@ -124,6 +126,14 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, 
         distance.  A bend gentler than about twice atan(``rise``) then leaves no neighbour off
         the plane, nor does a curved face within about its radius times ``rise``; the far-face
         fit and the company test still take every neighbour beyond ``tau``.
+    local_var : (N,) float array, optional
+        Per-point noise variance (input units squared; :func:`plane_variance`).  Where given,
+        each row's ``tau`` is at least ``tau_per_sigma`` and its ``far_rms`` at least
+        ``rms_per_sigma`` times the square root of the median of ``local_var`` over the query
+        and its first ``local_n - 1`` neighbours (:func:`fastfeat.kernels.local_noise.pooled_quantile`):
+        the tolerances follow noise that differs across the cloud.
+    local_n : int, default 25
+    tau_per_sigma, rms_per_sigma : float, default 0
     """
     m = query.shape[0]
     if m == 0:
@@ -133,8 +143,14 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, 
     per = (m + nblocks - 1) // nblocks
     for b in prange(nblocks):
         off = np.empty((nbr.shape[1], 5), np.float64)
+        pool = np.empty(local_n, np.float64)
         for r in range(b * per, min(m, (b + 1) * per)):
-            out[r] = _row_distance(pts, query, nbr, d2, count, r, k_plane, k_max, tau, far_radius, far_rms,
+            t, rms = tau, far_rms
+            if local_var is not None:  # the tolerances follow the noise around the query
+                s = np.sqrt(pooled_quantile(local_var, query[r], nbr, r, min(local_n, count[r] + 1), 0.5, pool))
+                t = max(t, tau_per_sigma * s)
+                rms = max(rms, rms_per_sigma * s)
+            out[r] = _row_distance(pts, query, nbr, d2, count, r, k_plane, k_max, t, far_radius, rms,
                                    sin_min, min_spread, disp, company, area_r2, k_ref, dense, angle_gain, gap,
                                    gap_dense, rise, off)
 
@@ -307,15 +323,16 @@ def project_to_plane(pts, query, nbr, count, k, out, fits):
     fits : (N, 7) float32 array, or a (0, 7) one
         Where it holds a row per point, each query's plane is kept in it, by
         point index, for :func:`shift_projection`: the mean's offset from the
-        point, the unit normal, and the residual sum of squares of the fit.
+        point, the unit normal, and the residual variance of the fit
+        (:func:`_residual_variance`).
     """
     m = query.shape[0]
     keep = fits.shape[0] > 0
     for r in prange(m):
         q = query[r]
         px, py, pz = point(pts, q)
-        mx, my, mz, nx, ny, nz, a, b, c = _fit_plane(pts, None, nbr, r, px, py, pz, 0.0, 0.0, 0.0,
-                                                     min(k, count[r]))
+        kk = min(k, count[r])
+        mx, my, mz, nx, ny, nz, a, b, c = _fit_plane(pts, None, nbr, r, px, py, pz, 0.0, 0.0, 0.0, kk)
         off = mx * nx + my * ny + mz * nz  # the plane's offset from p along the normal
         out[r, 0] = off * nx
         out[r, 1] = off * ny
@@ -327,17 +344,38 @@ def project_to_plane(pts, query, nbr, count, k, out, fits):
             fits[q, 3] = nx
             fits[q, 4] = ny
             fits[q, 5] = nz
-            fits[q, 6] = max(a, 0.0)
+            fits[q, 6] = _residual_variance(a, kk)
+
+
+@njit(cache=True)
+def _residual_variance(a, k):
+    """Noise variance along the normal read from a plane fitted to a point and ``k``
+    neighbours: the residual sum of squares ``a`` over its k + 1 - 3 degrees of freedom."""
+    return max(a, 0.0) / max(k - 2, 1)
+
+
+@njit(parallel=True, cache=True)
+def plane_variance(pts, query, nbr, count, k, out):
+    """Residual variance of the plane fitted to each query point and its first ``k``
+    neighbours (about their mean; input units squared), into ``out`` (N,) by point index: the
+    noise along the normal where the surface is smooth, more where the fit straddles a crease
+    (:func:`project_to_plane` keeps the same number in its ``fits``)."""
+    for r in prange(query.shape[0]):
+        q = query[r]
+        px, py, pz = point(pts, q)
+        kk = min(k, count[r])
+        a = _fit_plane(pts, None, nbr, r, px, py, pz, 0.0, 0.0, 0.0, kk)[6]
+        out[q] = _residual_variance(a, kk)
 
 
 @njit(parallel=True, cache=True)
 def shift_projection(pts, query, nbr, count, k, fits, tol, out):
     """Project each query point onto the best-fitting plane among its own and its first ``k``
-    neighbours' (:func:`project_to_plane` with ``fits``): the smallest residual sum among the
-    planes it lies within ``tol`` of (input units), its own if none fits better.
+    neighbours' (:func:`project_to_plane` with ``fits``): the smallest residual variance among the
+    planes it lies within ``tol[r]`` of (input units, per row), its own if none fits better.
 
     For the points whose own plane straddles a crease (the caller picks them by
-    their residual): a neighbour's plane that lies wholly on one face keeps the
+    their residual variance): a neighbour's plane that lies wholly on one face keeps the
     point on that face instead of rounding the crease off.  ``out`` (m, 3)
     holds the query's own projection (:func:`project_to_plane`) and is
     overwritten where a neighbour's plane is chosen.
@@ -355,7 +393,7 @@ def shift_projection(pts, query, nbr, count, k, fits, tol, out):
                 dx, dy, dz = offset(pts, c, px, py, pz)  # c from p
                 # height of c's plane over p along c's normal
                 ec = (dx + fits[c, 0]) * fits[c, 3] + (dy + fits[c, 1]) * fits[c, 4] + (dz + fits[c, 2]) * fits[c, 5]
-                if abs(ec) <= tol:
+                if abs(ec) <= tol[r]:
                     best = fits[c, 6]
                     e = ec
                     bc = c

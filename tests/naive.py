@@ -84,31 +84,46 @@ def distance_field(points, k_min=8, k_max=64, k_step=1, ratio_threshold=0.1, rat
     return h, radius, k_stop, fired
 
 
-def denoise(points, k, sigma=0.0, gate=4.0, tol=2.2):
+def denoise(points, k, sigma=0.0, gate=4.0, tol=2.2, local=False):
     """Each point projected onto the plane (eigh, smallest eigenvector) of it and its k
     nearest neighbours about their mean, as (point, float32 displacement): the moved point
     is their sum (fastfeat keeps the displacement in float32).  With ``sigma`` > 0, a point
-    whose plane's residual sum of squares exceeds gate * sigma^2 * (k - 2) is projected instead onto
-    the plane with the smallest residual sum among its own and its k neighbours' planes that it
-    lies within tol * sigma of."""
+    whose plane's residual variance (sum of squares over k - 2) exceeds gate * sigma^2 is
+    projected instead onto the plane with the smallest residual variance among its own and its
+    k neighbours' planes that it lies within tol * sigma of.  With ``local``, sigma^2 is each
+    point's own: over it and its k neighbours, the median of each one's lower quartile (rank
+    floor(k / 4) of k + 1) of the variances over its own k neighbours and itself."""
     p = np.asarray(points, dtype=np.float64)
     idx, _ = knn(p, k)
     mu = np.empty_like(p)
     normal = np.empty_like(p)
-    res = np.empty(len(p))
+    var = np.empty(len(p))
     for i in range(p.shape[0]):
         nb = np.vstack([p[i], p[idx[i]]])
         mu[i] = nb.mean(axis=0)
         w, v = np.linalg.eigh((nb - mu[i]).T @ (nb - mu[i]))
-        normal[i], res[i] = v[:, 0], max(w[0], 0.0)
+        normal[i], var[i] = v[:, 0], max(w[0], 0.0) / (k - 2)
+    var = var.astype(np.float32).astype(np.float64)  # fastfeat keeps the planes in float32
+    pools = np.column_stack([np.arange(len(p)), idx])
+    if local:
+        low = np.sort(var[pools], axis=1)[:, k // 4].astype(np.float32).astype(np.float64)
+        s2 = np.sort(low[pools], axis=1)[:, k // 2]
+    else:
+        s2 = np.full(len(p), float(sigma) ** 2)
+    # a neighbour's plane is read as kept: its mean's offset and normal in float32
+    mu32 = (mu - p).astype(np.float32).astype(np.float64)
+    n32 = normal.astype(np.float32).astype(np.float64)
     out = np.empty_like(p)
     for i in range(p.shape[0]):
         best = i
-        if sigma > 0 and res[i] > gate * sigma ** 2 * (k - 2):
+        if sigma > 0 and var[i] > gate * s2[i]:
             for c in idx[i]:
-                if res[c] < res[best] and abs((p[i] - mu[c]) @ normal[c]) <= tol * sigma:
+                if var[c] < var[best] and abs(((p[c] - p[i]) + mu32[c]) @ n32[c]) <= tol * np.sqrt(s2[i]):
                     best = c
-        out[i] = -np.dot(p[i] - mu[best], normal[best]) * normal[best]
+        if best == i:
+            out[i] = -np.dot(p[i] - mu[i], normal[i]) * normal[i]
+        else:
+            out[i] = ((p[best] - p[i]) + mu32[best]) @ n32[best] * n32[best]
     return p, out.astype(np.float32)
 
 
@@ -173,7 +188,7 @@ def plane_distance(points, k_plane, k_max, tau, far_radius=0.0, far_rms=0.0, sin
     distance (below the k_max radius, not the crease line), it grows by gap x (1 - max(1/4,
     1/sqrt(q))).  ``rise`` > 0: a neighbour is a candidate only if its offset from the plane also
     exceeds rise x its in-plane distance (the far face and the company still take every neighbour
-    beyond tau).
+    beyond tau).  ``tau`` and ``far_rms`` may be per-point arrays (:func:`local_tolerance`).
     """
     out = np.empty(len(points))
     for i, (h, nearest, q) in enumerate(_plane_distance_parts(points, k_plane, k_max, tau, far_radius, far_rms,
@@ -192,7 +207,9 @@ def _plane_distance_parts(points, k_plane, k_max, tau, far_radius, far_rms, sin_
     if rows_from is not None:
         d2 = ((points[idx] - points[:, None, :]) ** 2).sum(axis=2)
     dist = np.sqrt(d2)
+    taus, rmss = np.broadcast_to(tau, len(points)), np.broadcast_to(far_rms, len(points))
     for i, p in enumerate(points):
+        tau, far_rms = taus[i], rmss[i]
         kp = k_plane
         q_dense = area_r2 / rows_d2[i, k_ref - 1] if area_r2 > 0 and rows_d2[i, k_ref - 1] > 0 else 0.0
         if q_dense >= dense:
@@ -237,6 +254,26 @@ def _plane_distance_parts(points, k_plane, k_max, tau, far_radius, far_rms, sin_
             move = min(angle, 90.0) - 65.0 if angle >= 25.0 else (25.0 - 65.0) * (angle - 10.0) / 15.0
             h = max(0.0, h + angle_gain * np.radians(move))
         yield h, nearest, q_dense
+
+
+def plane_variance(points, k):
+    """Per point: the smallest eigenvalue (eigvalsh) of the scatter of it and its k nearest
+    neighbours about their mean, over k - 2 (the plane fit's residual degrees of freedom)."""
+    p = np.asarray(points, dtype=np.float64)
+    idx, _ = knn(p, k)
+    out = np.empty(len(p))
+    for i in range(len(p)):
+        nb = np.vstack([p[i], p[idx[i]]])
+        out[i] = max(np.linalg.eigvalsh((nb - nb.mean(axis=0)).T @ (nb - nb.mean(axis=0)))[0], 0.0) / (k - 2)
+    return out
+
+
+def local_tolerance(points, var, pool, tau, per_sigma):
+    """Per point: max(tau, per_sigma x sqrt(the median of ``var`` over the point and its
+    pool - 1 nearest neighbours)), the lower middle value for an even pool."""
+    idx, _ = knn(points, pool - 1)
+    pooled = np.sort(np.column_stack([var, var[idx]]), axis=1)[:, (pool - 1) // 2]
+    return np.maximum(tau, per_sigma * np.sqrt(pooled))
 
 
 def sphericity(points, k):

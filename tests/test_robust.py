@@ -6,7 +6,7 @@ from pykdtree.kdtree import KDTree
 import fastfeat
 import naive
 from fastfeat import datasets
-from fastfeat.metrics import f1_score, mask_scores
+from fastfeat.metrics import best_threshold, f1_score, mask_scores
 
 
 @pytest.mark.parametrize("noise", [0.2, 0.4, 0.6])
@@ -17,17 +17,18 @@ def test_noise_estimate(noise):
     assert r.noise_sigma / s.spacing == pytest.approx(noise, rel=0.15)
 
 
-def test_denoised_growth_matches_naive():
+@pytest.mark.parametrize("noise_model", ["normal", "range"])
+def test_denoised_growth_matches_naive(noise_model):
     v, f = datasets.box_cylinder_mesh()
-    s = datasets.sample_mesh(v, f, 900, seed=3, noise=0.3)
-    r = fastfeat.detect(s.points, method="robust", k_max=40)
+    s = datasets.sample_mesh(v, f, 900, seed=3, noise=0.3, noise_model=noise_model)
+    r = fastfeat.detect(s.points, method="robust", k_max=40, distance_estimate="radius")
     k = r.denoise_neighbors
     assert 8 <= k <= 32, k  # (the rule itself: test_denoising_neighbours_follow_the_noise)
-    moved = naive.denoise(s.points, k, r.noise_sigma)
+    moved = naive.denoise(s.points, k, r.noise_sigma, local=r.local_noise)
     h, radius, k_stop, fired = naive.distance_field(s.points, k_max=40, positions=moved)
     np.testing.assert_array_equal(r.k_stop, k_stop)
     np.testing.assert_allclose(r.distance, h, rtol=1e-9, atol=0)
-    df = fastfeat.distance_field(s.points, method="robust", k_max=40)
+    df = fastfeat.distance_field(s.points, method="robust", k_max=40, distance_estimate="radius")
     np.testing.assert_array_equal(df.k_stop, k_stop)
     np.testing.assert_allclose(df.radius, radius, rtol=1e-9, atol=0)
 
@@ -41,7 +42,7 @@ def test_denoising_keeps_points_on_their_face_like_naive(k):
     s = datasets.sample_mesh(*datasets.cube_mesh(), 4000, seed=7, noise=0.3)
     sigma = 0.3 * s.spacing
     idx, dist = fastfeat.neighbors(s.points, k)
-    disp, _ = denoise_points(s.points, lambda q, w: (idx[q, :w], dist[q, :w] ** 2, np.full(q.size, w)), k, sigma)
+    disp, _, _ = denoise_points(s.points, lambda q, w: (idx[q, :w], dist[q, :w] ** 2, np.full(q.size, w)), k, sigma)
     _, ref = naive.denoise(s.points, k, sigma)
     _, plain = naive.denoise(s.points, k)
     shifted = (ref != plain).any(axis=1)
@@ -126,17 +127,22 @@ def _plane_cloud(n, noise_of_x, seed=0):
 
 
 def test_auto_reads_whether_the_noise_is_alike_everywhere():
-    # uniform Gaussian noise of 0.2 units: homogeneous, so 'auto' is the plane estimate ...
+    # uniform Gaussian noise of 0.2 units: homogeneous, one tolerance for the whole cloud ...
     alike = fastfeat.detect(_plane_cloud(40_000, lambda x: np.full(x.shape, 0.2)))
-    assert alike.denoise_neighbors > 0 and alike.distance_estimate == "plane"
-    # ... a smooth half beside a rough one (as roofs beside ground and low vegetation) is not
-    mixed = fastfeat.detect(_plane_cloud(40_000, lambda x: np.where(x < 0.5, 0.05, 0.3)))
-    assert mixed.distance_estimate == "radius"
-    assert fastfeat.detect(_plane_cloud(40_000, lambda x: np.where(x < 0.5, 0.05, 0.3)),
-                           distance_estimate="plane").distance_estimate == "plane"
+    assert alike.denoise_neighbors > 0 and alike.distance_estimate == "plane" and not alike.local_noise
+    # ... a smooth half beside a rough one (as roofs beside ground and low vegetation) is not: each
+    # point's tolerances follow its surroundings' noise, and the rough half, a plane, is no crease
+    # (with the cloud's one tolerance, or the radius, 15-16% of it was flagged)
+    pts = _plane_cloud(40_000, lambda x: np.where(x < 0.5, 0.05, 0.3))
+    mixed = fastfeat.detect(pts)
+    assert mixed.distance_estimate == "plane" and mixed.local_noise and mixed.denoise_neighbors > 0
+    rough = pts[:, 0] >= 0.5 * np.sqrt(40_000)
+    assert mixed.is_feature[rough].mean() < 0.05 and mixed.is_feature[~rough].mean() < 0.01
+    ramp = fastfeat.detect(_plane_cloud(40_000, lambda x: 0.4 * x))  # noise growing with range
+    assert ramp.local_noise and ramp.is_feature.mean() < 0.03
     # the paper's method keeps its radius whatever the noise
-    assert fastfeat.detect(_plane_cloud(20_000, lambda x: np.full(x.shape, 0.2)),
-                           method="paper").distance_estimate == "radius"
+    paper = fastfeat.detect(_plane_cloud(20_000, lambda x: np.full(x.shape, 0.2)), method="paper")
+    assert paper.distance_estimate == "radius" and not paper.local_noise
 
 
 def test_light_noise_is_denoised_only_where_it_reads_alike():
@@ -146,28 +152,50 @@ def test_light_noise_is_denoised_only_where_it_reads_alike():
     assert 0.09 < alike.noise_sigma / alike.spacing < 0.13
     assert alike.denoise_neighbors >= 8 and alike.distance_estimate == "plane"
     assert {"denoise", "plane"} <= set(alike.timings)  # each stage timed on its own
+    assert "noise map" not in alike.timings
     # ... a smoother third beside rougher two thirds (whose ~0.11 spacings the median reads, not a
-    # value between the two, as an even split could) is left as it is, with the paper's growth and radius
+    # value between the two, as an even split could) is left as it is, the paper's growth; its
+    # tolerances follow the local noise, read from each point's 8-neighbour plane
     mixed_pts = _plane_cloud(40_000, lambda x: np.where(x < 0.35, 0.02, 0.07))
     mixed = fastfeat.detect(mixed_pts)
     assert 0.09 < mixed.noise_sigma / mixed.spacing < 0.13
-    assert mixed.denoise_neighbors == 0 and mixed.distance_estimate == "radius"
-    assert not {"denoise", "plane"} & set(mixed.timings)
-    paper = fastfeat.detect(mixed_pts, method="paper")
-    np.testing.assert_array_equal(mixed.is_feature, paper.is_feature)
+    assert mixed.denoise_neighbors == 0 and mixed.distance_estimate == "plane" and mixed.local_noise
+    assert "denoise" not in mixed.timings and {"noise map", "plane"} <= set(mixed.timings)
+    np.testing.assert_array_equal(mixed.k_stop, fastfeat.detect(mixed_pts, method="paper").k_stop)
+    assert mixed.is_feature.mean() < 0.005
     # Gaussian noise of 0.1 spacings on a CAD part reads alike too
     v, f = datasets.load_mesh(__import__("conftest").shared_file("casting.off"))
     light = fastfeat.detect(datasets.sample_mesh(v, f, 30000, seed=1, noise=0.1).points)
     assert light.denoise_neighbors >= 8 and light.distance_estimate == "plane"
 
 
-def test_auto_keeps_the_radius_on_real_scans():
+def test_range_noise_is_read_point_by_point():
+    # a scanner's range noise: along the rays from one viewpoint, so along the normal it differs from
+    # face to face with the incidence angle and does not read alike; with the cloud's one tolerance
+    # (and the radius) this part scored 0.54 at default parameters, 0.69 at its best threshold
+    s = datasets.sample_mesh(*datasets.convex_polyhedron_mesh(seed=1), 30000, noise=0.3, noise_model="range",
+                             seed=1)
+    truth = s.edge_distance <= 2 * s.spacing
+    res = fastfeat.detect(s.points)
+    assert res.local_noise and res.denoise_neighbors > 0
+    f1 = mask_scores(res.is_feature, truth)["f1"]
+    assert f1 >= 0.8 and best_threshold(res.filtered, truth)[0] - f1 <= 0.03
+
+
+def test_auto_on_real_scans():
     from fastfeat.io import read_points
     conftest = __import__("conftest")
-    for name, estimate in [("autzen_trim.las", "radius"), ("ahn3_cropped_2.laz", "radius"),
-                           ("sample_c.las", "plane")]:  # sample_c: building scans, noise alike
+    for name, local in [("autzen_trim.las", True), ("ahn3_cropped_2.laz", True),
+                        ("sample_c.las", False)]:  # sample_c: building scans, noise alike
         res = fastfeat.detect(read_points(conftest.shared_file("scans/" + name)).xyz)
-        assert res.distance_estimate == estimate, name
+        assert res.distance_estimate == "plane" and res.local_noise == local, name
+    # AHN3: roofs' edges and ridges, not the ground (with the cloud's one tolerance the plane test read
+    # rough ground as creases; the radius flagged 11.7% of it)
+    c = read_points(conftest.shared_file("scans/ahn3_cropped_2.laz"))
+    cls = np.asarray(c.fields["classification"])
+    flagged = fastfeat.detect(c.xyz).is_feature
+    assert flagged.mean() < 0.2
+    assert flagged[cls == 2].mean() < 0.07 and flagged[cls == 6].mean() > 3 * flagged[cls == 2].mean()
 
 
 def test_plane_threshold_follows_the_noise():
@@ -359,7 +387,8 @@ def test_rounding_floors_the_noise_where_exact_faces_read_none():
 
 def test_a_rasters_grid_is_sampling_not_rounding():
     # points on a 1-unit x/y grid (a raster: one point a node) with mixed roughness in z: the grid
-    # step is the spacing itself, so the lattice rule leaves the reading as it is (not alike: radius)
+    # step is the spacing itself, so the lattice rule leaves the reading as it is (not alike: the
+    # tolerances follow the local noise)
     side = 200
     gx, gy = np.meshgrid(np.arange(side, dtype=float), np.arange(side, dtype=float))
     xy = np.column_stack([gx.ravel(), gy.ravel()])
@@ -367,4 +396,4 @@ def test_a_rasters_grid_is_sampling_not_rounding():
     z = rng.normal(size=len(xy)) * np.where(xy[:, 0] < 0.35 * side, 0.04, 0.14)
     res = fastfeat.detect(np.column_stack([xy, z]))
     assert 0.09 < res.noise_sigma / res.spacing < 0.15
-    assert res.distance_estimate == "radius" and res.denoise_neighbors == 0
+    assert res.local_noise and res.denoise_neighbors == 0

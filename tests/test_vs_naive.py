@@ -411,3 +411,35 @@ def test_scatter_from_the_growth_sums_equals_its_own_pass(name, k_max, moved):
     np.testing.assert_array_equal(folded, sep)
     if name == "volume":
         assert folded.mean() > 0.5
+
+
+@pytest.mark.parametrize("name", ["cube", "box_cylinder_noisy", "volume"])
+def test_plane_variance_matches_naive(name):
+    from fastfeat.kernels.plane import plane_variance
+
+    pts = CLOUDS[name]
+    idx, _ = fastfeat.neighbors(pts, 8)
+    out = np.empty(len(pts))
+    plane_variance(pts, np.arange(len(pts)), idx.astype(np.int32), np.full(len(pts), 8), 8, out)
+    assert np.allclose(out, naive.plane_variance(pts, 8), rtol=1e-6, atol=1e-15)
+
+
+@pytest.mark.parametrize("name", ["cube", "box_cylinder_noisy", "volume"])
+@pytest.mark.parametrize("per_sigma", [3.5, 20.0])
+def test_plane_distance_local_tolerance_matches_naive(name, per_sigma):
+    from fastfeat.kernels.plane import plane_distance
+
+    pts = CLOUDS[name]
+    idx, dist = fastfeat.neighbors(pts, 30)
+    sp = np.sqrt(naive.knn(pts, 1)[1]).mean()
+    var = naive.plane_variance(pts, 8).astype(np.float32)  # as the pipeline keeps it
+    t, fr, frms = 0.05 * sp, 2.5 * sp, 0.03 * sp
+    out = np.empty(len(pts))
+    plane_distance(pts, np.arange(len(pts)), idx.astype(np.int32), dist ** 2, np.full(len(pts), 30), 8, 30, t, fr,
+                   frms, 0.5, 0.05, out, local_var=var, local_n=25, tau_per_sigma=per_sigma, rms_per_sigma=1.2)
+    v64 = var.astype(np.float64)
+    tau = naive.local_tolerance(pts, v64, 25, t, per_sigma)
+    ref = naive.plane_distance(pts, 8, 30, tau, fr, naive.local_tolerance(pts, v64, 25, frms, 1.2), 0.5, 0.05)
+    assert np.allclose(out, ref, rtol=1e-7, atol=1e-12)
+    if per_sigma > 10:  # a tolerance that high sees fewer neighbours off the plane: h grows
+        assert (out > naive.plane_distance(pts, 8, 30, t, fr, frms, 0.5, 0.05) + 1e-9).any()
