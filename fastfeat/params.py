@@ -33,8 +33,9 @@ class Parameters:
     """
 
     method: str = _p("robust", "detector: 'paper' is Sec. 3 of the paper exactly; 'robust' estimates the noise and, "
-                              "from 0.15 spacings of it (read at 12 neighbours; 0.09 where it reads alike at every "
-                              "sample), first moves every point onto the plane of it and its K nearest neighbours "
+                              "from 0.09 spacings of it where it reads alike at every sample (read at 12 "
+                              "neighbours), from 0.057 where it does not (then read point by point), first moves "
+                              "every point onto the plane of it and its K nearest neighbours "
                               "(K = 25 per spacing of noise sigma, 50 above 0.4 spacings, 8 to 32) -- or, where "
                               "that plane straddles a crease, onto the best-fitting of its neighbours' planes -- "
                               "then runs the paper's growth on the moved points", "Sec. 5 (future work)",
@@ -59,7 +60,7 @@ class Parameters:
     # plane 0.949 vs radius 0.785 clean (convex polyhedra 0.96 vs 0.63) and ahead under Gaussian
     # noise. On real scans (uneven roughness) the plane test with one tolerance flagged rough ground,
     # so 'auto' took the radius there; with each point's own tolerance it flags less ground than the
-    # radius did (ahn3_cropped_2 4.8% against 11.7%), hence 'auto' is the plane for method 'robust'
+    # radius did (ahn3_cropped_2 5.3% against 11.7%), hence 'auto' is the plane for method 'robust'
     distance_estimate: str = _p("auto", "h where the test did not fire at k_min: 'radius' of the stopping "
                                         "neighbourhood (paper); 'plane': in-plane distance to the nearest of "
                                         "the k_max neighbours off the k_min tangent plane by more than "

@@ -18,8 +18,7 @@ from fastfeat.kernels.bilateral import bilateral
 from fastfeat.kernels.grow import grow
 from fastfeat.kernels.local_noise import pooled_quantiles
 from fastfeat.kernels.order import scatter_back
-from fastfeat.kernels.plane import (inplane_nearest, plane_distance, plane_variance, project_to_plane,
-                                    shift_projection)
+from fastfeat.kernels.plane import inplane_nearest, plane_distance, project_to_plane, shift_projection
 from fastfeat.kernels.vote import majority
 from fastfeat.knn import sorted_search, table_rows
 from fastfeat.params import Parameters
@@ -90,42 +89,19 @@ def _prepare(points, params, neighbors, nn_ptr):
 
 
 def _denoised(spts, rows, search, params, est, timer):
-    """What the growth needs of the points before it runs: their displacements (``spts``
-    denoised as :class:`SampleEstimates` ``est`` says, see :func:`denoise_points`; None when
-    not) and the per-point noise variance of the plane estimate's local tolerance (None when
-    it does not follow the local noise, see :func:`local_variance`).  The search then keeps
-    only the cell tables the growth and these ask for."""
+    """What the growth needs of the points before it runs, as :class:`SampleEstimates` ``est``
+    says: their displacements (``spts`` denoised, see :func:`denoise_points`; None when not)
+    and the per-point noise variance the plane estimate's tolerances follow (its planes'
+    residuals; None where one tolerance serves the cloud).  The search then keeps only the cell
+    tables the growth and denoising ask for."""
     k = est.denoise_k
-    mapped = est.plane.tau_per_sigma > 0.0  # the plane estimate reads the local noise
     if search is not None:
-        search.keep_only({grow_width(params), k or (LOCAL_NOISE_K if mapped else 0)} - {0})
-    disp = var = None
-    if k:
-        with timer.stage("denoise"):
-            disp, var, _ = denoise_points(spts, rows, k, est.noise_sigma, local=est.local_noise)
-    elif mapped:
-        with timer.stage("noise map"):
-            var, _ = local_variance(spts, rows)
-    return disp, var if mapped else None
-
-
-def local_variance(spts, rows, reach=False):
-    """Per point (processing order), the noise variance along the normal read from the plane of
-    it and its LOCAL_NOISE_K nearest neighbours (float32, input units squared; see
-    :func:`fastfeat.kernels.plane.plane_variance`), for clouds the growth does not denoise (the
-    denoising reads the same from its own planes).  With ``reach``, also each point's squared
-    LOCAL_NOISE_K-th neighbour distance (inf where it has fewer), as :func:`denoise_points`."""
-    n = spts.shape[0]
-    var = np.empty(n, np.float32)
-    reach2 = np.empty(n, np.float64) if reach else None
-    k = LOCAL_NOISE_K
-    for start in range(0, n, CHUNK):
-        q = np.arange(start, min(n, start + CHUNK))
-        idx, d2, cnt = rows(q, k)
-        plane_variance(spts, q, idx, cnt, k, var)
-        if reach:
-            reach2[start:start + q.size] = np.where(cnt >= k, d2[:, k - 1], np.inf)
-    return var, reach2
+        search.keep_only({grow_width(params)} | ({k} if k else set()))
+    if not k:
+        return None, None
+    with timer.stage("denoise"):
+        disp, var, _ = denoise_points(spts, rows, k, est.noise_sigma, local=est.local_noise)
+    return disp, var if est.plane.tau_per_sigma > 0.0 else None
 
 
 def _grow_all(spts, rows, params, timer, progress=None, plane=None, reach=False, filter_rows=True,
@@ -134,7 +110,7 @@ def _grow_all(spts, rows, params, timer, progress=None, plane=None, reach=False,
     growth sees the points moved by (denoised, see :func:`denoise_points`; default none); the
     rows, spacing and scatter test stay those of ``spts``, h is measured between moved points.
     ``spacing_cut``: see :func:`spacing_cut`; ``local_var``: the per-point noise variance the
-    plane estimate's tolerances follow where ``plane.tau_per_sigma`` > 0 (see :func:`_denoised`)."""
+    plane estimate's tolerances follow where ``plane.tau_per_sigma`` > 0 (:func:`denoise_points`)."""
     n = spts.shape[0]
     nf = params.filter_neighbors
     width = grow_width(params)
@@ -226,14 +202,13 @@ NOISE_K = 24  # neighbourhood size of the noise estimate
 NOISE_SAMPLES = 8192  # expected number of points sampled for it (32768 before: the same F1 to 0.001, 4x the time)
 
 
-# below this noise (in mean spacings) 'robust' does not denoise (its growth is the paper's): with
-# the plain projection, at 0.1 spacings the paper's test still scored higher on all seven quality
-# models of then
-_ROBUST_MIN_NOISE = 0.15
-# ... or from this much where the noise reads alike at every sample (see noise_statistic): there the
-# crease-keeping projection gains at 0.1 spacings (nine models' median 0.906 -> 0.932, every model
-# but sharp_sphere up); at 0.07 it loses a little (0.934 -> 0.928), and curved parts read up to
-# ~0.06 without any noise (crank at 0.04: 0.778 -> 0.725 if denoised)
+# 'robust' denoises from this much noise (in mean spacings, read at 12 neighbours) where it reads
+# alike at every sample (see noise_statistic): there the crease-keeping projection gains at 0.1
+# spacings (nine models' median 0.906 -> 0.932, every model but sharp_sphere up); at 0.07 it loses a
+# little (0.934 -> 0.928), and curved parts read up to ~0.06 without any noise (crank at 0.04: 0.778
+# -> 0.725 if denoised). Noise that does not read alike is denoised wherever it is read per point
+# (follows_local_noise: above 0.057 spacings), whose crease test keeps clean parts' creases too;
+# until session 14 such clouds were denoised from 0.15 spacings only (below, the paper's growth ran)
 _ROBUST_MIN_ALIKE_NOISE = 0.09
 # whether there is noise at all is judged at 12 neighbours, where curvature adds ~nothing (clean
 # casting: 0.024 spacings at 12, 0.074 at 24); a/k there reads low by this factor in sigma
@@ -258,8 +233,8 @@ DENOISE_K_MAX = 32
 # is read per point (follows_local_noise): the plane estimate's tolerances are at least PLANE_Z /
 # PLANE_FAR_Z times the sigma of the point's surroundings (less what the denoising removed) as well
 # as the cloud's: the median, over the point and its LOCAL_NOISE_POOL - 1 nearest neighbours, of the
-# residual variance of each one's plane (the denoising's own planes where it runs, else planes of
-# LOCAL_NOISE_K neighbours). The median keeps the surroundings' noise where a minority of the planes
+# residual variance of each one's plane (the denoising's own: such clouds are denoised from 0.057
+# spacings, not 0.15). The median keeps the surroundings' noise where a minority of the planes
 # straddle a crease (at 0.2-0.4 spacings of even noise it reads 0.96-0.99 of the true sigma far from
 # creases, 1.1-1.5x within a spacing of one; pools of 13 or 40 traded range noise against noise
 # ramping across the part). The denoising's crease test reads each point's surroundings too, from
@@ -267,14 +242,14 @@ DENOISE_K_MAX = 32
 # (LOCAL_GATE_QUANTILE) over its own K-row -- next to a crease most planes of one row straddle it, so
 # one row's median (or the median over 25 re-queried neighbours, +0.6 s per 1M points) gated
 # less well. quality.py --noise-model range at 0.15 / 0.3 / 0.5 spacings, median default F1, one
-# sigma and the radius before -> now: nine models 0.776 / 0.752 / 0.701 -> 0.899 / 0.802 / 0.816
-# (models more than 0.03 below their best 3 / 4 / 6 -> 1 / 3 / 1), the 12 held-out parts 0.857 /
-# 0.812 / 0.741 -> 0.922 / 0.898 / 0.872 (1 / 2 / 3 -> 0); a plane whose noise steps from 0.05 to
-# 0.3 spacings flagged 15% of its rough half, now 2.5% (test_robust). Real airborne scans, ground
-# flagged: ahn3_cropped_2 11.7% -> 4.8% (buildings 22.5% -> 18.7%), autzen_trim 5.4% -> 4.2%;
-# append-bug.laz is the exception (ground 0% -> 4%, its vegetation 1% -> 15%; README).
+# sigma, the radius and denoising from 0.15 only before -> now: nine models 0.776 / 0.752 / 0.701 ->
+# 0.920 / 0.874 / 0.816 (models more than 0.03 below their best 3 / 4 / 6 -> 2 / 2 / 1), the 12
+# held-out parts 0.857 / 0.812 / 0.741 -> 0.925 / 0.898 / 0.872 (1 / 2 / 3 -> 0); a plane whose noise
+# steps from 0.05 to 0.3 spacings flagged 15% of its rough half, now 2.5% (test_robust). Real
+# airborne scans, ground flagged: ahn3_cropped_2 11.7% -> 5.3% (buildings 22.5% -> 18.6%),
+# autzen_trim 5.4% -> 2.2%; append-bug.laz (ground 0% -> 4%, vegetation 1% -> 15%) and hexbin-crop
+# (ground 9.3% -> 12.7%) the other way (README).
 LOCAL_NOISE_POOL = 25
-LOCAL_NOISE_K = 8
 LOCAL_GATE_QUANTILE = 0.25
 
 
@@ -325,8 +300,7 @@ PLANE_DENSE = 1.4
 # 0.872 against 0.900) and growing the crease line's h too (0.895).
 PLANE_GAP = 1.0
 PLANE_GAP_DENSE = 1.2
-# On clouds that were not denoised (clean ones, noise that reads alike below 0.09 spacings, and since
-# session 14 noise below 0.15 that does not, the real scans whose h was the radius before), an
+# On clouds that were not denoised (clean ones, and noise that reads alike below 0.09 spacings), an
 # off-plane neighbour must also rise above the tangent plane more steeply than
 # PLANE_RISE degrees as seen from the point: a bend gentler than about twice that leaves nothing off
 # the plane (the truth's sharp edges are those over 30 degrees; tessellated curved faces bend by
@@ -404,9 +378,10 @@ def sample_globals(params, nv, nn_sample, rk2_sample, inplane_sample, coords=Non
             sigma = max(sigma, rounding)
             small = max(small, rounding / sample_spacing)
             alike = alike or rounding >= ROUNDING_ALIKE * small * sample_spacing
+    local = follows_local_noise(params, small, alike)
     k = 0
     if params.method == "robust" and sample_spacing > 0 and (
-            small >= _ROBUST_MIN_NOISE or (alike and small >= _ROBUST_MIN_ALIKE_NOISE)):
+            local or (alike and small >= _ROBUST_MIN_ALIKE_NOISE)):
         k = denoise_neighbors(params, sigma / sample_spacing)
     plane = PlaneTolerance()
     if uses_plane(params):  # against the noise left after denoising, if any
@@ -422,7 +397,6 @@ def sample_globals(params, nv, nn_sample, rk2_sample, inplane_sample, coords=Non
                                PLANE_COMPANY * sample_spacing, area_r2,
                                PLANE_ANGLE_GAIN * max(0.0, small - PLANE_ANGLE_NOISE) * sample_spacing,
                                PLANE_GAP * sample_spacing, 0.0 if k else math.tan(math.radians(PLANE_RISE)))
-    local = follows_local_noise(params, small, alike)
     if local and plane.active:
         plane = plane._replace(tau_per_sigma=PLANE_Z * shrink, rms_per_sigma=PLANE_FAR_Z * shrink)
     return SampleEstimates(k, sigma if params.method == "robust" else 0.0, plane, cut, local)

@@ -79,9 +79,10 @@ class FeatureResult:
         Estimated noise standard deviation along the normal (input units;
         method 'robust' only, else 0; median a/k at 24 neighbours).
     denoise_neighbors : int
-        Method 'robust': the K of the plane projection the growth ran on
-        (0 = none: the noise read at 12 neighbours, where curvature adds almost
-        nothing, was below 0.15 mean spacings, so the paper's method ran unchanged).
+        Method 'robust': the K of the plane projection the growth ran on (0 = none:
+        the noise read at 12 neighbours, where curvature adds almost nothing, was below
+        0.09 mean spacings where it reads alike at every sample, at most 0.057 where it
+        does not, so the paper's growth ran unchanged).
     distance_estimate : str
         What h is: 'radius' (of the stopping neighbourhood) or 'plane' (see
         ``Parameters.distance_estimate``; 'auto' resolves to one of them).
@@ -92,9 +93,8 @@ class FeatureResult:
         :func:`fastfeat.pipeline.follows_local_noise`).
     timings : dict
         ``{stage: (wall seconds, cpu seconds)}``, in order: 'order' (validation, Morton sort),
-        'noise' (the noise sample), 'denoise' (only where the robust method denoises), 'noise map'
-        (only where the tolerances follow the local noise of a cloud not denoised), 'neighbors',
-        'grow', 'plane' (only with the plane distance estimate), 'filter', 'extract'.
+        'noise' (the noise sample), 'denoise' (only where the robust method denoises),
+        'neighbors', 'grow', 'plane' (only with the plane distance estimate), 'filter', 'extract'.
     """
 
     distance: np.ndarray

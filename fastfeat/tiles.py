@@ -37,8 +37,8 @@ from fastfeat.io.base import atomic_output
 from fastfeat.kernels.balls import in_any_ball
 from fastfeat.knn import neighbors, sorted_search
 from fastfeat.params import Parameters
-from fastfeat.pipeline import (LOCAL_NOISE_K, NOISE_K, NoiseReading, PlaneTolerance, SpacingSum, grow_width,
-                               sample_globals, denoise_points, local_variance, _grow_all, _raw_distance, _Timer,
+from fastfeat.pipeline import (NOISE_K, NoiseReading, PlaneTolerance, SpacingSum, grow_width,
+                               sample_globals, denoise_points, _grow_all, _raw_distance, _Timer,
                                filter_hops, sample_distances, filter_stage, classify, noise_sample, noise_statistic,
                                noise_values, resolve_threshold, noise_width, scatter_mask, scatter_width)
 from fastfeat.result import FeatureResult
@@ -191,8 +191,8 @@ HALO_QUANTILE = 0.995
 def estimate_halo(sc: Scan, params: Parameters, denoise_k: int = 0, local: bool = False) -> float:
     """A first halo (input units): the 99.5th percentile of the radius holding a point's
     neighbour row, plus the filter's reach (and, with ``denoise_k`` plane neighbours, the
-    reach of the projections the growth sees; with ``local``, of the local noise they and the
-    plane estimate read: see :func:`grow_pass`), measured on a coordinate-hash sample.
+    reach of the projections the growth sees, farther with ``local``, whose crease test reads
+    the local noise: see :func:`grow_pass`), measured on a coordinate-hash sample.
 
     In a sample of a fraction f of the cloud, the radius of the (w f)-th neighbour
     estimates the radius of the w-th in the whole cloud (the density scales by f,
@@ -218,8 +218,6 @@ def estimate_halo(sc: Scan, params: Parameters, denoise_k: int = 0, local: bool 
     reach = radius(width) + (iters * radius(max(params.filter_neighbors, 1)) if iters else 0.0)
     if denoise_k:  # 4r + 3rk, or 8r + 7rk reading the local noise: see grow_pass
         reach += (7.0 if local else 3.0) * (radius(width) + radius(denoise_k))
-    elif local:  # 2r + rk: the local noise map's planes
-        reach += radius(width) + radius(LOCAL_NOISE_K)
     return 1.2 * reach
 
 
@@ -384,15 +382,12 @@ def grow_pass(tile, points, params, g: Globals, h_path, threads=None):
     with using_threads(threads):
         spts, perm, search = sorted_search(xyz, grow_width(params))
         s_gi = gi[perm]
-        disp = var = k_reach2 = l_reach2 = None
-        mapped = g.plane.tau_per_sigma > 0.0  # the plane estimate reads the local noise
+        disp = var = k_reach2 = None
         if g.denoise_k:
             disp, var, k_reach2 = denoise_points(spts, search.rows, g.denoise_k, g.denoise_sigma, reach=True,
                                                  local=g.local_noise)
-        elif mapped:
-            var, l_reach2 = local_variance(spts, search.rows, reach=True)
         grown = _grow_all(spts, search.rows, params, _Timer(), None, g.plane, reach=True, disp=disp,
-                          local_var=var if mapped else None)
+                          local_var=var if g.plane.tau_per_sigma > 0.0 else None)
     core = _in_box(spts, tile.box, 0.0)
     need = _closure(grown, core, filter_hops(params))
     ext = _exterior(spts, s_gi, tile)
@@ -408,10 +403,6 @@ def grow_pass(tile, points, params, g: Globals, h_path, threads=None):
         # the plane of any c in its k-row (c within 2r + rk of p), fitted to c's k-row, within
         # rk(c) <= |c - p| + rk of c: everything p's growth sees is within 4r + 3rk
         reach2 = (4.0 * np.sqrt(reach2) + 3.0 * np.sqrt(k_reach2)) ** 2
-    elif l_reach2 is not None:
-        # the local noise of p pools the planes of its row neighbours j (within r), each fitted to
-        # j's k-row, within rk(j) <= r + rk(p) of j: within 2r + rk of p
-        reach2 = (2.0 * np.sqrt(reach2) + np.sqrt(l_reach2)) ** 2
     bad = need & (reach2 >= np.maximum(ext, 0.0) ** 2) & (g.total > spts.shape[0])
     if bad.any():
         return _retry(tile, s_gi, spts, reach2, ext, bad)
@@ -818,7 +809,7 @@ def detect_tiled(source, *, output=None, memory_limit=None, tile_points: int | N
                                                                   est.local_noise)
             g.denoise_sigma = noise_sigma = est.noise_sigma
             since("noise", t0)
-            if g.denoise_k or g.local_noise:  # the growth reads beyond its rows: cut the tiles again, wider
+            if g.denoise_k:  # the growth will see projected neighbours: cut the tiles again, wider
                 t0 = (time.perf_counter(), time.process_time())
                 halo = estimate_halo(sc, params, g.denoise_k, g.local_noise)
                 old = os.path.join(base, "tiles")

@@ -127,7 +127,8 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, 
         the plane, nor does a curved face within about its radius times ``rise``; the far-face
         fit and the company test still take every neighbour beyond ``tau``.
     local_var : (N,) float array, optional
-        Per-point noise variance (input units squared; :func:`plane_variance`).  Where given,
+        Per-point noise variance (input units squared: the residual variance of each point's
+        denoising plane, :func:`project_to_plane`'s ``fits``).  Where given,
         each row's ``tau`` is at least ``tau_per_sigma`` and its ``far_rms`` at least
         ``rms_per_sigma`` times the square root of the median of ``local_var`` over the query
         and its first ``local_n - 1`` neighbours (:func:`fastfeat.kernels.local_noise.pooled_quantile`):
@@ -352,20 +353,6 @@ def _residual_variance(a, k):
     """Noise variance along the normal read from a plane fitted to a point and ``k``
     neighbours: the residual sum of squares ``a`` over its k + 1 - 3 degrees of freedom."""
     return max(a, 0.0) / max(k - 2, 1)
-
-
-@njit(parallel=True, cache=True)
-def plane_variance(pts, query, nbr, count, k, out):
-    """Residual variance of the plane fitted to each query point and its first ``k``
-    neighbours (about their mean; input units squared), into ``out`` (N,) by point index: the
-    noise along the normal where the surface is smooth, more where the fit straddles a crease
-    (:func:`project_to_plane` keeps the same number in its ``fits``)."""
-    for r in prange(query.shape[0]):
-        q = query[r]
-        px, py, pz = point(pts, q)
-        kk = min(k, count[r])
-        a = _fit_plane(pts, None, nbr, r, px, py, pz, 0.0, 0.0, 0.0, kk)[6]
-        out[q] = _residual_variance(a, kk)
 
 
 @njit(parallel=True, cache=True)

@@ -258,7 +258,8 @@ def _plane_distance_parts(points, k_plane, k_max, tau, far_radius, far_rms, sin_
 
 def plane_variance(points, k):
     """Per point: the smallest eigenvalue (eigvalsh) of the scatter of it and its k nearest
-    neighbours about their mean, over k - 2 (the plane fit's residual degrees of freedom)."""
+    neighbours about their mean, over k - 2 (the plane fit's residual degrees of freedom): the
+    residual variance the denoising keeps of each point's plane."""
     p = np.asarray(points, dtype=np.float64)
     idx, _ = knn(p, k)
     out = np.empty(len(p))

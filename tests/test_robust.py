@@ -145,24 +145,23 @@ def test_auto_reads_whether_the_noise_is_alike_everywhere():
     assert paper.distance_estimate == "radius" and not paper.local_noise
 
 
-def test_light_noise_is_denoised_only_where_it_reads_alike():
+def test_light_noise_is_denoised_where_it_reads_alike_or_is_read_per_point():
     # ~0.1 spacings of noise either way: alike everywhere, so denoised (the crease-keeping projection
-    # gains there) and the plane estimate ...
+    # gains there) and the plane estimate with one tolerance ...
     alike = fastfeat.detect(_plane_cloud(40_000, lambda x: np.full(x.shape, 0.06)))
     assert 0.09 < alike.noise_sigma / alike.spacing < 0.13
-    assert alike.denoise_neighbors >= 8 and alike.distance_estimate == "plane"
+    assert alike.denoise_neighbors >= 8 and alike.distance_estimate == "plane" and not alike.local_noise
     assert {"denoise", "plane"} <= set(alike.timings)  # each stage timed on its own
-    assert "noise map" not in alike.timings
     # ... a smoother third beside rougher two thirds (whose ~0.11 spacings the median reads, not a
-    # value between the two, as an even split could) is left as it is, the paper's growth; its
-    # tolerances follow the local noise, read from each point's 8-neighbour plane
-    mixed_pts = _plane_cloud(40_000, lambda x: np.where(x < 0.35, 0.02, 0.07))
-    mixed = fastfeat.detect(mixed_pts)
+    # value between the two, as an even split could) is read point by point: denoised too, each
+    # point's crease test and tolerances its surroundings'; a plane, so nothing is a crease
+    mixed = fastfeat.detect(_plane_cloud(40_000, lambda x: np.where(x < 0.35, 0.02, 0.07)))
     assert 0.09 < mixed.noise_sigma / mixed.spacing < 0.13
-    assert mixed.denoise_neighbors == 0 and mixed.distance_estimate == "plane" and mixed.local_noise
-    assert "denoise" not in mixed.timings and {"noise map", "plane"} <= set(mixed.timings)
-    np.testing.assert_array_equal(mixed.k_stop, fastfeat.detect(mixed_pts, method="paper").k_stop)
+    assert mixed.denoise_neighbors >= 8 and mixed.distance_estimate == "plane" and mixed.local_noise
     assert mixed.is_feature.mean() < 0.005
+    # below 0.057 spacings (3.5 sigma within the 0.2-spacing base tolerance) nothing is denoised
+    faint = fastfeat.detect(_plane_cloud(40_000, lambda x: np.where(x < 0.35, 0.005, 0.03)))
+    assert faint.denoise_neighbors == 0 and not faint.local_noise and "denoise" not in faint.timings
     # Gaussian noise of 0.1 spacings on a CAD part reads alike too
     v, f = datasets.load_mesh(__import__("conftest").shared_file("casting.off"))
     light = fastfeat.detect(datasets.sample_mesh(v, f, 30000, seed=1, noise=0.1).points)
@@ -387,8 +386,8 @@ def test_rounding_floors_the_noise_where_exact_faces_read_none():
 
 def test_a_rasters_grid_is_sampling_not_rounding():
     # points on a 1-unit x/y grid (a raster: one point a node) with mixed roughness in z: the grid
-    # step is the spacing itself, so the lattice rule leaves the reading as it is (not alike: the
-    # tolerances follow the local noise)
+    # step is the spacing itself, so the lattice rule leaves the reading as it is (not alike: read
+    # point by point)
     side = 200
     gx, gy = np.meshgrid(np.arange(side, dtype=float), np.arange(side, dtype=float))
     xy = np.column_stack([gx.ravel(), gy.ravel()])
@@ -396,4 +395,4 @@ def test_a_rasters_grid_is_sampling_not_rounding():
     z = rng.normal(size=len(xy)) * np.where(xy[:, 0] < 0.35 * side, 0.04, 0.14)
     res = fastfeat.detect(np.column_stack([xy, z]))
     assert 0.09 < res.noise_sigma / res.spacing < 0.15
-    assert res.local_noise and res.denoise_neighbors == 0
+    assert res.local_noise and res.denoise_neighbors >= 8

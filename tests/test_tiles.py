@@ -261,13 +261,13 @@ def test_cli_tiles_under_a_budget_and_writes_the_same_fields(tmp_path):
 
 @pytest.mark.parametrize("noise", [0.12, 0.3])
 def test_range_noise_read_point_by_point_in_tiles_equals_in_memory(noise):
-    # a scanner's range noise reads differently face to face: the tolerances follow each point's local
-    # noise (0.12: from its 8-neighbour plane, not denoised; 0.3: the denoising's planes, whose crease
-    # test reads two hops of rows), and tiles prove those rows exact as well
+    # a scanner's range noise reads differently face to face: the denoising's crease test and the
+    # plane estimate's tolerances follow each point's local noise, read from the denoising's planes
+    # two hops of rows away, and tiles prove those rows exact as well
     v, f = ds.box_cylinder_mesh()
     pts = ds.sample_mesh(v, f, 40_000, seed=6, noise=noise, noise_model="range").points
     ref = fastfeat.detect(pts)
-    assert ref.local_noise and (ref.denoise_neighbors > 0) == (noise > 0.2)
+    assert ref.local_noise and ref.denoise_neighbors >= 8
     run = detect_tiled(pts, tile_points=5_000)
     assert run.tiles >= 6 and run.local_noise and run.result.local_noise
     assert_same(ref, run.result)

@@ -414,17 +414,6 @@ def test_scatter_from_the_growth_sums_equals_its_own_pass(name, k_max, moved):
 
 
 @pytest.mark.parametrize("name", ["cube", "box_cylinder_noisy", "volume"])
-def test_plane_variance_matches_naive(name):
-    from fastfeat.kernels.plane import plane_variance
-
-    pts = CLOUDS[name]
-    idx, _ = fastfeat.neighbors(pts, 8)
-    out = np.empty(len(pts))
-    plane_variance(pts, np.arange(len(pts)), idx.astype(np.int32), np.full(len(pts), 8), 8, out)
-    assert np.allclose(out, naive.plane_variance(pts, 8), rtol=1e-6, atol=1e-15)
-
-
-@pytest.mark.parametrize("name", ["cube", "box_cylinder_noisy", "volume"])
 @pytest.mark.parametrize("per_sigma", [3.5, 20.0])
 def test_plane_distance_local_tolerance_matches_naive(name, per_sigma):
     from fastfeat.kernels.plane import plane_distance
