@@ -2,6 +2,8 @@
 import numpy as np
 from numba import njit, prange
 
+from .rows import row_blocks
+
 
 @njit(cache=True)
 def pooled_quantile(var, q, nbr, r, n, frac, scratch):
@@ -29,10 +31,7 @@ def pooled_quantiles(var, query, nbr, count, n, frac, out):
     """:func:`pooled_quantile` of every query row (the point and at most ``n - 1`` of its
     neighbours: fewer where the row is shorter), into ``out`` by row."""
     m = query.shape[0]
-    if m == 0:
-        return
-    nblocks = min(m, 64)
-    per = (m + nblocks - 1) // nblocks
+    nblocks, per = row_blocks(m)
     for b in prange(nblocks):
         scratch = np.empty(n, np.float64)
         for r in range(b * per, min(m, (b + 1) * per)):

@@ -7,6 +7,7 @@ from numba import njit, prange
 
 from .eig3 import plane_eigh3
 from .local_noise import pooled_quantile
+from .rows import row_blocks
 from .moments import about_mean, add_moments, add_offset, moved_offset, offset, point, query_disp
 
 # the angle correction of plane_distance (radians): h moves by the gain times the angle between the
@@ -137,11 +138,8 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, 
     tau_per_sigma, rms_per_sigma : float, default 0
     """
     m = query.shape[0]
-    if m == 0:
-        return
     # rows in blocks, each with scratch for its rows' moved offsets (no allocation per row)
-    nblocks = min(m, 64)
-    per = (m + nblocks - 1) // nblocks
+    nblocks, per = row_blocks(m)
     for b in prange(nblocks):
         off = np.empty((nbr.shape[1], 5), np.float64)
         pool = np.empty(local_n, np.float64)

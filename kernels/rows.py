@@ -13,6 +13,14 @@ from .moments import offset, point
 
 
 @njit(cache=True)
+def row_blocks(m):
+    """``(blocks, rows per block)``: m rows cut into at most 64 runs of consecutive rows, so a
+    parallel loop over the blocks allocates its scratch once a block, not once a row."""
+    blocks = min(m, 64)
+    return blocks, (m + blocks - 1) // blocks if blocks else 0
+
+
+@njit(cache=True)
 def _key_less(d2a, pa, d2b, pb, pts):
     if d2a != d2b:
         return d2a < d2b
