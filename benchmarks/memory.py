@@ -1,10 +1,12 @@
 """Peak RSS of detect() on a generated cloud, input included, in a fresh process.
 
-    python benchmarks/memory.py [--points 1000000] [--k 64]
+    python benchmarks/memory.py [--points 1000000] [--k 64] [--noise 0] [--noise-model normal]
 
 The cloud is generated and saved first; a child process then loads it and runs
 detect(), so the figure holds only what detect() needs (plus the interpreter
-and the loaded points).
+and the loaded points). ``--noise`` (mean spacings) and ``--noise-model``: as in
+``datasets.sample_mesh``; a scanner's range noise reads differently face to face, so the
+denoising keeps every point's rows for its local crease test.
 """
 import argparse
 import os
@@ -23,7 +25,8 @@ def hwm():
             return int(line.split()[1]) / 1024
 pts = np.load(sys.argv[1]); t = time.perf_counter()
 res = fastfeat.detect(pts, k_max=int(sys.argv[2]), threads=2)
-print(f"{len(pts):,} points: detect {time.perf_counter() - t:.2f} s, "
+print(f"{len(pts):,} points (denoised K = {res.denoise_neighbors}, local noise {res.local_noise}): "
+      f"detect {time.perf_counter() - t:.2f} s, "
       f"peak RSS {hwm():.0f} MB (input {pts.nbytes / 2**20:.0f} MB)")
 """
 
@@ -32,11 +35,14 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--points", type=int, default=1_000_000)
     ap.add_argument("--k", type=int, default=64)
+    ap.add_argument("--noise", type=float, default=0.0)
+    ap.add_argument("--noise-model", default="normal")
     args = ap.parse_args()
     from fastfeat import datasets
 
     v, f = datasets.box_cylinder_mesh()
-    pts = datasets.sample_mesh(v, f, args.points, sampling="uniform", seed=0).points
+    pts = datasets.sample_mesh(v, f, args.points, sampling="uniform", seed=0, noise=args.noise,
+                               noise_model=args.noise_model).points
     with tempfile.TemporaryDirectory() as d:
         path = os.path.join(d, "cloud.npy")
         np.save(path, pts[np.random.default_rng(0).permutation(len(pts))])
