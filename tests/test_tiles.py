@@ -230,6 +230,12 @@ def test_dask_local_cluster_array_and_file_equal_in_memory(tmp_path):
         got = fdist.detect(client, pts, method="robust", tile_points=8_000)
         assert ref.denoise_neighbors >= 8
         assert_same(ref, got)
+        # a scanner's range noise: read point by point, on the cluster too
+        ranged = ds.sample_mesh(*ds.box_cylinder_mesh(), 30_000, seed=8, noise=0.3, noise_model="range").points
+        ref_range = fastfeat.detect(ranged)
+        got_range = fdist.detect(client, ranged, tile_points=6_000)
+        assert ref_range.local_noise and got_range.local_noise
+        assert_same(ref_range, got_range)
         run = fdist.detect(client, src, output=tmp_path / "out.laz", tile_points=8_000, scratch=tmp_path)
     assert run.tiles >= 4
     out = read_points(tmp_path / "out.laz")
