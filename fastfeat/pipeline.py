@@ -91,9 +91,9 @@ def _prepare(points, params, neighbors, nn_ptr):
 def _denoised(spts, rows, search, params, est, timer):
     """What the growth needs of the points before it runs, as :class:`SampleEstimates` ``est``
     says: their displacements (``spts`` denoised, see :func:`denoise_points`; None when not)
-    and the per-point noise variance the plane estimate's tolerances follow (its planes'
-    residuals; None where one tolerance serves the cloud).  The search then keeps only the cell
-    tables the growth and denoising ask for."""
+    and, where the noise is read point by point, its planes' residual variance, which the plane
+    estimate's tolerances follow (None otherwise).  The search then keeps only the cell tables
+    the growth and denoising ask for."""
     k = est.denoise_k
     if search is not None:
         search.keep_only({grow_width(params)} | ({k} if k else set()))
@@ -101,7 +101,7 @@ def _denoised(spts, rows, search, params, est, timer):
         return None, None
     with timer.stage("denoise"):
         disp, var, _ = denoise_points(spts, rows, k, est.noise_sigma, local=est.local_noise)
-    return disp, var if est.plane.tau_per_sigma > 0.0 else None
+    return disp, var
 
 
 def _grow_all(spts, rows, params, timer, progress=None, plane=None, reach=False, filter_rows=True,
@@ -550,8 +550,8 @@ def denoise_points(spts, rows, k, sigma=0.0, reach=False, local=False):
     every row is kept while it runs).
 
     Returns the (N, 3) float32 displacements (the moved points are ``spts + disp``; 12 bytes
-    a point instead of a 24-byte moved copy), the (N,) float32 residual variance of each point's
-    own plane (the noise along its normal where the surface is smooth; None without ``sigma``)
+    a point instead of a 24-byte moved copy), with ``local`` the (N,) float32 residual variance of
+    each point's own plane (the noise along its normal where the surface is smooth; else None)
     and, with ``reach``, the squared distance of each point's k-th neighbour (inf where it has
     fewer): a tile proves its projections exact with it (a projection reads the k-rows of the
     point's k-row, see :func:`fastfeat.tiles.grow_pass`).
@@ -583,7 +583,7 @@ def denoise_points(spts, rows, k, sigma=0.0, reach=False, local=False):
         moved = out[q]
         shift_projection(spts, q, idx, cnt, k, fits, tol, moved)
         out[q] = moved
-    return out, (fits[:, 6].copy() if shift else None), reach2
+    return out, (fits[:, 6].copy() if shift and local else None), reach2
 
 
 def _local_straddlers(var, kept, k):

@@ -387,7 +387,7 @@ def grow_pass(tile, points, params, g: Globals, h_path, threads=None):
             disp, var, k_reach2 = denoise_points(spts, search.rows, g.denoise_k, g.denoise_sigma, reach=True,
                                                  local=g.local_noise)
         grown = _grow_all(spts, search.rows, params, _Timer(), None, g.plane, reach=True, disp=disp,
-                          local_var=var if g.plane.tau_per_sigma > 0.0 else None)
+                          local_var=var)
     core = _in_box(spts, tile.box, 0.0)
     need = _closure(grown, core, filter_hops(params))
     ext = _exterior(spts, s_gi, tile)
