@@ -44,7 +44,7 @@ def _plane_of_sums(s00, s01, s02, s11, s12, s22, sx, sy, sz, n):
 def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, far_rms, sin_min, min_spread,
                    out, disp=None, company=0.0, area_r2=0.0, k_ref=0, dense=1.4, angle_gain=0.0,
                    gap=0.0, gap_dense=1.2, rise=0.0, local_var=None, local_n=25, tau_per_sigma=0.0,
-                   rms_per_sigma=0.0):
+                   rms_per_sigma=0.0, two_faces=0.0):
     """In-plane distance from each query to the nearest neighbour that leaves its tangent plane,
     or to the crease line where the surface beyond is a plane.
 
@@ -136,6 +136,15 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, 
         the tolerances follow noise that differs across the cloud.
     local_n : int, default 25
     tau_per_sigma, rms_per_sigma : float, default 0
+    two_faces : float, default 0
+        Where positive and the far face beyond the nearest off-plane neighbour is a plane (the
+        ``far_rms`` test): if the nearest off-plane neighbour on the other side of the query (the
+        same side of the tangent plane) has such a far face too, the two far planes meet at more
+        than asin(``sin_min``) and the point of their intersection line nearest the query lies
+        within ``two_faces`` x ``tau`` of it along the normal, the result is at most the in-plane
+        distance to that point (:func:`_two_faces`; before the angle correction). A point on a
+        crease that denoising rounded off fits the bisector plane, which each face leaves at
+        half the crease's angle: too flat for the crease-line estimate.
     """
     m = query.shape[0]
     # rows in blocks, each with scratch for its rows' moved offsets (no allocation per row)
@@ -151,12 +160,12 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, 
                 rms = max(rms, rms_per_sigma * s)
             out[r] = _row_distance(pts, query, nbr, d2, count, r, k_plane, k_max, t, far_radius, rms,
                                    sin_min, min_spread, disp, company, area_r2, k_ref, dense, angle_gain, gap,
-                                   gap_dense, rise, off)
+                                   gap_dense, rise, off, two_faces)
 
 
 @njit(cache=True)
 def _row_distance(pts, query, nbr, d2, count, r, k_plane, k_max, tau, far_radius, far_rms, sin_min, min_spread,
-                  disp, company, area_r2, k_ref, dense, angle_gain, gap, gap_dense, rise, off):
+                  disp, company, area_r2, k_ref, dense, angle_gain, gap, gap_dense, rise, off, two_faces):
     """:func:`plane_distance` of row ``r``; ``off`` (W, 5) scratch: each neighbour's moved
     offset from the query, its squared distance and its offset along the tangent plane's normal,
     computed once and reused by every test."""
@@ -212,6 +221,12 @@ def _row_distance(pts, query, nbr, d2, count, r, k_plane, k_max, tau, far_radius
         if line < h:
             h = line
             nearest = False
+        if two_faces > 0.0:  # a crease the denoising rounded off, between two planar faces
+            two = _two_faces(off, kmax, nx, ny, nz, off0, tau, bj, far_radius, far_rms, sin_min, rise, company2,
+                             two_faces * tau)
+            if two < h:
+                h = two
+                nearest = False
         if angle_gain > 0.0 and angle > ANGLE_FADE:
             h = max(0.0, h + angle_gain * _angle_move(angle))
     if gap > 0.0 and nearest and q_dense >= gap_dense:
@@ -257,11 +272,10 @@ def _dist2(d2, r, j, disp, dx, dy, dz):
 
 
 @njit(cache=True)
-def _crease_line(off, kmax, nx, ny, nz, off0, tau, bj, far_radius, far_rms, sin_min):
-    """In-plane distance from p to where the plane of the off-plane, not-another-sheet neighbours
-    within ``far_radius`` of neighbour ``bj`` meets p's tangent plane (normal n, offset off0
-    from p; ``off``: the neighbours' offsets from p, squared distances and offsets along n);
-    infinity where that far face is no plane or too parallel (see plane_distance)."""
+def _far_face(off, kmax, off0, tau, bj, far_radius):
+    """Plane of the off-plane, not-another-sheet neighbours within ``far_radius`` of neighbour
+    ``bj`` (``off`` and ``off0`` as in :func:`_crease_line`): their count, their mean's offset
+    from p, the residual sum of squares and the unit normal (count < 5: no fit)."""
     fr2 = far_radius * far_radius
     # moments of the far face about q = neighbour bj (small offsets)
     s00 = s01 = s02 = s11 = s12 = s22 = sx = sy = sz = 0.0
@@ -279,8 +293,20 @@ def _crease_line(off, kmax, nx, ny, nz, off0, tau, bj, far_radius, far_rms, sin_
         s00, s01, s02, s11, s12, s22, sx, sy, sz = add_offset(s00, s01, s02, s11, s12, s22, sx, sy, sz, ex, ey, ez)
         cnt += 1
     if cnt < 5:
-        return np.inf, np.nan
+        return cnt, 0.0, 0.0, 0.0, np.inf, 0.0, 0.0, 1.0
     mx, my, mz, a, b, cc, fx, fy, fz = _plane_of_sums(s00, s01, s02, s11, s12, s22, sx, sy, sz, float(cnt))
+    return cnt, off[bj, 0] + mx, off[bj, 1] + my, off[bj, 2] + mz, a, fx, fy, fz
+
+
+@njit(cache=True)
+def _crease_line(off, kmax, nx, ny, nz, off0, tau, bj, far_radius, far_rms, sin_min):
+    """In-plane distance from p to where the plane of the off-plane, not-another-sheet neighbours
+    within ``far_radius`` of neighbour ``bj`` meets p's tangent plane (normal n, offset off0
+    from p; ``off``: the neighbours' offsets from p, squared distances and offsets along n);
+    infinity where that far face is no plane or too parallel (see plane_distance)."""
+    cnt, cx, cy, cz, a, fx, fy, fz = _far_face(off, kmax, off0, tau, bj, far_radius)
+    if cnt < 5:
+        return np.inf, np.nan
     # u: the far normal's part within p's plane; |u| = sine of the angle between the planes
     cos = fx * nx + fy * ny + fz * nz
     ux = fx - cos * nx
@@ -294,10 +320,71 @@ def _crease_line(off, kmax, nx, ny, nz, off0, tau, bj, far_radius, far_rms, sin_
         return np.inf, angle
     # p projected onto its plane and its height over the far plane (offsets from p: no cancellation
     # at UTM-sized coordinates), and the slope along u
-    hx = off0 * nx - (off[bj, 0] + mx)
-    hy = off0 * ny - (off[bj, 1] + my)
-    hz = off0 * nz - (off[bj, 2] + mz)
+    hx = off0 * nx - cx
+    hy = off0 * ny - cy
+    hz = off0 * nz - cz
     return abs(hx * fx + hy * fy + hz * fz) / sin, angle
+
+
+@njit(cache=True)
+def _two_faces(off, kmax, nx, ny, nz, off0, tau, bj, far_radius, far_rms, sin_min, rise, company2, gap_tol):
+    """In-plane distance from p to the line where two planar far faces meet, one beyond the
+    nearest off-plane neighbour ``bj`` and one beyond the nearest off-plane neighbour on the
+    other side of p (the same side of the tangent plane), where they meet at more than
+    asin(``sin_min``) and that line passes within ``gap_tol`` of p along the normal; else inf.
+
+    A point on a crease that denoising rounded off fits the bisector as its tangent plane: each
+    face leaves it at half the crease's angle, too flat for :func:`_crease_line`, and its
+    nearest off-plane neighbour lies tau / tan(half the angle) away on either side, while the
+    faces' intersection line passes through p (the apex). A curved face leaves the plane both ways
+    too, but the planes fitted to it beyond meet about as far above p as those faces lie below
+    p's tangent plane: tau or more.
+    """
+    hb = off[bj, 4] - off0
+    ux = off[bj, 0] - off[bj, 4] * nx
+    uy = off[bj, 1] - off[bj, 4] * ny
+    uz = off[bj, 2] - off[bj, 4] * nz
+    b2 = -1
+    best2 = np.inf
+    for j in range(kmax):
+        along = off[j, 4]
+        height = along - off0
+        ip2 = off[j, 3] - along * along
+        if abs(height) <= tau or height * hb <= 0.0 or along * along > ip2:
+            continue
+        if height * height <= rise * rise * max(ip2, 0.0):
+            continue
+        vx = off[j, 0] - along * nx
+        vy = off[j, 1] - along * ny
+        vz = off[j, 2] - along * nz
+        if vx * ux + vy * uy + vz * uz >= 0.0 or ip2 >= best2:
+            continue
+        if company2 > 0.0 and not _has_company(off, kmax, j, off0, tau, company2):
+            continue
+        best2 = ip2
+        b2 = j
+    if b2 < 0:
+        return np.inf
+    n1, c1x, c1y, c1z, a1, f1x, f1y, f1z = _far_face(off, kmax, off0, tau, bj, far_radius)
+    n2, c2x, c2y, c2z, a2, f2x, f2y, f2z = _far_face(off, kmax, off0, tau, b2, far_radius)
+    if n1 < 5 or n2 < 5 or a1 > far_rms * far_rms * n1 or a2 > far_rms * far_rms * n2:
+        return np.inf
+    c = f1x * f2x + f1y * f2y + f1z * f2z
+    s2 = 1.0 - c * c  # squared sine of the angle between the far planes
+    if s2 <= sin_min * sin_min:
+        return np.inf
+    # the point of their intersection line nearest p: a f1 + b f2 on both planes
+    d1 = f1x * c1x + f1y * c1y + f1z * c1z
+    d2 = f2x * c2x + f2y * c2y + f2z * c2z
+    a = (d1 - c * d2) / s2
+    b = (d2 - c * d1) / s2
+    x = a * f1x + b * f2x
+    y = a * f1y + b * f2y
+    z = a * f1z + b * f2z
+    along = x * nx + y * ny + z * nz  # the line's height over p (the apex of a crease's V)
+    if abs(along) > gap_tol:
+        return np.inf
+    return np.sqrt(max(x * x + y * y + z * z - along * along, 0.0))
 
 
 @njit(parallel=True, cache=True)

@@ -82,9 +82,25 @@ def test_robust_survives_noise(fandisk_sample):
     assert clean >= 0.88, clean
 
 
+def test_two_faces_find_rounded_gentle_creases_under_noise(monkeypatch):
+    # a turned part's 42-48 degree creases at 0.4 spacings of noise, rounded off by the denoising:
+    # the points on them fit the bisector plane, which neither face leaves steeply enough for the
+    # crease line; the two faces' intersection finds them (F1 0.766 without, 0.812 with)
+    import fastfeat.pipeline as pipeline
+
+    v, f = datasets.lathe_mesh(1)
+    s = datasets.sample_mesh(v, f, 20000, seed=2, noise=0.4)
+    truth = s.edge_distance <= 2 * s.spacing
+    both = f1_score(fastfeat.detect(s.points).is_feature, truth)
+    monkeypatch.setattr(pipeline, "PLANE_TWO_FACES", 0.0)
+    one = f1_score(fastfeat.detect(s.points).is_feature, truth)
+    assert both >= 0.78 and both >= one + 0.03, (both, one)
+
+
 def test_angle_correction_finds_gentle_creases_under_noise(monkeypatch, fandisk_sample):
     # a convex polyhedron's 35-100 degree creases at 0.4 spacings of noise: without the correction
-    # the nearest off-plane neighbour overshoots the gentle ones (F1 0.745 without, 0.846 with it)
+    # the nearest off-plane neighbour overshoots the gentle ones (F1 0.834 without, 0.866 with it;
+    # 0.745 / 0.846 before the two-faces estimate found the points on the rounded creases)
     import fastfeat.pipeline as pipeline
 
     v, f = datasets.convex_polyhedron_mesh(seed=3)
@@ -94,7 +110,7 @@ def test_angle_correction_finds_gentle_creases_under_noise(monkeypatch, fandisk_
     clean = fastfeat.detect(fandisk_sample.points)
     monkeypatch.setattr(pipeline, "PLANE_ANGLE_GAIN", 0.0)
     plain = f1_score(fastfeat.detect(s.points).is_feature, truth)
-    assert corrected >= 0.8 and corrected >= plain + 0.06, (corrected, plain)
+    assert corrected >= 0.8 and corrected >= plain + 0.02, (corrected, plain)
     # no noise above 0.1 spacings read: no correction, bit for bit
     np.testing.assert_array_equal(fastfeat.detect(fandisk_sample.points).filtered, clean.filtered)
 

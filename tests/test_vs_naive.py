@@ -432,3 +432,80 @@ def test_plane_distance_local_tolerance_matches_naive(name, per_sigma):
     assert np.allclose(out, ref, rtol=1e-7, atol=1e-12)
     if per_sigma > 10:  # a tolerance that high sees fewer neighbours off the plane: h grows
         assert (out > naive.plane_distance(pts, 8, 30, t, fr, frms, 0.5, 0.05) + 1e-9).any()
+
+
+def _rounded_crease(angle, radius, noise, seed=3, half=12):
+    """Jittered unit grid over a half-plane z = 0 (x < 0) that turns down by ``angle`` degrees
+    through a circular fillet of ``radius`` (a crease the denoising rounded off), noise sigma
+    ``noise`` on every coordinate; and each point's signed x from the crease line of the two
+    faces' planes."""
+    rng = np.random.default_rng(seed)
+    th = np.radians(angle)
+    g = np.stack(np.meshgrid(np.arange(-half, half, 1.0), np.arange(-half, half, 1.0)), -1).reshape(-1, 2)
+    s, y = (g + 0.5 + rng.uniform(-0.3, 0.3, g.shape)).T  # arc length along the profile
+    a = np.clip(s, 0.0, radius * th) / radius
+    rest = np.maximum(s - radius * th, 0.0)
+    x = np.where(s < 0, s, radius * np.sin(a) + rest * np.cos(th))
+    z = np.where(s < 0, 0.0, -radius * (1 - np.cos(a)) - rest * np.sin(th))
+    pts = np.c_[x, y, z] + rng.normal(0.0, noise, (len(s), 3))
+    return pts, pts[:, 0] - radius * np.tan(th / 2)
+
+
+@pytest.mark.parametrize("shape", ["rounded 45", "rounded 50", "cube", "box_cylinder_noisy", "volume"])
+def test_plane_distance_two_faces_matches_naive(shape):
+    from fastfeat.kernels.plane import plane_distance
+
+    if shape.startswith("rounded"):
+        pts, _ = _rounded_crease(float(shape.split()[1]), 1.0, 0.05)
+    else:
+        pts = CLOUDS[shape]
+    pts, dist, sp, rows = _plane_rows_of(pts, 64)
+    if shape.startswith("rounded"):
+        sp = 1.0  # the grid's step, not the noisy points' mean spacing
+    args = (0.3 * sp, 2.5 * sp, 0.15 * sp, 0.5, 0.05)
+    out, plain = np.empty(len(pts)), np.empty(len(pts))
+    plane_distance(*rows, *args, out, None, 3.0 * sp, two_faces=0.5)
+    plane_distance(*rows, *args, plain, None, 3.0 * sp)
+    ref = naive.plane_distance(pts, 8, 64, *args, company=3.0 * sp, two_faces=0.5)
+    assert np.allclose(out, ref, rtol=1e-7, atol=1e-12)
+    assert (out <= plain).all()  # never more than without
+    if shape.startswith("rounded"):  # it fires on the rounded crease
+        assert (out < plain - 0.1 * sp).sum() >= 10
+
+
+def test_two_faces_find_a_rounded_crease_and_leave_curved_faces():
+    """On a 45-degree crease rounded over about a spacing, the bisector-like tangent planes of the
+    points on it see each face leave at ~22 degrees: h was their nearest off-plane neighbour's,
+    1.5+ spacings away; the two faces' intersection line is within a fraction of a spacing. A
+    cylinder of radius 3-10 spacings leaves its tangent plane both ways too, but the planes
+    tangent to it beyond meet well above it: nothing changes."""
+    from fastfeat.kernels.plane import plane_distance
+
+    pts, x = _rounded_crease(45.0, 1.0, 0.05)
+    pts, dist, sp, rows = _plane_rows_of(pts, 64)
+    args = (0.3, 2.5, 0.15, 0.5, 0.05)
+    out, plain = np.empty(len(pts)), np.empty(len(pts))
+    plane_distance(*rows, *args, out, None, 3.0, two_faces=0.5)
+    plane_distance(*rows, *args, plain, None, 3.0)
+    on = (np.abs(x) < 0.5) & (np.abs(pts[:, 1]) < 9)
+    assert np.median(plain[on]) > 1.3
+    assert np.median(out[on]) < 0.5
+    for radius in (3.0, 6.0, 10.0):
+        n_t = int(round(2 * np.pi * radius))
+        t, y = np.meshgrid(np.arange(n_t) * 2 * np.pi / n_t, np.arange(-12.0, 12.0))
+        cyl = np.c_[radius * np.cos(t.ravel()), y.ravel(), radius * np.sin(t.ravel())]
+        cyl = cyl + np.random.default_rng(1).normal(0.0, 0.05, cyl.shape)
+        cyl, _, _, rows = _plane_rows_of(cyl, 64)
+        a, b = np.empty(len(cyl)), np.empty(len(cyl))
+        plane_distance(*rows, *args, a, None, 3.0, two_faces=0.5)
+        plane_distance(*rows, *args, b, None, 3.0)
+        np.testing.assert_array_equal(a, b)
+
+
+def _plane_rows_of(pts, k):
+    """``pts`` as float64, its k-neighbour distances, mean spacing and the plane_distance row
+    arguments."""
+    pts = np.ascontiguousarray(pts, np.float64)
+    idx, dist = fastfeat.neighbors(pts, k)
+    sp = np.sqrt(naive.knn(pts, 1)[1]).mean()
+    return pts, dist, sp, (pts, np.arange(len(pts)), idx.astype(np.int32), dist ** 2, np.full(len(pts), k), 8, k)
