@@ -331,23 +331,25 @@ PLANE_ANGLE_GAIN = 2.2
 # each face leaves at half the crease's angle: below the crease line's 30 degrees at gentle creases,
 # so h was the nearest off-plane neighbour's, about tau / tan(half the angle) away on either side
 # (42-48 degree creases at 0.4 spacings of noise: median raw h 1.7 spacings on the crease line, 1.5
-# at 1-1.5 spacings from it -- h rose towards the crease). Where the faces beyond the nearest
-# off-plane neighbours on both sides are planes meeting at over 30 degrees and their intersection
-# line passes within PLANE_TWO_FACES x tau of the point along its normal (the apex of the V), h is
-# the in-plane distance to that line (kernels.plane._two_faces; the planes fitted to a curved face
-# beyond meet about as far above the point as they lie below its tangent plane, tau or more).
-# Nine models / 12 held-out parts (seed 0 samples), median default F1, noise along the normal 0.4
-# / 0.6 spacings: 0.830 / 0.773 -> 0.856 / 0.800 and 0.893 / 0.852 -> 0.899 / 0.860 (held-out
-# means 0.865 / 0.810 -> 0.872 / 0.822, parts more than 0.03 below their best 1 / 2 -> 0 / 1;
-# lathe-1 at 0.4 0.760 -> 0.808, the convex polyhedra 0.83 -> 0.86; right angles and curved faces
-# lose up to 0.009: joint 0.904 -> 0.895, whose small bores turn partly into features); clean /
-# 0.1 / 0.2 0.965 / 0.937 / 0.880 -> 0.966 / 0.938 / 0.887; isotropic 0.2 / 0.4 / 0.6 0.869 /
-# 0.770 / 0.687 -> 0.877 / 0.789 / 0.711; i.i.d. samples 0.2 / 0.4 0.767 / 0.656 -> 0.773 /
-# 0.676; range noise 0.15 / 0.3 / 0.5 0.920 / 0.874 / 0.824 -> 0.921 / 0.883 / 0.838; density
-# ratios 4x / 10x at 0.2 0.871 / 0.881 -> 0.879 / 0.884. Means over those 18 sets never fell.
-# Offsets from the tangent plane (not the point) found fewer rounded creases for as many curved-face
-# false positives: at 0.5 x tau the nine models' 0.4 median 0.845; 0.75 x tau from the point gained
-# 0.005 more in the means but cost joint and rocker-arm 0.017-0.019 at 0.4.
+# at 1-1.5 spacings from it -- h rose towards the crease). Where the far face is a plane too flat
+# for the crease line, the nearest off-plane neighbour on the other side has a planar far face too,
+# the two meet at over 30 degrees and their intersection line passes within PLANE_TWO_FACES x tau
+# of the point along its normal (the apex of the V), h is the in-plane distance to that line
+# (kernels.plane._two_faces; the planes fitted to a curved face beyond meet about as far above
+# the point as they lie below its tangent plane, tau or more). Nine models / 12 held-out parts
+# (seed 0 samples), median default F1, noise along the normal 0.4 / 0.6 spacings: 0.830 / 0.773
+# -> 0.856 / 0.801 and 0.893 / 0.852 -> 0.900 / 0.860 (held-out means 0.865 / 0.810 -> 0.872 /
+# 0.823, parts more than 0.03 below their best 1 / 2 -> 0 / 1; lathe-1 at 0.4 0.760 -> 0.808, the
+# convex polyhedra 0.83 -> 0.86; right angles and curved faces lose up to 0.008: joint 0.904 ->
+# 0.896, whose small bores turn partly into features); clean / 0.1 / 0.2 0.965 / 0.937 / 0.880 ->
+# 0.966 / 0.938 / 0.887; isotropic 0.2 / 0.4 / 0.6 0.869 / 0.770 / 0.687 -> 0.877 / 0.789 /
+# 0.710; i.i.d. samples 0.2 / 0.4 0.767 / 0.656 -> 0.773 / 0.676; range noise 0.15 / 0.3 / 0.5
+# 0.920 / 0.874 / 0.824 -> 0.921 / 0.884 / 0.838; density ratios 4x / 10x at 0.2 0.871 / 0.881 ->
+# 0.880 / 0.884. Means over those 18 sets never fell. Run wherever a far face was fitted (not only
+# where it is too flat) the same within 0.005 at 1.6x the plane stage's time; offsets from the
+# tangent plane (not the point) found fewer rounded creases for as many curved-face false positives
+# (0.5 x tau: the nine models' 0.4 median 0.845); 0.75 x tau from the point gained 0.005 more in
+# the means but cost joint and rocker-arm 0.017-0.019 at 0.4.
 PLANE_TWO_FACES = 0.5
 PLANE_ANGLE_NOISE = 0.1
 _SIN_MIN = math.sin(math.radians(PLANE_MIN_ANGLE))

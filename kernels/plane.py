@@ -217,13 +217,14 @@ def _row_distance(pts, query, nbr, d2, count, r, k_plane, k_max, tau, far_radius
     h = np.sqrt(best)
     nearest = best < cap2  # h is an off-plane neighbour's distance
     if bj >= 0 and far_radius > 0.0:
-        line, angle = _crease_line(off, kmax, nx, ny, nz, off0, tau, bj, far_radius, far_rms, sin_min)
+        face = _far_face(off, kmax, off0, tau, bj, far_radius)
+        line, angle, flat = _crease_line(face, nx, ny, nz, off0, far_rms, sin_min)
         if line < h:
             h = line
             nearest = False
-        if two_faces > 0.0:  # a crease the denoising rounded off, between two planar faces
-            two = _two_faces(off, kmax, nx, ny, nz, off0, tau, bj, far_radius, far_rms, sin_min, rise, company2,
-                             two_faces * tau)
+        if two_faces > 0.0 and flat:  # a crease the denoising rounded off, between two planar faces?
+            two = _two_faces(off, kmax, nx, ny, nz, off0, tau, bj, face, far_radius, far_rms, sin_min, rise,
+                             company2, two_faces * tau)
             if two < h:
                 h = two
                 nearest = False
@@ -274,8 +275,9 @@ def _dist2(d2, r, j, disp, dx, dy, dz):
 @njit(cache=True)
 def _far_face(off, kmax, off0, tau, bj, far_radius):
     """Plane of the off-plane, not-another-sheet neighbours within ``far_radius`` of neighbour
-    ``bj`` (``off`` and ``off0`` as in :func:`_crease_line`): their count, their mean's offset
-    from p, the residual sum of squares and the unit normal (count < 5: no fit)."""
+    ``bj`` (``off``: the neighbours' offsets from p, squared distances and offsets along p's
+    normal; ``off0``: the tangent plane's offset from p): their count, their mean's offset from
+    p, the residual sum of squares and the unit normal (count < 5: no fit)."""
     fr2 = far_radius * far_radius
     # moments of the far face about q = neighbour bj (small offsets)
     s00 = s01 = s02 = s11 = s12 = s22 = sx = sy = sz = 0.0
@@ -299,14 +301,14 @@ def _far_face(off, kmax, off0, tau, bj, far_radius):
 
 
 @njit(cache=True)
-def _crease_line(off, kmax, nx, ny, nz, off0, tau, bj, far_radius, far_rms, sin_min):
-    """In-plane distance from p to where the plane of the off-plane, not-another-sheet neighbours
-    within ``far_radius`` of neighbour ``bj`` meets p's tangent plane (normal n, offset off0
-    from p; ``off``: the neighbours' offsets from p, squared distances and offsets along n);
-    infinity where that far face is no plane or too parallel (see plane_distance)."""
-    cnt, cx, cy, cz, a, fx, fy, fz = _far_face(off, kmax, off0, tau, bj, far_radius)
+def _crease_line(face, nx, ny, nz, off0, far_rms, sin_min):
+    """In-plane distance from p to where the far face ``face`` (:func:`_far_face`) meets p's
+    tangent plane (normal n, offset off0 from p), the angle between the two planes (nan without
+    a fit) and whether the far face is a plane too parallel for that; the distance is infinity
+    where the far face is no plane or too parallel (see plane_distance)."""
+    cnt, cx, cy, cz, a, fx, fy, fz = face
     if cnt < 5:
-        return np.inf, np.nan
+        return np.inf, np.nan, False
     # u: the far normal's part within p's plane; |u| = sine of the angle between the planes
     cos = fx * nx + fy * ny + fz * nz
     ux = fx - cos * nx
@@ -315,22 +317,22 @@ def _crease_line(off, kmax, nx, ny, nz, off0, tau, bj, far_radius, far_rms, sin_
     sin = np.sqrt(ux * ux + uy * uy + uz * uz)
     angle = np.arctan2(sin, abs(cos))
     if a > far_rms * far_rms * cnt:  # not a plane: a curved surface, a corner
-        return np.inf, angle
+        return np.inf, angle, False
     if sin <= sin_min:
-        return np.inf, angle
+        return np.inf, angle, True
     # p projected onto its plane and its height over the far plane (offsets from p: no cancellation
     # at UTM-sized coordinates), and the slope along u
     hx = off0 * nx - cx
     hy = off0 * ny - cy
     hz = off0 * nz - cz
-    return abs(hx * fx + hy * fy + hz * fz) / sin, angle
+    return abs(hx * fx + hy * fy + hz * fz) / sin, angle, False
 
 
 @njit(cache=True)
-def _two_faces(off, kmax, nx, ny, nz, off0, tau, bj, far_radius, far_rms, sin_min, rise, company2, gap_tol):
-    """In-plane distance from p to the line where two planar far faces meet, one beyond the
-    nearest off-plane neighbour ``bj`` and one beyond the nearest off-plane neighbour on the
-    other side of p (the same side of the tangent plane), where they meet at more than
+def _two_faces(off, kmax, nx, ny, nz, off0, tau, bj, face, far_radius, far_rms, sin_min, rise, company2, gap_tol):
+    """In-plane distance from p to the line where two planar far faces meet, ``face`` beyond the
+    nearest off-plane neighbour ``bj`` (:func:`_far_face`, a plane) and one beyond the nearest
+    off-plane neighbour on the other side of p (the same side of the tangent plane), where they meet at more than
     asin(``sin_min``) and that line passes within ``gap_tol`` of p along the normal; else inf.
 
     A point on a crease that denoising rounded off fits the bisector as its tangent plane: each
@@ -365,9 +367,9 @@ def _two_faces(off, kmax, nx, ny, nz, off0, tau, bj, far_radius, far_rms, sin_mi
         b2 = j
     if b2 < 0:
         return np.inf
-    n1, c1x, c1y, c1z, a1, f1x, f1y, f1z = _far_face(off, kmax, off0, tau, bj, far_radius)
+    n1, c1x, c1y, c1z, a1, f1x, f1y, f1z = face
     n2, c2x, c2y, c2z, a2, f2x, f2y, f2z = _far_face(off, kmax, off0, tau, b2, far_radius)
-    if n1 < 5 or n2 < 5 or a1 > far_rms * far_rms * n1 or a2 > far_rms * far_rms * n2:
+    if n2 < 5 or a2 > far_rms * far_rms * n2:
         return np.inf
     c = f1x * f2x + f1y * f2y + f1z * f2z
     s2 = 1.0 - c * c  # squared sine of the angle between the far planes

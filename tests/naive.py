@@ -188,8 +188,8 @@ def plane_distance(points, k_plane, k_max, tau, far_radius=0.0, far_rms=0.0, sin
     distance (below the k_max radius, not the crease line), it grows by gap x (1 - max(1/4,
     1/sqrt(q))).  ``rise`` > 0: a neighbour is a candidate only if its offset from the plane also
     exceeds rise x its in-plane distance (the far face and the company still take every neighbour
-    beyond tau).  ``two_faces`` > 0: where that far face is a plane (the RMS test) and the
-    nearest candidate on the other side of the point (in-plane offset pointing away from q's, on
+    beyond tau).  ``two_faces`` > 0: where that far face is a plane (the RMS test) too flat for the
+    crease line (at most asin(sin_min) to the tangent plane) and the nearest candidate on the other side of the point (in-plane offset pointing away from q's, on
     the same side of the tangent plane) also has such a far face, meeting the first at more than
     asin(sin_min), and the point of their intersection line nearest the point lies within
     two_faces x tau of it along the normal: the smaller of h and the in-plane distance to that point
@@ -255,7 +255,8 @@ def _plane_distance_parts(points, k_plane, k_max, tau, far_radius, far_rms, sin_
             line = abs((p0 - m) @ f) / np.linalg.norm(u)
             if line < h:
                 h, nearest = line, False
-        if two_faces > 0:
+        flat = w2[0] <= far_rms ** 2 * len(far) and np.linalg.norm(u) <= sin_min  # a plane, too flat for the line
+        if two_faces > 0 and flat:
             inpl = (q - p) - np.outer((q - p) @ n, n)  # in-plane offsets
             other = seen & ~sheet & (height * height[j] > 0) & (inpl @ inpl[j] < 0)
             if other.any():

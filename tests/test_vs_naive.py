@@ -470,7 +470,7 @@ def test_plane_distance_two_faces_matches_naive(shape):
     assert np.allclose(out, ref, rtol=1e-7, atol=1e-12)
     assert (out <= plain).all()  # never more than without
     if shape.startswith("rounded"):  # it fires on the rounded crease
-        assert (out < plain - 0.1 * sp).sum() >= 10
+        assert (out < plain - 0.1 * sp).sum() >= 5
 
 
 def test_two_faces_find_a_rounded_crease_and_leave_curved_faces():
