@@ -300,18 +300,23 @@ PLANE_DENSE = 1.4
 # 0.872 against 0.900) and growing the crease line's h too (0.895).
 PLANE_GAP = 1.0
 PLANE_GAP_DENSE = 1.2
-# On clouds that were not denoised (clean ones, and noise that reads alike below 0.09 spacings), an
-# off-plane neighbour must also rise above the tangent plane more steeply than
-# PLANE_RISE degrees as seen from the point: a bend gentler than about twice that leaves nothing off
-# the plane (the truth's sharp edges are those over 30 degrees; tessellated curved faces bend by
-# 5-25 degrees between facets), nor does a curved face nearer than about its radius x tan(8 deg).
+# An off-plane neighbour must also rise above the tangent plane more steeply than PLANE_RISE degrees
+# as seen from the point: a bend gentler than about twice that leaves nothing off the plane (the
+# truth's sharp edges are those over 30 degrees; tessellated curved faces bend by 5-25 degrees
+# between facets), nor does a curved face nearer than about its radius x tan(8 deg).
 # Clean, nine models / 12 held-out parts, median default F1 0.954 / 0.960 -> 0.965 / 0.965, means
 # 0.876 / 0.940 -> 0.882 / 0.945 (sharp_sphere 0.772 -> 0.793, fandisk 0.954 -> 0.966, the lathe part
 # with 25-degree turns 0.934 -> 0.963; the convex polyhedra's 35-degree creases within 0.003); at a 4x
 # density ratio 0.929 / 0.941 -> 0.950 / 0.950. 6 degrees gained less, 10 cost the convex polyhedra
-# 0.007-0.011, 14 0.03. Under noise (denoised clouds) it is off: at 0.1 spacings it cost the convex
-# polyhedra 0.006-0.007 (the crease line, which corrects the steeper test's overshoot at gentle
-# creases, fails more often there) and i.i.d. samples at 0.2 the median 0.008.
+# 0.007-0.011, 14 0.03. Until session 15 it was off under noise (denoised clouds), where at 0.1
+# spacings it cost the convex polyhedra 0.006-0.007; with the two-faces estimate, on there too:
+# seed-0 samples at 0.1 / 0.2 spacings, medians 0.938 / 0.887 -> 0.933 / 0.881 (nine: the convex
+# polyhedra sit at the median and lose 0.005-0.009, crank 0.010) and 0.939 / 0.923 -> 0.943 / 0.924
+# (held-out), means 0.866 / 0.833 -> 0.870 / 0.838 and 0.923 / 0.901 -> 0.924 / 0.905
+# (sharp_sphere at 0.1 0.748 -> 0.783, within 0.03 of its best now; casting, joint, fandisk,
+# rocker-arm +0.003-0.013); over 18 sets (noise along the normal, isotropic, i.i.d., range,
+# density ratios) no mean fell by more than 0.001 and models more than 0.03 below their best went
+# 25 -> 21; real scans flag less ground (append-bug 4.2% -> 2.9%, hexbin-crop 12.8% -> 11.0%).
 PLANE_RISE = 8.0
 # Under noise the plane estimate's error follows the crease angle: the denoising rounds creases off
 # and the far-face fit sees the far face flatter than it is, so at right angles the crease line falls
@@ -420,7 +425,7 @@ def sample_globals(params, nv, nn_sample, rk2_sample, inplane_sample, coords=Non
                                max(PLANE_FAR_RMS * sample_spacing, PLANE_FAR_Z * left), th,
                                PLANE_COMPANY * sample_spacing, area_r2,
                                PLANE_ANGLE_GAIN * max(0.0, small - PLANE_ANGLE_NOISE) * sample_spacing,
-                               PLANE_GAP * sample_spacing, 0.0 if k else math.tan(math.radians(PLANE_RISE)))
+                               PLANE_GAP * sample_spacing, math.tan(math.radians(PLANE_RISE)))
     if local and plane.active:
         plane = plane._replace(tau_per_sigma=PLANE_Z * shrink, rms_per_sigma=PLANE_FAR_Z * shrink)
     return SampleEstimates(k, sigma if params.method == "robust" else 0.0, plane, cut, local)
