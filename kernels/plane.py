@@ -138,7 +138,8 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, 
     tau_per_sigma, rms_per_sigma : float, default 0
     two_faces : float, default 0
         Where positive and the far face beyond the nearest off-plane neighbour is a plane (the
-        ``far_rms`` test): if the nearest off-plane neighbour on the other side of the query (the
+        ``far_rms`` test) too flat for the crease line (at most asin(``sin_min``) to the tangent
+        plane): if the nearest off-plane neighbour on the other side of the query (the
         same side of the tangent plane) has such a far face too, the two far planes meet at more
         than asin(``sin_min``) and the point of their intersection line nearest the query lies
         within ``two_faces`` x ``tau`` of it along the normal, the result is at most the in-plane
@@ -205,7 +206,7 @@ def _row_distance(pts, query, nbr, d2, count, r, k_plane, k_max, tau, far_radius
         dd = off[j, 3]
         ip2 = dd - along * along
         height = along - off0
-        if abs(height) > tau and height * height > rise * rise * max(ip2, 0.0):
+        if _leaves(height, ip2, tau, rise):
             sheet = along * along > ip2  # steeper than 45 deg: another sheet, not a crease
             if sheet:
                 ip2 = dd
@@ -233,6 +234,13 @@ def _row_distance(pts, query, nbr, d2, count, r, k_plane, k_max, tau, far_radius
     if gap > 0.0 and nearest and q_dense >= gap_dense:
         h += gap * (1.0 - max(0.25, 1.0 / np.sqrt(q_dense)))
     return h
+
+
+@njit(cache=True)
+def _leaves(height, ip2, tau, rise):
+    """Whether a neighbour at ``height`` over the tangent plane and squared in-plane distance
+    ``ip2`` counts as off the plane: beyond ``tau`` and rising more steeply than ``rise``."""
+    return abs(height) > tau and height * height > rise * rise * max(ip2, 0.0)
 
 
 @njit(cache=True)
@@ -332,8 +340,9 @@ def _crease_line(face, nx, ny, nz, off0, far_rms, sin_min):
 def _two_faces(off, kmax, nx, ny, nz, off0, tau, bj, face, far_radius, far_rms, sin_min, rise, company2, gap_tol):
     """In-plane distance from p to the line where two planar far faces meet, ``face`` beyond the
     nearest off-plane neighbour ``bj`` (:func:`_far_face`, a plane) and one beyond the nearest
-    off-plane neighbour on the other side of p (the same side of the tangent plane), where they meet at more than
-    asin(``sin_min``) and that line passes within ``gap_tol`` of p along the normal; else inf.
+    off-plane neighbour on the other side of p (the same side of the tangent plane), where they
+    meet at more than asin(``sin_min``) and that line passes within ``gap_tol`` of p along the
+    normal; else inf.
 
     A point on a crease that denoising rounded off fits the bisector as its tangent plane: each
     face leaves it at half the crease's angle, too flat for :func:`_crease_line`, and its
@@ -352,9 +361,7 @@ def _two_faces(off, kmax, nx, ny, nz, off0, tau, bj, face, far_radius, far_rms, 
         along = off[j, 4]
         height = along - off0
         ip2 = off[j, 3] - along * along
-        if abs(height) <= tau or height * hb <= 0.0 or along * along > ip2:
-            continue
-        if height * height <= rise * rise * max(ip2, 0.0):
+        if height * hb <= 0.0 or along * along > ip2 or not _leaves(height, ip2, tau, rise):
             continue
         vx = off[j, 0] - along * nx
         vy = off[j, 1] - along * ny

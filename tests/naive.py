@@ -189,11 +189,11 @@ def plane_distance(points, k_plane, k_max, tau, far_radius=0.0, far_rms=0.0, sin
     1/sqrt(q))).  ``rise`` > 0: a neighbour is a candidate only if its offset from the plane also
     exceeds rise x its in-plane distance (the far face and the company still take every neighbour
     beyond tau).  ``two_faces`` > 0: where that far face is a plane (the RMS test) too flat for the
-    crease line (at most asin(sin_min) to the tangent plane) and the nearest candidate on the other side of the point (in-plane offset pointing away from q's, on
-    the same side of the tangent plane) also has such a far face, meeting the first at more than
-    asin(sin_min), and the point of their intersection line nearest the point lies within
-    two_faces x tau of it along the normal: the smaller of h and the in-plane distance to that point
-    (before the angle correction).  ``tau`` and ``far_rms`` may be per-point arrays
+    crease line (at most asin(sin_min) to the tangent plane) and the nearest candidate on the other
+    side of the point (in-plane offset pointing away from q's, on the same side of the tangent
+    plane) also has such a far face, meeting the first at more than asin(sin_min), and the point
+    of their intersection line nearest the point lies within two_faces x tau of it along the
+    normal: the smaller of h and the in-plane distance to that point (before the angle correction).  ``tau`` and ``far_rms`` may be per-point arrays
     (:func:`local_tolerance`).
     """
     out = np.empty(len(points))
