@@ -870,9 +870,7 @@ def detect_tiled(source, *, output=None, memory_limit=None, tile_points: int | N
         return TiledRun(points=src.count, features=int(counts[1]), scatter=int(counts[2]), spacing=spacing,
                         max_distance=g.max_h, threshold=g.threshold, noise_sigma=noise_sigma,
                         denoise_neighbors=g.denoise_k, distance_estimate=estimate, local_noise=g.local_noise,
-                        tiles=n_tiles,
-                        tile_points=int(tile_points),
-                        halo=float(halo), loaded=loaded[0], rounds=rounds,
+                        tiles=n_tiles, tile_points=int(tile_points), halo=float(halo), loaded=loaded[0], rounds=rounds,
                         seconds={k: w for k, (w, _) in timer.items()}, result=result,
                         output=None if output is None else os.fspath(output))
     finally:
