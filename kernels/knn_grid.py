@@ -13,7 +13,7 @@ import numpy as np
 from numba import njit, prange
 
 from .order import _spread21, fine_cell
-from .rows import _key_less
+from .rows import _key_less, row_blocks
 
 
 @njit(cache=True)
@@ -238,8 +238,7 @@ def grid_rows(pts, cell_codes, cell_start, level, lo, fine, queries, width,
     for c in range(cell_codes.shape[0]):
         biggest = max(biggest, cell_start[c + 1] - cell_start[c])
     cap = 27 * biggest + 1
-    nblocks = 64
-    per = (m + nblocks - 1) // nblocks
+    nblocks, per = row_blocks(m)
     for b in prange(nblocks):
         bd = np.empty(cap, np.float64)
         bi = np.empty(cap, np.int64)
@@ -383,8 +382,7 @@ def count_cells(codes, shift):
     n = codes.shape[0]
     if n == 0:
         return 0
-    nblocks = 64
-    per = (n + nblocks - 1) // nblocks
+    nblocks, per = row_blocks(n)
     counts = np.zeros(nblocks, np.int64)
     for b in prange(nblocks):
         c = 0
