@@ -147,7 +147,7 @@ def _grow_all(spts, rows, params, timer, progress=None, plane=None, reach=False,
                                plane.area_r2, min(NOISE_K, params.k_max), PLANE_DENSE, plane.angle_gain,
                                plane.gap, PLANE_GAP_DENSE, plane.rise,
                                local_var if plane.tau_per_sigma > 0.0 else None, LOCAL_NOISE_POOL,
-                               plane.tau_per_sigma, plane.rms_per_sigma, PLANE_TWO_FACES)
+                               plane.tau_per_sigma, plane.rms_per_sigma, PLANE_TWO_FACES, plane.two_faces_floor)
         if progress is not None:
             progress("grow", start + q.size, n)
     return g
@@ -356,6 +356,19 @@ PLANE_ANGLE_GAIN = 2.2
 # (0.5 x tau: the nine models' 0.4 median 0.845); 0.75 x tau from the point gained 0.005 more in
 # the means but cost joint and rocker-arm 0.017-0.019 at 0.4.
 PLANE_TWO_FACES = 0.5
+# ... and within at least PLANE_TWO_FACES_ROUNDING x sqrt(K + 1) mean spacings on clouds denoised
+# with K neighbours. The projection onto each point's K-plane lowers a crease's apex by a sag that
+# grows with the K-neighbourhood's radius (~sqrt(K + 1) spacings), not with the noise it leaves:
+# on lathe-1 the apex the two faces' planes meet at lay a median 0.33 spacings above the point on
+# the crease at 0.2 spacings of noise (K 8; 1.4 tau, so the test failed on 55% of them), 0.47 at
+# 0.6 (K 14; 0.9 tau). Over the 18 sets (as above, seed 0): nine-model means summed +0.023,
+# held-out +0.063, parts more than 0.03 below their best 21 -> 19; at 0.4 / 0.6 the nine models'
+# medians 0.857 / 0.799 -> 0.867 / 0.822 (lathe-1 at 0.6 0.699 -> 0.767, within 0.03 of its best;
+# the convex polyhedra +0.01-0.025; joint, rocker-arm -0.010-0.012, casting, fandisk -0.005: more
+# of the small bores and fillets turn into features). Clean clouds (K = 0) are unchanged. A fixed
+# 0.3 / 0.4 spacings read +0.024 / +0.006 (nine) and +0.052 / +0.089 (held out); 0.08 / 0.12 x
+# sqrt(K + 1): +0.019 / +0.016 and +0.036 / +0.087.
+PLANE_TWO_FACES_ROUNDING = 0.1
 PLANE_ANGLE_NOISE = 0.1
 _SIN_MIN = math.sin(math.radians(PLANE_MIN_ANGLE))
 # a k_min neighbourhood with b/c <= 0.05 is a line, not a surface: no CAD sample has one (the 1st
@@ -425,7 +438,9 @@ def sample_globals(params, nv, nn_sample, rk2_sample, inplane_sample, coords=Non
                                max(PLANE_FAR_RMS * sample_spacing, PLANE_FAR_Z * left), th,
                                PLANE_COMPANY * sample_spacing, area_r2,
                                PLANE_ANGLE_GAIN * max(0.0, small - PLANE_ANGLE_NOISE) * sample_spacing,
-                               PLANE_GAP * sample_spacing, math.tan(math.radians(PLANE_RISE)))
+                               PLANE_GAP * sample_spacing, math.tan(math.radians(PLANE_RISE)),
+                               two_faces_floor=PLANE_TWO_FACES_ROUNDING * math.sqrt(k + 1) * sample_spacing
+                               if k else 0.0)
     if local and plane.active:
         plane = plane._replace(tau_per_sigma=PLANE_Z * shrink, rms_per_sigma=PLANE_FAR_Z * shrink)
     return SampleEstimates(k, sigma if params.method == "robust" else 0.0, plane, cut, local)
@@ -526,6 +541,7 @@ class PlaneTolerance(NamedTuple):
     # noise sigma of its surroundings (LOCAL_NOISE_POOL); 0: one tolerance for the whole cloud
     tau_per_sigma: float = 0.0
     rms_per_sigma: float = 0.0
+    two_faces_floor: float = 0.0  # the two-faces apex tolerance's least value (the denoising's sag)
 
     @property
     def active(self) -> bool:

@@ -44,7 +44,7 @@ def _plane_of_sums(s00, s01, s02, s11, s12, s22, sx, sy, sz, n):
 def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, far_rms, sin_min, min_spread,
                    out, disp=None, company=0.0, area_r2=0.0, k_ref=0, dense=1.4, angle_gain=0.0,
                    gap=0.0, gap_dense=1.2, rise=0.0, local_var=None, local_n=25, tau_per_sigma=0.0,
-                   rms_per_sigma=0.0, two_faces=0.0):
+                   rms_per_sigma=0.0, two_faces=0.0, two_faces_floor=0.0):
     """In-plane distance from each query to the nearest neighbour that leaves its tangent plane,
     or to the crease line where the surface beyond is a plane.
 
@@ -142,10 +142,13 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, 
         plane): if the nearest off-plane neighbour on the other side of the query (the
         same side of the tangent plane) has such a far face too, the two far planes meet at more
         than asin(``sin_min``) and the point of their intersection line nearest the query lies
-        within ``two_faces`` x ``tau`` of it along the normal, the result is at most the in-plane
-        distance to that point (:func:`_two_faces`; before the angle correction). A point on a
-        crease that denoising rounded off fits the bisector plane, which each face leaves at
-        half the crease's angle: too flat for the crease-line estimate.
+        within ``two_faces`` x ``tau`` (at least ``two_faces_floor``) of it along the normal, the
+        result is at most the in-plane distance to that point (:func:`_two_faces`; before the
+        angle correction). A point on a crease that denoising rounded off fits the bisector plane,
+        which each face leaves at half the crease's angle: too flat for the crease-line estimate.
+    two_faces_floor : float, default 0
+        The least of that tolerance along the normal (input units): the denoising lowers a
+        crease's apex by an amount that grows with its neighbourhood, not with the noise left.
     """
     m = query.shape[0]
     # rows in blocks, each with scratch for its rows' moved offsets (no allocation per row)
@@ -161,12 +164,13 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, 
                 rms = max(rms, rms_per_sigma * s)
             out[r] = _row_distance(pts, query, nbr, d2, count, r, k_plane, k_max, t, far_radius, rms,
                                    sin_min, min_spread, disp, company, area_r2, k_ref, dense, angle_gain, gap,
-                                   gap_dense, rise, off, two_faces)
+                                   gap_dense, rise, off, two_faces, two_faces_floor)
 
 
 @njit(cache=True)
 def _row_distance(pts, query, nbr, d2, count, r, k_plane, k_max, tau, far_radius, far_rms, sin_min, min_spread,
-                  disp, company, area_r2, k_ref, dense, angle_gain, gap, gap_dense, rise, off, two_faces):
+                  disp, company, area_r2, k_ref, dense, angle_gain, gap, gap_dense, rise, off, two_faces,
+                  two_faces_floor):
     """:func:`plane_distance` of row ``r``; ``off`` (W, 5) scratch: each neighbour's moved
     offset from the query, its squared distance and its offset along the tangent plane's normal,
     computed once and reused by every test."""
@@ -225,7 +229,7 @@ def _row_distance(pts, query, nbr, d2, count, r, k_plane, k_max, tau, far_radius
             nearest = False
         if two_faces > 0.0 and flat:  # a crease the denoising rounded off, between two planar faces?
             two = _two_faces(off, kmax, nx, ny, nz, off0, tau, bj, face, far_radius, far_rms, sin_min, rise,
-                             company2, two_faces * tau)
+                             company2, max(two_faces * tau, two_faces_floor))
             if two < h:
                 h = two
                 nearest = False

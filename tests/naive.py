@@ -166,7 +166,7 @@ def detect(points, k_min=8, k_max=64, k_step=1, ratio_threshold=0.1, ratio_kind=
 
 def plane_distance(points, k_plane, k_max, tau, far_radius=0.0, far_rms=0.0, sin_min=0.5, min_spread=0.0,
                    rows_from=None, company=0.0, area_r2=0.0, k_ref=0, dense=1.4, angle_gain=0.0, gap=0.0,
-                   gap_dense=1.2, rise=0.0, two_faces=0.0):
+                   gap_dense=1.2, rise=0.0, two_faces=0.0, two_faces_floor=0.0):
     """In-plane distance to the nearest of the k_max neighbours farther than tau from the
     plane fitted (about the mean) to the point and its k_plane neighbours, or the full distance
     for a neighbour more than 45 degrees off the plane; at most the k_max radius.  Where that
@@ -192,20 +192,22 @@ def plane_distance(points, k_plane, k_max, tau, far_radius=0.0, far_rms=0.0, sin
     crease line (at most asin(sin_min) to the tangent plane) and the nearest candidate on the other
     side of the point (in-plane offset pointing away from q's, on the same side of the tangent
     plane) also has such a far face, meeting the first at more than asin(sin_min), and the point
-    of their intersection line nearest the point lies within two_faces x tau of it along the
-    normal: the smaller of h and the in-plane distance to that point (before the angle correction).  ``tau`` and ``far_rms`` may be per-point arrays
+    of their intersection line nearest the point lies within two_faces x tau (at least
+    two_faces_floor) of it along the normal: the smaller of h and the in-plane distance to that
+    point (before the angle correction).  ``tau`` and ``far_rms`` may be per-point arrays
     (:func:`local_tolerance`).
     """
     out = np.empty(len(points))
     for i, (h, nearest, q) in enumerate(_plane_distance_parts(points, k_plane, k_max, tau, far_radius, far_rms,
                                                                sin_min, min_spread, rows_from, company, area_r2,
-                                                               k_ref, dense, angle_gain, rise, two_faces)):
+                                                               k_ref, dense, angle_gain, rise, two_faces,
+                                                               two_faces_floor)):
         out[i] = h + gap * (1.0 - max(0.25, 1.0 / np.sqrt(q))) if gap > 0 and nearest and q >= gap_dense else h
     return out
 
 
 def _plane_distance_parts(points, k_plane, k_max, tau, far_radius, far_rms, sin_min, min_spread, rows_from, company,
-                          area_r2, k_ref, dense, angle_gain, rise, two_faces=0.0):
+                          area_r2, k_ref, dense, angle_gain, rise, two_faces=0.0, two_faces_floor=0.0):
     """Per point of :func:`plane_distance`: (h before the gap, whether h is the nearest
     off-plane neighbour's distance, the row's density q, 0 where not read)."""
     idx, d2 = knn(points if rows_from is None else rows_from, k_max)
@@ -270,7 +272,7 @@ def _plane_distance_parts(points, k_plane, k_max, tau, far_radius, far_rms, sin_
                         d = [f @ (fc.mean(axis=0) - p) for f, fc in zip((f1, f2), faces)]
                         ab = np.linalg.solve([[1.0, f1 @ f2], [f1 @ f2, 1.0]], d)
                         x = ab[0] * f1 + ab[1] * f2
-                        if abs(x @ n) <= two_faces * tau:
+                        if abs(x @ n) <= max(two_faces * tau, two_faces_floor):
                             two = np.sqrt(max(x @ x - (x @ n) ** 2, 0.0))
                             if two < h:
                                 h, nearest = two, False

@@ -97,6 +97,22 @@ def test_two_faces_find_rounded_gentle_creases_under_noise(monkeypatch):
     assert both >= 0.78 and both >= one + 0.03, (both, one)
 
 
+def test_two_faces_allow_for_the_denoisings_sag_at_a_crease(monkeypatch):
+    # the projection onto each point's K-plane lowers a rounded crease's apex by a sag that grows
+    # with K's neighbourhood, not with the noise left: at 0.6 spacings the two faces' planes meet a
+    # median ~0.9 tau above the point on the crease, past 0.5 tau (F1 0.717 without the floor of
+    # 0.1 x sqrt(K + 1) spacings, 0.777 with it)
+    import fastfeat.pipeline as pipeline
+
+    v, f = datasets.lathe_mesh(1)
+    s = datasets.sample_mesh(v, f, 20000, seed=2, noise=0.6)
+    truth = s.edge_distance <= 2 * s.spacing
+    floored = f1_score(fastfeat.detect(s.points).is_feature, truth)
+    monkeypatch.setattr(pipeline, "PLANE_TWO_FACES_ROUNDING", 0.0)
+    plain = f1_score(fastfeat.detect(s.points).is_feature, truth)
+    assert floored >= 0.75 and floored >= plain + 0.04, (floored, plain)
+
+
 def test_angle_correction_finds_gentle_creases_under_noise(monkeypatch, fandisk_sample):
     # a convex polyhedron's 35-100 degree creases at 0.4 spacings of noise: without the correction
     # the nearest off-plane neighbour overshoots the gentle ones (F1 0.834 without, 0.866 with it;

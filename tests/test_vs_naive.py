@@ -451,8 +451,9 @@ def _rounded_crease(angle, radius, noise, seed=3, half=12):
     return pts, pts[:, 0] - radius * np.tan(th / 2)
 
 
+@pytest.mark.parametrize("floor", [0.0, 0.4])
 @pytest.mark.parametrize("shape", ["rounded 45", "rounded 50", "cube", "box_cylinder_noisy", "volume"])
-def test_plane_distance_two_faces_matches_naive(shape):
+def test_plane_distance_two_faces_matches_naive(shape, floor):
     from fastfeat.kernels.plane import plane_distance
 
     if shape.startswith("rounded"):
@@ -464,9 +465,9 @@ def test_plane_distance_two_faces_matches_naive(shape):
         sp = 1.0  # the grid's step, not the noisy points' mean spacing
     args = (0.3 * sp, 2.5 * sp, 0.15 * sp, 0.5, 0.05)
     out, plain = np.empty(len(pts)), np.empty(len(pts))
-    plane_distance(*rows, *args, out, None, 3.0 * sp, two_faces=0.5)
+    plane_distance(*rows, *args, out, None, 3.0 * sp, two_faces=0.5, two_faces_floor=floor * sp)
     plane_distance(*rows, *args, plain, None, 3.0 * sp)
-    ref = naive.plane_distance(pts, 8, 64, *args, company=3.0 * sp, two_faces=0.5)
+    ref = naive.plane_distance(pts, 8, 64, *args, company=3.0 * sp, two_faces=0.5, two_faces_floor=floor * sp)
     assert np.allclose(out, ref, rtol=1e-7, atol=1e-12)
     assert (out <= plain).all()  # never more than without
     if shape.startswith("rounded"):  # it fires on the rounded crease
@@ -478,7 +479,9 @@ def test_two_faces_find_a_rounded_crease_and_leave_curved_faces():
     points on it see each face leave at ~22 degrees: h was their nearest off-plane neighbour's,
     1.5+ spacings away; the two faces' intersection line is within a fraction of a spacing. A
     cylinder of radius 3-10 spacings leaves its tangent plane both ways too, but the planes
-    tangent to it beyond meet well above it: nothing changes."""
+    tangent to it beyond meet well above it: nothing changes. A floor of the apex tolerance at
+    1 tau (the denoising's sag) finds more of the crease and leaves cylinders of radius 3-6
+    spacings alone (radius 10: a few points, by less than 0.1 spacings in the median)."""
     from fastfeat.kernels.plane import plane_distance
 
     pts, x = _rounded_crease(45.0, 1.0, 0.05)
@@ -490,6 +493,9 @@ def test_two_faces_find_a_rounded_crease_and_leave_curved_faces():
     on = (np.abs(x) < 0.5) & (np.abs(pts[:, 1]) < 9)
     assert np.median(plain[on]) > 1.3
     assert np.median(out[on]) < 0.5
+    floored = np.empty(len(pts))
+    plane_distance(*rows, *args, floored, None, 3.0, two_faces=0.5, two_faces_floor=0.3)
+    assert (floored <= out).all() and (floored[on] < 0.5).mean() > (out[on] < 0.5).mean() + 0.05
     for radius in (3.0, 6.0, 10.0):
         n_t = int(round(2 * np.pi * radius))
         t, y = np.meshgrid(np.arange(n_t) * 2 * np.pi / n_t, np.arange(-12.0, 12.0))
@@ -500,6 +506,11 @@ def test_two_faces_find_a_rounded_crease_and_leave_curved_faces():
         plane_distance(*rows, *args, a, None, 3.0, two_faces=0.5)
         plane_distance(*rows, *args, b, None, 3.0)
         np.testing.assert_array_equal(a, b)
+        plane_distance(*rows, *args, a, None, 3.0, two_faces=0.5, two_faces_floor=0.3)
+        if radius < 8:
+            np.testing.assert_array_equal(a, b)
+        else:
+            assert (a != b).mean() < 0.05 and abs(np.median(a) - np.median(b)) < 0.1
 
 
 def _plane_rows_of(pts, k):
