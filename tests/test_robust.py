@@ -82,19 +82,25 @@ def test_robust_survives_noise(fandisk_sample):
     assert clean >= 0.88, clean
 
 
-def test_two_faces_find_rounded_gentle_creases_under_noise(monkeypatch):
-    # a turned part's 42-48 degree creases at 0.4 spacings of noise, rounded off by the denoising:
-    # the points on them fit the bisector plane, which neither face leaves steeply enough for the
-    # crease line; the two faces' intersection finds them (F1 0.766 without, 0.812 with)
+def _lathe_f1_with_and_without(monkeypatch, noise, knob):
+    """F1 on 20,000 points of the turned part lathe_mesh(1) at ``noise`` spacings along the normal,
+    by default and with the pipeline constant ``knob`` set to 0."""
     import fastfeat.pipeline as pipeline
 
     v, f = datasets.lathe_mesh(1)
-    s = datasets.sample_mesh(v, f, 20000, seed=2, noise=0.4)
+    s = datasets.sample_mesh(v, f, 20000, seed=2, noise=noise)
     truth = s.edge_distance <= 2 * s.spacing
-    both = f1_score(fastfeat.detect(s.points).is_feature, truth)
-    monkeypatch.setattr(pipeline, "PLANE_TWO_FACES", 0.0)
-    one = f1_score(fastfeat.detect(s.points).is_feature, truth)
-    assert both >= 0.78 and both >= one + 0.03, (both, one)
+    default = f1_score(fastfeat.detect(s.points).is_feature, truth)
+    monkeypatch.setattr(pipeline, knob, 0.0)
+    return default, f1_score(fastfeat.detect(s.points).is_feature, truth)
+
+
+def test_two_faces_find_rounded_gentle_creases_under_noise(monkeypatch):
+    # a turned part's 42-48 degree creases at 0.4 spacings of noise, rounded off by the denoising:
+    # the points on them fit the bisector plane, which neither face leaves steeply enough for the
+    # crease line; the two faces' intersection finds them (F1 0.768 without, 0.835 with)
+    both, one = _lathe_f1_with_and_without(monkeypatch, 0.4, "PLANE_TWO_FACES")
+    assert both >= 0.8 and both >= one + 0.04, (both, one)
 
 
 def test_two_faces_allow_for_the_denoisings_sag_at_a_crease(monkeypatch):
@@ -102,14 +108,7 @@ def test_two_faces_allow_for_the_denoisings_sag_at_a_crease(monkeypatch):
     # with K's neighbourhood, not with the noise left: at 0.6 spacings the two faces' planes meet a
     # median ~0.9 tau above the point on the crease, past 0.5 tau (F1 0.717 without the floor of
     # 0.1 x sqrt(K + 1) spacings, 0.777 with it)
-    import fastfeat.pipeline as pipeline
-
-    v, f = datasets.lathe_mesh(1)
-    s = datasets.sample_mesh(v, f, 20000, seed=2, noise=0.6)
-    truth = s.edge_distance <= 2 * s.spacing
-    floored = f1_score(fastfeat.detect(s.points).is_feature, truth)
-    monkeypatch.setattr(pipeline, "PLANE_TWO_FACES_ROUNDING", 0.0)
-    plain = f1_score(fastfeat.detect(s.points).is_feature, truth)
+    floored, plain = _lathe_f1_with_and_without(monkeypatch, 0.6, "PLANE_TWO_FACES_ROUNDING")
     assert floored >= 0.75 and floored >= plain + 0.04, (floored, plain)
 
 
