@@ -102,7 +102,7 @@ def main(argv=None):
     nn_flat = perm[idx].astype(np.uint32)  # neighbour table in the caller's order, for the peers
     table = np.empty_like(nn_flat)
     table[perm] = nn_flat
-    del idx, d2
+    idx = d2 = None  # the rows are done with (rebound, not deleted: the grow_only closure above reads them)
 
     try:
         import pgeof
