@@ -34,7 +34,7 @@ class Parameters:
 
     method: str = _p("robust", "detector: 'paper' is Sec. 3 of the paper exactly; 'robust' estimates the noise and, "
                               "from 0.09 spacings of it where it reads alike at every sample (read at 12 "
-                              "neighbours), from 0.057 where it does not (then read point by point), first moves "
+                              "neighbours), from 0.04 where it does not (then read point by point), first moves "
                               "every point onto the plane of it and its K nearest neighbours "
                               "(K = 25 per spacing of noise sigma, 50 above 0.4 spacings, 8 to 32) -- or, where "
                               "that plane straddles a crease, onto the best-fitting of its neighbours' planes -- "

@@ -19,6 +19,7 @@ from fastfeat.kernels.grow import grow
 from fastfeat.kernels.local_noise import pooled_quantiles
 from fastfeat.kernels.order import scatter_back
 from fastfeat.kernels.plane import inplane_nearest, plane_distance, project_to_plane, shift_projection
+from fastfeat.kernels.quadric import quadric_variance
 from fastfeat.kernels.vote import majority
 from fastfeat.knn import sorted_search, table_rows
 from fastfeat.params import Parameters
@@ -207,14 +208,31 @@ NOISE_SAMPLES = 8192  # expected number of points sampled for it (32768 before: 
 # spacings (nine models' median 0.906 -> 0.932, every model but sharp_sphere up); at 0.07 it loses a
 # little (0.934 -> 0.928), and curved parts read up to ~0.06 without any noise (crank at 0.04: 0.778
 # -> 0.725 if denoised). Noise that does not read alike is denoised wherever it is read per point
-# (follows_local_noise: above 0.057 spacings), whose crease test keeps clean parts' creases too;
-# until session 14 such clouds were denoised from 0.15 spacings only (below, the paper's growth ran)
+# (follows_local_noise: above 0.04 spacings, 0.057 before the quadric's reading), whose crease test
+# keeps clean parts' creases too; until session 14 such clouds were denoised from 0.15 spacings only (below, the paper's growth ran)
 _ROBUST_MIN_ALIKE_NOISE = 0.09
-# whether there is noise at all is judged at 12 neighbours, where curvature adds ~nothing (clean
+# whether there is noise at all is judged at 12 neighbours, where curvature adds little (clean
 # casting: 0.024 spacings at 12, 0.074 at 24); a/k there reads low by this factor in sigma
 # (0.84-0.89 on four models at 0.1-0.4 spacings of noise)
 NOISE_K_SMALL = 12
 _SMALL_BIAS = 0.87
+# QUADRIC_NOISE: the noise levels are read from the residual of a quadric height field (six terms,
+# kernels.quadric), not of a plane, scaled to read as a plane's a/k on Gaussian noise (its median
+# 0.98-0.99 of the plane's). A plane's residual also holds the surface's curvature, which at coarse
+# sampling reads as noise: at 10,000 points per model, clean, joint's bores, sharp_sphere and
+# rocker-arm read 0.06-0.12 spacings, were denoised and given noise-sized tolerances (nine models'
+# median F1 0.881, below the single-scale baseline's best 0.913); the quadric reads 0.07-0.42 of the
+# plane there and 0.62-1.02 on the real scans (terrain roughness it partly takes for shape). With
+# it: 10k clean 0.929, 50k clean mean 0.881 -> 0.895 (sharp_sphere 0.787 -> 0.827, crank 0.811 ->
+# 0.847, rocker-arm 0.638 -> 0.682), the 18 sets' nine-model means summed +0.086 (held out -0.008,
+# no set below -0.001), models more than 0.03 below their best 19 -> 17. Whether the samples read
+# alike stays the plane's spread (noise_statistic): the quadric's fewer degrees of freedom spread
+# more, and Gaussian noise on crank read as uneven (isotropic 0.2: 0.769 -> 0.684). And the local
+# noise threshold is the plane's (3.5 sigma > 0.2 spacings, 0.057) times ~0.7, the quadric's share
+# on rough terrain: at 0.057 hexbin-crop's ground (0.06 read) lost its local tolerances and 22.1%
+# was flagged instead of 14.8%; at 0.04 every real scan flags as before or less but fullwave.laz
+# (elliptic scan lines, no local noise either way: 12.4% -> 16.9%).
+QUADRIC_LOCAL_NOISE = 0.04
 # 'robust' denoises by projecting each point onto the plane of it and its K nearest neighbours,
 # K = 25 per mean spacing of noise sigma (read at NOISE_K), 50 per spacing above 0.4 of them,
 # clipped to [8, 32]: on fandisk 100k the best K was 6-8 at 0.2 spacings of noise, 8-12 at 0.4,
@@ -233,7 +251,7 @@ DENOISE_K_MAX = 32
 # is read per point (follows_local_noise): the plane estimate's tolerances are at least PLANE_Z /
 # PLANE_FAR_Z times the sigma of the point's surroundings (less what the denoising removed) as well
 # as the cloud's: the median, over the point and its LOCAL_NOISE_POOL - 1 nearest neighbours, of the
-# residual variance of each one's plane (the denoising's own: such clouds are denoised from 0.057
+# residual variance of each one's plane (the denoising's own: such clouds are denoised from 0.04
 # spacings, not 0.15). The median keeps the surroundings' noise where a minority of the planes
 # straddle a crease (at 0.2-0.4 spacings of even noise it reads 0.96-0.99 of the true sigma far from
 # creases, 1.1-1.5x within a spacing of one; pools of 13 or 40 traded range noise against noise
@@ -456,10 +474,11 @@ def uses_plane(params):
 def follows_local_noise(params, noise, homogeneous):
     """Whether the denoising's crease test (:func:`_local_straddlers`) and the plane estimate's
     tolerances (LOCAL_NOISE_POOL) follow each point's surrounding noise rather than the cloud's
-    median: with method 'robust' where the noise (read at 12 neighbours, in spacings) is above
-    what the base tolerance takes in (3.5 sigma > 0.2 spacings) and does not read alike at
+    median: with method 'robust' where the noise (the quadric's reading at 12 neighbours, in
+    spacings) is above QUADRIC_LOCAL_NOISE (0.04: what the base tolerance takes in, 3.5 sigma > 0.2
+    spacings, times the quadric's share of rough terrain's reading) and does not read alike at
     every sample (``homogeneous``, see :func:`noise_statistic`)."""
-    return bool(params.method == "robust" and not homogeneous and PLANE_Z * noise > PLANE_TOL)
+    return bool(params.method == "robust" and not homogeneous and noise > QUADRIC_LOCAL_NOISE)
 
 
 # default Th in mean spacings: the best-F1 threshold against "within 2 spacings of a sharp edge"
@@ -691,11 +710,17 @@ def noise_sample(points, total=None):
 
 
 def noise_values(spts, q, idx, d2, cnt, k):
-    """Per sampled point a/k about the mean at size ``k`` and at NOISE_K_SMALL (clipped at 0),
-    as an (m, 2) array."""
+    """Per sampled point, as an (m, 3) array: the noise variance read at size ``k`` and at
+    NOISE_K_SMALL from the residual of the quadric fitted to the point and its neighbours, in the
+    units of a plane fit's a/k (:func:`fastfeat.kernels.quadric.quadric_variance`: the curvature
+    of a coarsely sampled curved face is not read as noise, QUADRIC_NOISE), and the plane's a/k at
+    NOISE_K_SMALL (about the mean, clipped at 0), whose spread tells whether the samples read alike."""
     ks = min(NOISE_K_SMALL, k)
-    return np.column_stack([np.maximum(_eigenvalues_at(spts, q, idx, d2, cnt, kk)[:, 0], 0.0) / kk
-                            for kk in (k, ks)])
+    out = np.empty((3, q.size))
+    for row, kk in zip(out, (k, ks)):
+        quadric_variance(spts, q, idx, cnt, kk, row)
+    out[2] = np.maximum(_eigenvalues_at(spts, q, idx, d2, cnt, ks)[:, 0], 0.0) / ks
+    return out.T
 
 
 class NoiseReading(NamedTuple):
@@ -760,8 +785,10 @@ def rounding_sigma(coords, max_step=math.inf):
 
 def noise_statistic(values, scatter=None):
     """:class:`NoiseReading` from the pooled per-sample values of :func:`noise_values`: the
-    median of each column, and whether the samples read alike: of the noise at NOISE_K_SMALL,
-    the 10th percentile at least 0.78 of the 25th, the 25th at least 0.70 of the median.
+    medians of the quadric's readings, and whether the samples read alike: of the plane's reading
+    at NOISE_K_SMALL, the 10th percentile at least 0.78 of the 25th, the 25th at least 0.70 of the
+    median (the bounds were read off the plane's; the quadric's fewer degrees of freedom spread
+    its readings more, QUADRIC_NOISE).
 
     Samples flagged as volumetric scatter (``scatter``) are left out, unless
     every sample is: vegetation would otherwise pass for surface noise.
@@ -770,9 +797,9 @@ def noise_statistic(values, scatter=None):
         values = values[~scatter]
     if not values.shape[0]:
         return NoiseReading()
-    med = np.median(values, axis=0)
+    med = np.median(values[:, :2], axis=0)
     # quantiles of the variances: squared ratios of those of the noise
-    q10, q25, q50 = np.quantile(values[:, 1], [0.1, 0.25, 0.5])
+    q10, q25, q50 = np.quantile(values[:, 2], [0.1, 0.25, 0.5])
     homogeneous = bool(q50 > 0.0 and q10 >= HOMOGENEOUS_Q10 ** 2 * q25 and q25 >= HOMOGENEOUS_Q25 ** 2 * q50)
     return NoiseReading(float(med[0]), float(med[1]), homogeneous)
 

@@ -80,8 +80,8 @@ class FeatureResult:
         method 'robust' only, else 0; median a/k at 24 neighbours).
     denoise_neighbors : int
         Method 'robust': the K of the plane projection the growth ran on (0 = none:
-        the noise read at 12 neighbours, where curvature adds almost nothing, was below
-        0.09 mean spacings where it reads alike at every sample, at most 0.057 where it
+        the noise read at 12 neighbours, by a quadric, so curvature adds almost nothing, was
+        below 0.09 mean spacings where it reads alike at every sample, at most 0.04 where it
         does not, so the paper's growth ran unchanged).
     distance_estimate : str
         What h is: 'radius' (of the stopping neighbourhood) or 'plane' (see

@@ -283,6 +283,30 @@ def _plane_distance_parts(points, k_plane, k_max, tau, far_radius, far_rms, sin_
         yield h, nearest, q_dense
 
 
+def quadric_variance(points, k):
+    """Per point: the residual sum of squares of the least-squares quadric height field (u^2, uv,
+    v^2, u, v, 1 in the frame of the eigvalsh plane about the mean) fitted to it and its k - 1
+    nearest neighbours, times (k - 3) / (k - 6), over k; the plane's smallest eigenvalue over k
+    where the fit is not well determined (k < 10, middle eigenvalue at most 1e-6 of the largest,
+    or lstsq's rank below 6)."""
+    p = np.asarray(points, dtype=np.float64)
+    idx, _ = knn(p, k - 1)
+    out = np.empty(len(p))
+    for i in range(len(p)):
+        nb = np.vstack([p[i], p[idx[i]]])
+        c = nb - nb.mean(axis=0)
+        w, v = np.linalg.eigh(c.T @ c)
+        out[i] = max(w[0], 0.0) / k
+        if k < 10 or not w[1] > 1e-6 * w[2]:
+            continue
+        z, u, t = c @ v[:, 0], c @ v[:, 1], c @ v[:, 2]
+        a = np.column_stack([u * u, u * t, t * t, u, t, np.ones(k)])
+        x, _, rank, _ = np.linalg.lstsq(a, z, rcond=None)
+        if rank == 6:
+            out[i] = ((a @ x - z) ** 2).sum() * (k - 3) / (k - 6) / k
+    return out
+
+
 def plane_variance(points, k):
     """Per point: the smallest eigenvalue (eigvalsh) of the scatter of it and its k nearest
     neighbours about their mean, over k - 2 (the plane fit's residual degrees of freedom): the

@@ -131,12 +131,13 @@ def test_angle_correction_finds_gentle_creases_under_noise(monkeypatch, fandisk_
 
 
 def test_robust_is_the_papers_test_without_real_noise_on_curved_parts():
-    # a/k at 24 neighbours reads 0.07 spacings on clean casting (curvature); at 12 it does not
+    # a plane's a/k at 24 neighbours reads 0.07 spacings on clean casting (its curvature), the
+    # quadric's residual 0.04; at 12 neither reads noise enough to denoise
     v, f = datasets.load_mesh(__import__("conftest").shared_file("casting.off"))
     s = datasets.sample_mesh(v, f, 30000, seed=1)
     paper = fastfeat.detect(s.points, method="paper")
     robust = fastfeat.detect(s.points, method="robust", distance_estimate="radius")
-    assert robust.noise_sigma > 0.05 * s.spacing and robust.denoise_neighbors == 0
+    assert robust.noise_sigma < 0.05 * s.spacing and robust.denoise_neighbors == 0
     np.testing.assert_array_equal(robust.k_stop, paper.k_stop)
     np.testing.assert_array_equal(robust.is_feature, paper.is_feature)
     # 'auto' (the default): the same growth; h from the plane estimate where the noise leaves the
@@ -190,9 +191,12 @@ def test_light_noise_is_denoised_where_it_reads_alike_or_is_read_per_point():
     assert 0.09 < mixed.noise_sigma / mixed.spacing < 0.13
     assert mixed.denoise_neighbors >= 8 and mixed.distance_estimate == "plane" and mixed.local_noise
     assert mixed.is_feature.mean() < 0.005
-    # below 0.057 spacings (3.5 sigma within the 0.2-spacing base tolerance) nothing is denoised
-    faint = fastfeat.detect(_plane_cloud(40_000, lambda x: np.where(x < 0.35, 0.005, 0.03)))
+    # below 0.04 spacings read (QUADRIC_LOCAL_NOISE) nothing is denoised; 0.048 is, point by point
+    faint = fastfeat.detect(_plane_cloud(40_000, lambda x: np.where(x < 0.35, 0.004, 0.022)))
     assert faint.denoise_neighbors == 0 and not faint.local_noise and "denoise" not in faint.timings
+    assert faint.noise_sigma < 0.04 * faint.spacing
+    above = fastfeat.detect(_plane_cloud(40_000, lambda x: np.where(x < 0.35, 0.005, 0.03)))
+    assert above.denoise_neighbors >= 8 and above.local_noise and above.is_feature.mean() < 0.005
     # Gaussian noise of 0.1 spacings on a CAD part reads alike too
     v, f = datasets.load_mesh(__import__("conftest").shared_file("casting.off"))
     light = fastfeat.detect(datasets.sample_mesh(v, f, 30000, seed=1, noise=0.1).points)

@@ -1,0 +1,135 @@
+"""Quadrics fitted to a point and its nearest neighbours: the spread along the normal that no smooth
+surface explains (:func:`quadric_variance`), where a plane's residual also holds the curvature."""
+import numpy as np
+from numba import njit, prange
+
+from .moments import offset, point
+from .plane import _fit_plane
+
+MIN_POINTS = 10  # fewer points leave the six-term fit under 4 degrees of freedom: the plane's reading
+
+
+@njit(parallel=True, cache=True)
+def quadric_variance(pts, query, nbr, count, k, out):
+    """Residual of the quadric height field fitted to each query point and its first ``k - 1``
+    neighbours, in the units of a plane fit's a / k: the noise variance along the normal, with
+    the surface's curvature taken out.
+
+    In the frame of the points' best plane (origin at their mean), the heights z over the plane are
+    fitted by least squares with ``z = c0 u^2 + c1 u v + c2 v^2 + c3 u + c4 v + c5``; the residual
+    sum of squares over its n - 6 degrees of freedom times the plane's n - 3 is what the smallest
+    eigenvalue a of the points' scatter would read on a plane with the same noise, and ``out`` is
+    that over k (n = k points, as the growth counts its size k). On a curved face a / k reads the
+    curvature as noise too, the more so the coarser the sampling; the quadric reads only the noise
+    (and what of a crease or a rib it cannot follow). Where the fit is not well determined (n < 10,
+    or the points lie about a line, as along a scan line) ``out`` is the plane's a / k.
+
+    Parameters
+    ----------
+    pts : (N, 3) float array
+    query : (m,) int array
+    nbr : (m, W) int array
+        Sorted neighbour rows (self excluded).
+    count : (m,) int array
+        Valid neighbours per row (at most ``k - 1`` are used).
+    k : int
+        Points per fit, the query included.
+    out : (m,) float64 array
+        Variance (input units squared, >= 0).
+    """
+    for r in prange(query.shape[0]):
+        out[r] = _row_variance(pts, query, nbr, count, r, k)
+
+
+@njit(cache=True)
+def _row_variance(pts, query, nbr, count, r, k):
+    q = query[r]
+    px, py, pz = point(pts, q)
+    n = min(k - 1, count[r]) + 1
+    # the points' plane (offsets from p, p itself at 0), as the plane estimate fits it
+    mx, my, mz, nx, ny, nz, a, b, c = _fit_plane(pts, None, nbr, r, px, py, pz, 0.0, 0.0, 0.0, n - 1)
+    plane = max(a, 0.0) / k
+    if n < MIN_POINTS or not b > 1e-6 * c or not c > 0.0:
+        return plane
+    # in-plane axes u, v (any orthonormal pair across n: the quadric's terms span the same space);
+    # scaled by the spread so the normal equations stay well conditioned
+    ux, uy, uz = (0.0, -nz, ny) if abs(nx) <= min(abs(ny), abs(nz)) else (
+        (-nz, 0.0, nx) if abs(ny) <= abs(nz) else (-ny, nx, 0.0))
+    inv = 1.0 / np.sqrt((ux * ux + uy * uy + uz * uz) * c / n)
+    ux, uy, uz = ux * inv, uy * inv, uz * inv
+    vx = (ny * uz - nz * uy)
+    vy = (nz * ux - nx * uz)
+    vz = (nx * uy - ny * ux)
+    g = np.zeros((6, 6))
+    h = np.zeros(6)
+    t = np.empty(6)
+    for j in range(n):
+        dx, dy, dz = _centred(pts, nbr, r, j, px, py, pz, mx, my, mz)
+        _terms(dx * ux + dy * uy + dz * uz, dx * vx + dy * vy + dz * vz, t)
+        z = dx * nx + dy * ny + dz * nz
+        for i in range(6):
+            h[i] += t[i] * z
+            for jj in range(i + 1):
+                g[i, jj] += t[i] * t[jj]
+    if not _cholesky_solve(g, h):
+        return plane
+    rss = 0.0
+    for j in range(n):
+        dx, dy, dz = _centred(pts, nbr, r, j, px, py, pz, mx, my, mz)
+        _terms(dx * ux + dy * uy + dz * uz, dx * vx + dy * vy + dz * vz, t)
+        e = dx * nx + dy * ny + dz * nz
+        for i in range(6):
+            e -= t[i] * h[i]
+        rss += e * e
+    return rss * (n - 3) / (n - 6) / k
+
+
+@njit(cache=True)
+def _centred(pts, nbr, r, j, px, py, pz, mx, my, mz):
+    """Point ``j`` of row ``r``'s fit (0: the query, else its neighbour j - 1) less the mean."""
+    if j == 0:
+        return -mx, -my, -mz
+    dx, dy, dz = offset(pts, nbr[r, j - 1], px, py, pz)
+    return dx - mx, dy - my, dz - mz
+
+
+@njit(cache=True)
+def _terms(u, v, t):
+    t[0] = u * u
+    t[1] = u * v
+    t[2] = v * v
+    t[3] = u
+    t[4] = v
+    t[5] = 1.0
+
+
+@njit(cache=True)
+def _cholesky_solve(g, h):
+    """Solve ``G x = h`` in place (``h`` becomes x) for the symmetric G given by its lower
+    triangle; False where G is not clearly positive definite (a pivot at most 1e-10 of its
+    diagonal entry)."""
+    n = h.shape[0]
+    for j in range(n):
+        d = g[j, j]
+        for i in range(j):
+            d -= g[j, i] * g[j, i]
+        if not d > 1e-10 * g[j, j] or not d > 0.0:
+            return False
+        d = np.sqrt(d)
+        g[j, j] = d
+        for i in range(j + 1, n):
+            s = g[i, j]
+            for l in range(j):
+                s -= g[i, l] * g[j, l]
+            g[i, j] = s / d
+    for i in range(n):  # L y = h
+        s = h[i]
+        for l in range(i):
+            s -= g[i, l] * h[l]
+        h[i] = s / g[i, i]
+    for i in range(n - 1, -1, -1):  # L^T x = y
+        s = h[i]
+        for l in range(i + 1, n):
+            s -= g[l, i] * h[l]
+        h[i] = s / g[i, i]
+    return True
