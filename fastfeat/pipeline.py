@@ -209,7 +209,8 @@ NOISE_SAMPLES = 8192  # expected number of points sampled for it (32768 before: 
 # little (0.934 -> 0.928), and curved parts read up to ~0.06 without any noise (crank at 0.04: 0.778
 # -> 0.725 if denoised). Noise that does not read alike is denoised wherever it is read per point
 # (follows_local_noise: above 0.04 spacings, 0.057 before the quadric's reading), whose crease test
-# keeps clean parts' creases too; until session 14 such clouds were denoised from 0.15 spacings only (below, the paper's growth ran)
+# keeps clean parts' creases too; until session 14 such clouds were denoised from 0.15 spacings only
+# (below, the paper's growth ran)
 _ROBUST_MIN_ALIKE_NOISE = 0.09
 # whether there is noise at all is judged at 12 neighbours, where curvature adds little (clean
 # casting: 0.024 spacings at 12, 0.074 at 24); a/k there reads low by this factor in sigma
