@@ -313,6 +313,13 @@ def _far_face(off, kmax, off0, tau, bj, far_radius):
 
 
 @njit(cache=True)
+def _planar(cnt, a, far_rms):
+    """Whether a far face of ``cnt`` points with residual sum of squares ``a`` (:func:`_far_face`)
+    is a plane: 5 points or more, RMS residual at most ``far_rms``."""
+    return cnt >= 5 and a <= far_rms * far_rms * cnt
+
+
+@njit(cache=True)
 def _crease_line(face, nx, ny, nz, off0, far_rms, sin_min):
     """In-plane distance from p to where the far face ``face`` (:func:`_far_face`) meets p's
     tangent plane (normal n, offset off0 from p), the angle between the two planes (nan without
@@ -328,7 +335,7 @@ def _crease_line(face, nx, ny, nz, off0, far_rms, sin_min):
     uz = fz - cos * nz
     sin = np.sqrt(ux * ux + uy * uy + uz * uz)
     angle = np.arctan2(sin, abs(cos))
-    if a > far_rms * far_rms * cnt:  # not a plane: a curved surface, a corner
+    if not _planar(cnt, a, far_rms):  # not a plane: a curved surface, a corner
         return np.inf, angle, False
     if sin <= sin_min:
         return np.inf, angle, True
@@ -380,7 +387,7 @@ def _two_faces(off, kmax, nx, ny, nz, off0, tau, bj, face, far_radius, far_rms, 
         return np.inf
     n1, c1x, c1y, c1z, a1, f1x, f1y, f1z = face
     n2, c2x, c2y, c2z, a2, f2x, f2y, f2z = _far_face(off, kmax, off0, tau, b2, far_radius)
-    if n2 < 5 or a2 > far_rms * far_rms * n2:
+    if not _planar(n2, a2, far_rms):
         return np.inf
     c = f1x * f2x + f1y * f2y + f1z * f2z
     s2 = 1.0 - c * c  # squared sine of the angle between the far planes
