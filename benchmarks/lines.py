@@ -34,7 +34,7 @@ def main():
     noises = [float(x) for x in args.noise.split(",")]
     rows = []
     for model in (m for m in args.models.split(",") if m):
-        mesh = load_model(model)
+        mesh = load_model(model, args.points)
         if mesh is None:
             continue
         v, f = mesh

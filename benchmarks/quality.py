@@ -1,6 +1,6 @@
 """Feature-detection quality against ground truth, one table for all models and noise levels.
 
-    python benchmarks/quality.py [--points 50000] [--band 2] [--models fandisk,block,...|held-out]
+    python benchmarks/quality.py [--points 50000] [--band 2] [--models fandisk,block,...|held-out|filleted]
                                  [--noise 0,0.1,...] [--density-ratio 1]
                                  [--noise-model normal|isotropic] [--sampling poisson|uniform]
                                  [--quantize 0]
@@ -24,7 +24,9 @@ files store coordinates (integers times a scale); the truth stays that of the un
 
 ``--models held-out`` scores generated parts no default was fitted on instead: eight random turned
 parts (``lathe-<seed>``: fastfeat.datasets.lathe_mesh) and four random prisms (``prism-<seed>``:
-fastfeat.datasets.prism_mesh).
+fastfeat.datasets.prism_mesh). ``--models filleted`` scores those four prisms with their vertical edges
+rounded (``rounded<R>-<seed>``: fillets of R = 2, 4, 8 mean spacings, prism_mesh's ``fillet``), whose
+only sharp edges are the rims: how much of a curved face a few spacings across reads as a crease.
 """
 from __future__ import annotations
 
@@ -43,6 +45,11 @@ MODELS = ["fandisk", "block", "casting", "joint", "sharp_sphere", "bumpy-cube", 
           "convex-1", "convex-2"]
 # "convex-<seed>", "lathe-<seed>", "prism-<seed>": fastfeat.datasets.generated_mesh(family, seed), no file
 HELD_OUT = [f"lathe-{seed}" for seed in range(8)] + [f"prism-{seed}" for seed in range(4)]
+# "rounded<R>-<seed>": prism <seed> with every vertical edge a fillet of R mean spacings (of a Poisson-disk
+# sample of --points points: 0.77 sqrt(area / points)), so its sharp edges are the rims alone
+FILLETED = [f"rounded{r}-{seed}" for r in (2, 4, 8) for seed in range(4)]
+POISSON_SPACING = 0.77  # a Poisson-disk sample's mean spacing over sqrt(area / points) (datasets.sample_mesh)
+GROUPS = {"held-out": HELD_OUT, "filleted": FILLETED}
 NOISE = [0.0, 0.1, 0.2, 0.4, 0.6]
 BASELINE_T = 0.05
 
@@ -71,13 +78,21 @@ def evaluate(sample, band):
     return out
 
 
-def load_model(model):
+def load_model(model, points):
     """(vertices, faces) of a model name (a file of ../shared/data, or a generated family's
-    "convex-<seed>", "lathe-<seed>", "prism-<seed>"), or None,
-    with the reason printed, where it is missing or has no sharp edge."""
+    "convex-<seed>", "lathe-<seed>", "prism-<seed>", "rounded<R>-<seed>" with fillets of R mean
+    spacings of ``points`` Poisson-disk samples), or None, with the reason printed, where it is
+    missing or has no sharp edge."""
     family, _, seed = model.partition("-")
     if family in ("convex", "lathe", "prism") and seed.isdigit():
         return datasets.generated_mesh(family, int(seed))
+    fillet = family[len("rounded"):]
+    if family.startswith("rounded") and seed.isdigit() and fillet.replace(".", "", 1).isdigit():
+        v, f = datasets.prism_mesh(int(seed))
+        a, b, c = (v[f[:, i]] for i in range(3))
+        area = 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1).sum()
+        spacing = POISSON_SPACING * np.sqrt(area / points)
+        return datasets.prism_mesh(int(seed), fillet=float(fillet) * spacing)
     paths = [os.path.join(DATA, model + ext) for ext in (".off", ".obj", ".ply")]
     path = next((p for p in paths if os.path.exists(p)), None)
     if path is None:
@@ -96,7 +111,8 @@ def main():
     ap.add_argument("--points", type=int, default=50_000)
     ap.add_argument("--band", type=float, default=2.0)
     ap.add_argument("--models", default=",".join(MODELS),
-                    help="comma-separated; 'held-out' stands for the generated parts no default was fitted on")
+                    help="comma-separated; 'held-out' stands for the generated parts no default was fitted on, "
+                         "'filleted' for four prisms with fillets of 2, 4 and 8 spacings")
     ap.add_argument("--noise", default=",".join(map(str, NOISE)))
     ap.add_argument("--density-ratio", type=float, default=1.0,
                     help="non-uniform density (datasets.sample_mesh): this many times sparser at one end")
@@ -109,11 +125,11 @@ def main():
     args = ap.parse_args()
     if not (args.quantize >= 0.0):
         ap.error(f"--quantize must be >= 0, got {args.quantize}")
-    models = [x for m in args.models.split(",") if m for x in (HELD_OUT if m == "held-out" else [m])]
+    models = [x for m in args.models.split(",") if m for x in GROUPS.get(m, [m])]
     noises = [float(x) for x in args.noise.split(",")]
     rows = []
     for model in models:
-        mesh = load_model(model)
+        mesh = load_model(model, args.points)
         if mesh is None:
             continue
         v, f = mesh

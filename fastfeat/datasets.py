@@ -549,27 +549,40 @@ def lathe_mesh(seed: int = 0, segments: int = 160):
     return _outward(np.array(vertices, dtype=np.float64), np.concatenate(triangles).astype(np.int64))
 
 
-def prism_mesh(seed: int = 0):
+def prism_mesh(seed: int = 0, fillet: float = 0.0):
     """A random prism: a star-shaped polygon of 5 to 9 corners (radii 0.4 to 1 about the
-    origin, corners 20 to 150 degrees apart) extruded by a random height (0.3 to 1).
+    origin, corners 20 to 150 degrees apart) extruded by a random height (0.3 to 1), its
+    vertical edges optionally rounded.
 
     Its sharp edges are the rims of the two caps (right angles) and the vertical edges whose
     polygon corner turns by more than 30 degrees, convex or concave (reflex corners: concave
-    creases, which the convex polyhedra do not have).
+    creases, which the convex polyhedra do not have). With ``fillet`` > 0 every vertical edge is
+    a fillet instead, a circular arc in the polygon tangent to both sides (facets of at most
+    5.625 degrees: no sharp edge), so the sharp edges are the rims alone -- curved faces a few
+    spacings across that a detector should not read as creases.
 
     Parameters
     ----------
     seed : int, default 0
-        Seed of the polygon and height; the same seed gives the same prism.
+        Seed of the polygon and height; the same seed gives the same prism, with or without
+        fillets.
+    fillet : float, default 0
+        Radius of the fillets (model units; typical polygon sides are 0.3-1). At a corner whose
+        sides are too short for it the radius shrinks until each arc takes at most 45% of
+        either side.
 
     Returns
     -------
     vertices : (2 n + 2, 3) float64
-        The two caps' centres, then the bottom and the top corners.
+        The two caps' centres, then the n bottom and the n top outline points (the corners, or
+        the fillets' arc points).
     triangles : (4 n, 3) int64
         Outward-oriented triangles (the caps as fans about their centres).
     """
     _check_seed(seed)
+    if isinstance(fillet, bool) or not isinstance(fillet, (int, float, np.integer, np.floating)) \
+            or not math.isfinite(fillet) or fillet < 0:
+        raise ValueError(f"fillet must be a finite radius >= 0, got {fillet!r}")
     rng = np.random.default_rng(seed)
     n = int(rng.integers(5, 10))
     while True:
@@ -580,6 +593,9 @@ def prism_mesh(seed: int = 0):
     radius = rng.uniform(0.4, 1.0, n)
     height = rng.uniform(0.3, 1.0)
     xy = np.column_stack([radius * np.cos(angle), radius * np.sin(angle)])
+    if fillet > 0:
+        xy = _rounded_polygon(xy, fillet)
+    n = len(xy)
     vertices = np.vstack([[0.0, 0.0, 0.0], [0.0, 0.0, height],
                           np.column_stack([xy, np.zeros(n)]), np.column_stack([xy, np.full(n, height)])])
     i = np.arange(n)
@@ -591,6 +607,37 @@ def prism_mesh(seed: int = 0):
         np.column_stack([bottom_i, bottom_j, top_j]),
         np.column_stack([bottom_i, top_j, top_i])])
     return _outward(vertices, triangles.astype(np.int64))
+
+
+_FILLET_STEP = math.radians(5.625)  # largest turn between a fillet's facets (16 per right angle)
+
+
+def _rounded_polygon(xy, fillet):
+    """The outline of a closed counter-clockwise polygon with each corner replaced by a circular
+    arc of radius ``fillet`` tangent to both sides (smaller where the sides are short)."""
+    out = []
+    n = len(xy)
+    for k in range(n):
+        prev, corner, nxt = xy[k - 1], xy[k], xy[(k + 1) % n]
+        d1, d2 = corner - prev, nxt - corner
+        l1, l2 = np.hypot(*d1), np.hypot(*d2)
+        d1, d2 = d1 / l1, d2 / l2
+        turn = math.atan2(d1[0] * d2[1] - d1[1] * d2[0], d1 @ d2)  # > 0: a convex corner
+        half = math.tan(abs(turn) / 2)
+        r = min(fillet, 0.45 * min(l1, l2) / half) if half > 0 else 0.0
+        if r <= 0:
+            out.append(corner)
+            continue
+        side = math.copysign(1.0, turn)
+        start = corner - d1 * r * half
+        normal = np.array([-d1[1], d1[0]])  # left of d1
+        centre = start + side * r * normal
+        steps = max(2, math.ceil(abs(turn) / _FILLET_STEP))
+        for a in np.linspace(0.0, turn, steps + 1):
+            c, s = math.cos(a), math.sin(a)
+            v = -side * normal
+            out.append(centre + r * np.array([c * v[0] - s * v[1], s * v[0] + c * v[1]]))
+    return np.array(out)
 
 
 def _hull_triangles(p):

@@ -42,6 +42,8 @@ def test_convex_polyhedron_is_reproducible_and_seeded():
     (ds.convex_polyhedron_mesh, {"faces": 40, "min_angle": 40}, "cannot place 40 face normals"),
     (ds.lathe_mesh, {"segments": 8}, "segments"),
     (ds.prism_mesh, {"seed": 1.5}, "seed"),
+    (ds.prism_mesh, {"fillet": -0.1}, "fillet"),
+    (ds.prism_mesh, {"fillet": float("nan")}, "fillet"),
     (ds.generated_mesh, {"name": "sphere"}, "'convex', 'lathe', 'prism'"),
 ])
 def test_generated_shapes_name_the_bad_argument(make, kwargs, message):
@@ -118,6 +120,35 @@ def test_prism_is_closed_and_its_sharp_edges_are_the_rims_and_the_sharp_corners(
     sharp_corners = int(np.count_nonzero(_turns(ring) > 30.0))
     assert len(ds.sharp_edges(v, f)) == 2 * n + sharp_corners
     assert np.array_equal(ds.generated_mesh("prism", seed=seed)[0], v)
+
+
+def _cross2(a, b):
+    return a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+
+
+@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("fillet", [0.02, 0.1, 1.0])
+def test_filleted_prism_has_only_its_rims_sharp_and_keeps_the_outline(seed, fillet):
+    v0, _ = ds.prism_mesh(seed=seed)
+    v, f = ds.prism_mesh(seed=seed, fillet=fillet)
+    n = (len(v) - 2) // 2
+    assert f.shape == (4 * n, 3) and _closed_and_outward(v, f)
+    outline = v[2:2 + n, :2]
+    ring = np.vstack([outline[-1], outline, outline[0]])
+    assert _turns(ring).max() <= 5.625 + 1e-9  # fillets of facets 16 per right angle: no sharp vertical edge
+    assert len(ds.sharp_edges(v, f)) == 2 * n  # the rims alone
+    # star-shaped about the axis (the caps' fans stay flat) and inside the sharp outline's corners
+    assert np.all(_cross2(outline, np.roll(outline, -1, axis=0)) > 0)
+    assert np.hypot(*outline.T).max() <= np.hypot(*v0[2:, :2].T).max() + 1e-12
+    assert np.allclose(v[:, 2].max(), v0[:, 2].max())
+    # the fillets are arcs of radius at most `fillet`: three consecutive points of one arc lie on it
+    # (a triple reaching into a straight side lies on a wider circle; there are two per corner)
+    a, b, c = outline, np.roll(outline, -1, axis=0), np.roll(outline, -2, axis=0)
+    area2 = np.abs(_cross2(b - a, c - a))
+    circum = np.linalg.norm(b - a, axis=1) * np.linalg.norm(c - b, axis=1) * np.linalg.norm(c - a, axis=1) / (
+        2 * area2)
+    corners = (len(v0) - 2) // 2
+    assert np.count_nonzero(circum <= fillet * (1 + 1e-6)) >= n - 2 * corners
 
 
 def test_lathe_part_is_seeded():
