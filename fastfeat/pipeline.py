@@ -20,6 +20,7 @@ from fastfeat.kernels.local_noise import pooled_quantiles
 from fastfeat.kernels.order import scatter_back
 from fastfeat.kernels.plane import inplane_nearest, plane_distance, project_to_plane, shift_projection
 from fastfeat.kernels.quadric import quadric_variance
+from fastfeat.kernels.support import dilate
 from fastfeat.kernels.vote import majority
 from fastfeat.knn import sorted_search, table_rows
 from fastfeat.params import Parameters
@@ -459,7 +460,7 @@ def sample_globals(params, nv, nn_sample, rk2_sample, inplane_sample, coords=Non
                                PLANE_ANGLE_GAIN * max(0.0, small - PLANE_ANGLE_NOISE) * sample_spacing,
                                PLANE_GAP * sample_spacing, math.tan(math.radians(PLANE_RISE)),
                                two_faces_floor=PLANE_TWO_FACES_ROUNDING * math.sqrt(k + 1) * sample_spacing
-                               if k else 0.0)
+                               if k else 0.0, support_seed=SUPPORT_SEED * sample_spacing)
     if local and plane.active:
         plane = plane._replace(tau_per_sigma=PLANE_Z * shrink, rms_per_sigma=PLANE_FAR_Z * shrink)
     return SampleEstimates(k, sigma if params.method == "robust" else 0.0, plane, cut, local)
@@ -562,6 +563,7 @@ class PlaneTolerance(NamedTuple):
     tau_per_sigma: float = 0.0
     rms_per_sigma: float = 0.0
     two_faces_floor: float = 0.0  # the two-faces apex tolerance's least value (the denoising's sag)
+    support_seed: float = 0.0  # raw h at most this marks the zero set (supported_distance; 0: off)
 
     @property
     def active(self) -> bool:
@@ -876,6 +878,61 @@ def _mean_spacing(nn_dist, cut=math.inf):
     return total.value()
 
 
+# A distance needs its zero set (session 17). The plane estimate reads a smooth face of radius R as
+# leaving the tangent plane about sqrt(2 R tau) away (1.3 + 0.5 spacings of sampling gap at R = 4
+# and tau = 0.2), so a fillet up to ~6 spacings in radius is a plateau of h below the threshold with
+# no feature under it, where along a crease the points on it read h near 0. So where no point within
+# SUPPORT_HOPS hops over the filter's rows has raw h at most SUPPORT_SEED mean spacings (the
+# growth's firing points, h = 0, included), h is the growth's radius instead, if larger (the
+# paper's h). Over the 18 seed-0 sets (noise along the normal, isotropic, i.i.d., range, density
+# ratios), sums of the changes in the mean default F1: nine models +0.063, the 12 held-out parts
+# +0.024, the held-out prisms with fillets of 2 / 4 / 8 spacings (quality.py --models filleted)
+# +0.159; no set's mean fell; parts more than 0.03 below their best 37 -> 33. Per part (mean over the
+# sets): sharp_sphere +0.017, rocker-arm +0.011, rounded4-0 +0.035; the gentle creases lose a little
+# where their crease line reads no h near 0 (lathe-1 -0.003, worst -0.019; convex-2 -0.001, worst
+# -0.013). A seed of 0.85 spacings gained more on the fillets (+0.285) and cost more (rocker-arm -0.080
+# in one set); raising h wherever the nearest seed is farther than h + 1.5 spacings (not only where
+# none is in reach) cost the gentle creases up to 0.07: along a crease the seeds are a few spacings
+# apart. See docs/robust.md#fillets-curved-faces-a-few-spacings-across-session-17.
+SUPPORT_SEED = 1.0
+SUPPORT_HOPS = 2
+
+
+def support_hops(params):
+    """Row hops :func:`supported_distance` reads: ``SUPPORT_HOPS`` where h is the plane estimate and
+    the filter has rows, else 0."""
+    return SUPPORT_HOPS if uses_plane(params) and params.filter_neighbors else 0
+
+
+def supported_distance(h, radius, rows, seed, hops):
+    """h kept where the zero set is near, else at least the growth's radius (in place).
+
+    Parameters
+    ----------
+    h, radius : (N,) float64
+        Raw distance (changed in place and returned) and the growth's stopping radius, input units.
+    rows : tuple
+        ``(idx, count)`` or ``(row function, width)`` for every point (see :func:`_run_filter`).
+    seed : float
+        Raw h at most this marks a point of the zero set (input units).
+    hops : int
+        Rows hopped from each point to look for one.
+
+    Returns
+    -------
+    (N,) float64
+        ``h``, raised to ``max(h, radius)`` where no marked point lies within ``hops`` hops.
+    """
+    marked = h <= seed
+    nxt = np.empty_like(marked)
+    for _ in range(hops):
+        for _, q, idx, cnt in _row_chunks(rows, h.size):
+            dilate(q, idx, cnt, marked, nxt)
+        marked, nxt = nxt, marked
+    np.maximum(h, radius, out=h, where=~marked)
+    return h
+
+
 def _raw_distance(g, params):
     """Raw h, 0 where the test fired at k_min: the plane estimate's own array, changed in place
     (nothing reads it after: 8 bytes a point less at the peak), or a copy of the radius."""
@@ -1088,10 +1145,14 @@ def distance_field(points, *, neighbors=None, nn_ptr=None, params: Parameters | 
         est = _sample_estimates(spts, rows, params)
         timer = _Timer()
         disp, var = _denoised(spts, rows, search, params, est, timer)
-        g = _grow_all(spts, rows, params, timer, progress, est.plane, filter_rows=False, disp=disp,
+        support = est.plane.support_seed > 0.0 and support_hops(params) > 0
+        g = _grow_all(spts, rows, params, timer, progress, est.plane, filter_rows=support, disp=disp,
                       spacing_cut=est.spacing_cut, local_var=var)
         del disp, var
     h = _raw_distance(g, params)
+    if support:
+        h = supported_distance(h, g.radius, (g.f_rows, params.filter_neighbors), est.plane.support_seed,
+                               support_hops(params))
     spacing = g.nn_sum.value()
     _check_extent(spacing)
     h, radius, k_stop, fired, normal, eig = _unpermute(perm, h, g.radius, g.k_stop, g.fired, g.normal, g.eig)
@@ -1267,6 +1328,9 @@ def detect(points, *, neighbors=None, nn_ptr=None, params: Parameters | None = N
             spacing = g.nn_sum.value()
             _check_extent(spacing)
             max_h = float(g.radius.max()) if g.radius.size else 0.0
+            if est.plane.support_seed > 0.0 and support_hops(params):
+                h = supported_distance(h, g.radius, (g.f_rows, params.filter_neighbors), est.plane.support_seed,
+                                       support_hops(params))
             vals = g.radius  # reduced already: its memory takes the filter's input
             vals[:] = h
             g.radius = g.fired = g.reach2 = g.plane = None

@@ -40,7 +40,8 @@ from fastfeat.params import Parameters
 from fastfeat.pipeline import (NOISE_K, NoiseReading, PlaneTolerance, SpacingSum, grow_width,
                                sample_globals, denoise_points, _grow_all, _raw_distance, _Timer,
                                filter_hops, sample_distances, filter_stage, classify, noise_sample, noise_statistic,
-                               noise_values, resolve_threshold, noise_width, scatter_mask, scatter_width)
+                               noise_values, resolve_threshold, noise_width, scatter_mask, scatter_width,
+                               support_hops, supported_distance)
 from fastfeat.result import FeatureResult
 from fastfeat.sources import ArraySource, open_source
 from fastfeat.spatial import coordinate_sample
@@ -204,7 +205,7 @@ def estimate_halo(sc: Scan, params: Parameters, denoise_k: int = 0, local: bool 
         return 0.0
     f = smp.shape[0] / sc.finite
     width = max(params.k_max, params.filter_neighbors, scatter_width(params))
-    iters = filter_hops(params)
+    iters = filter_hops(params) + support_hops(params)
 
     def radius(k):
         ks = k * f
@@ -389,7 +390,7 @@ def grow_pass(tile, points, params, g: Globals, h_path, threads=None):
         grown = _grow_all(spts, search.rows, params, _Timer(), None, g.plane, reach=True, disp=disp,
                           local_var=var)
     core = _in_box(spts, tile.box, 0.0)
-    need = _closure(grown, core, filter_hops(params))
+    need = _closure(grown, core, filter_hops(params) + support_hops(params))
     ext = _exterior(spts, s_gi, tile)
     reach2 = grown.reach2
     if k_reach2 is not None and g.local_noise:
@@ -407,6 +408,9 @@ def grow_pass(tile, points, params, g: Globals, h_path, threads=None):
     if bad.any():
         return _retry(tile, s_gi, spts, reach2, ext, bad)
     h = _raw_distance(grown, params)
+    if g.plane.support_seed > 0.0 and support_hops(params):  # the same zero-set support as in memory
+        h = supported_distance(h, grown.radius, (grown.f_rows, params.filter_neighbors), g.plane.support_seed,
+                               support_hops(params))
     h_load = np.empty(h.size, dtype=[("h", np.float64), ("scatter", np.bool_)])
     h_load["h"][perm] = h
     h_load["scatter"][perm] = grown.scatter

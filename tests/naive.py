@@ -405,3 +405,12 @@ def spanning_forest_weight(n, u, v, w):
             total += best[c]
             best = np.minimum(best, np.where(seen, np.inf, big[c]))
     return total
+
+
+def supported_distance(nbr, h, radius, seed, hops):
+    """h where a point of h <= seed lies within ``hops`` hops over the rows ``nbr`` ((N, k) neighbour
+    indices, self excluded), else max(h, radius): the plane estimate's zero-set support."""
+    marked = np.asarray(h) <= seed
+    for _ in range(hops):
+        marked = np.array([marked[i] or bool(marked[nbr[i]].any()) for i in range(len(marked))])
+    return np.where(marked, h, np.maximum(h, radius))
