@@ -80,7 +80,9 @@ class Parameters:
                                         "percentile of the 12-neighbour noise < 0.78 of the 25th, or that < "
                                         "0.70 of the median: real scans, a scanner's range noise) the sigmas "
                                         "are each point's surroundings' (median over 25 points of their "
-                                        "8-neighbour planes' residuals); "
+                                        "8-neighbour planes' residuals); and where no point within two hops "
+                                        "over the filter's rows reads h at most 1 spacing (no feature under a "
+                                        "plateau of small h, as on a fillet), h is the radius, if larger; "
                                         "'auto': 'plane' with method 'robust', 'radius' with 'paper'",
                                 "Sec. 3, h(p)",
                                 choices=DISTANCE_ESTIMATES)

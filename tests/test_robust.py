@@ -347,7 +347,8 @@ def test_denser_sampling_does_not_turn_curved_faces_into_features(monkeypatch):
     truth = s.edge_distance <= 2 * s.spacing
     nn = fastfeat.neighbors(s.points, 1)[1][:, 0]
     far_dense = (s.edge_distance > 6 * s.spacing) & (nn <= np.quantile(nn, 0.2))
-    monkeypatch.setattr(pipeline, "PLANE_RISE", 0.0)  # the gap alone (the minimum rise helps there too)
+    monkeypatch.setattr(pipeline, "PLANE_RISE", 0.0)  # the gap alone (the minimum rise helps there too,
+    monkeypatch.setattr(pipeline, "SUPPORT_SEED", 0.0)  # and so does the zero-set support)
     r = fastfeat.detect(s.points)
     monkeypatch.setattr(pipeline, "PLANE_GAP", 0.0)
     plain = fastfeat.detect(s.points)
@@ -365,6 +366,7 @@ def test_a_gentle_bend_is_no_crease_on_clean_clouds(monkeypatch):
     bends = datasets.sample_mesh(v, f, 30000, seed=0, angle=20.0).edge_distance
     gentle = (bends <= 2 * s.spacing) & (s.edge_distance > 4 * s.spacing)
     truth = s.edge_distance <= 2 * s.spacing
+    monkeypatch.setattr(pipeline, "SUPPORT_SEED", 0.0)  # the rise alone (the zero-set support helps too)
     r = fastfeat.detect(s.points)
     monkeypatch.setattr(pipeline, "PLANE_RISE", 0.0)
     plain = fastfeat.detect(s.points)
