@@ -1323,14 +1323,15 @@ def detect(points, *, neighbors=None, nn_ptr=None, params: Parameters | None = N
         g = _grow_all(spts, rows, params, timer, progress, est.plane, disp=disp, spacing_cut=est.spacing_cut,
                       local_var=var)
         rows = search = disp = var = None  # the search (Morton codes, cell tables) is not needed past the growth
+        h = _raw_distance(g, params)
+        if est.plane.support_seed > 0.0 and support_hops(params):
+            with timer.stage("support"):
+                h = supported_distance(h, g.radius, (g.f_rows, params.filter_neighbors), est.plane.support_seed,
+                                       support_hops(params))
         with timer.stage("filter"):
-            h = _raw_distance(g, params)
             spacing = g.nn_sum.value()
             _check_extent(spacing)
             max_h = float(g.radius.max()) if g.radius.size else 0.0
-            if est.plane.support_seed > 0.0 and support_hops(params):
-                h = supported_distance(h, g.radius, (g.f_rows, params.filter_neighbors), est.plane.support_seed,
-                                       support_hops(params))
             vals = g.radius  # reduced already: its memory takes the filter's input
             vals[:] = h
             g.radius = g.fired = g.reach2 = g.plane = None
