@@ -904,6 +904,20 @@ def support_hops(params):
     return SUPPORT_HOPS if uses_plane(params) and params.filter_neighbors else 0
 
 
+def support_active(params, plane):
+    """Whether :func:`supported` changes h: the plane estimate with a zero-set seed and filter rows."""
+    return plane.support_seed > 0.0 and support_hops(params) > 0
+
+
+def supported(h, g, params, plane):
+    """Raw h (processing order, changed in place) after the zero-set support where it applies:
+    :func:`supported_distance` over the growth's filter rows ``g.f_rows`` and radius ``g.radius``."""
+    if not support_active(params, plane):
+        return h
+    return supported_distance(h, g.radius, (g.f_rows, params.filter_neighbors), plane.support_seed,
+                              support_hops(params))
+
+
 def supported_distance(h, radius, rows, seed, hops):
     """h kept where the zero set is near, else at least the growth's radius (in place).
 
@@ -1145,14 +1159,10 @@ def distance_field(points, *, neighbors=None, nn_ptr=None, params: Parameters | 
         est = _sample_estimates(spts, rows, params)
         timer = _Timer()
         disp, var = _denoised(spts, rows, search, params, est, timer)
-        support = est.plane.support_seed > 0.0 and support_hops(params) > 0
-        g = _grow_all(spts, rows, params, timer, progress, est.plane, filter_rows=support, disp=disp,
-                      spacing_cut=est.spacing_cut, local_var=var)
+        g = _grow_all(spts, rows, params, timer, progress, est.plane, filter_rows=support_active(params, est.plane),
+                      disp=disp, spacing_cut=est.spacing_cut, local_var=var)
         del disp, var
-    h = _raw_distance(g, params)
-    if support:
-        h = supported_distance(h, g.radius, (g.f_rows, params.filter_neighbors), est.plane.support_seed,
-                               support_hops(params))
+    h = supported(_raw_distance(g, params), g, params, est.plane)
     spacing = g.nn_sum.value()
     _check_extent(spacing)
     h, radius, k_stop, fired, normal, eig = _unpermute(perm, h, g.radius, g.k_stop, g.fired, g.normal, g.eig)
@@ -1324,10 +1334,9 @@ def detect(points, *, neighbors=None, nn_ptr=None, params: Parameters | None = N
                       local_var=var)
         rows = search = disp = var = None  # the search (Morton codes, cell tables) is not needed past the growth
         h = _raw_distance(g, params)
-        if est.plane.support_seed > 0.0 and support_hops(params):
+        if support_active(params, est.plane):
             with timer.stage("support"):
-                h = supported_distance(h, g.radius, (g.f_rows, params.filter_neighbors), est.plane.support_seed,
-                                       support_hops(params))
+                h = supported(h, g, params, est.plane)
         with timer.stage("filter"):
             spacing = g.nn_sum.value()
             _check_extent(spacing)

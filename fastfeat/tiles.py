@@ -41,7 +41,7 @@ from fastfeat.pipeline import (NOISE_K, NoiseReading, PlaneTolerance, SpacingSum
                                sample_globals, denoise_points, _grow_all, _raw_distance, _Timer,
                                filter_hops, sample_distances, filter_stage, classify, noise_sample, noise_statistic,
                                noise_values, resolve_threshold, noise_width, scatter_mask, scatter_width,
-                               support_hops, supported_distance)
+                               support_hops, supported)
 from fastfeat.result import FeatureResult
 from fastfeat.sources import ArraySource, open_source
 from fastfeat.spatial import coordinate_sample
@@ -407,10 +407,7 @@ def grow_pass(tile, points, params, g: Globals, h_path, threads=None):
     bad = need & (reach2 >= np.maximum(ext, 0.0) ** 2) & (g.total > spts.shape[0])
     if bad.any():
         return _retry(tile, s_gi, spts, reach2, ext, bad)
-    h = _raw_distance(grown, params)
-    if g.plane.support_seed > 0.0 and support_hops(params):  # the same zero-set support as in memory
-        h = supported_distance(h, grown.radius, (grown.f_rows, params.filter_neighbors), g.plane.support_seed,
-                               support_hops(params))
+    h = supported(_raw_distance(grown, params), grown, params, g.plane)  # the zero-set support, as in memory
     h_load = np.empty(h.size, dtype=[("h", np.float64), ("scatter", np.bool_)])
     h_load["h"][perm] = h
     h_load["scatter"][perm] = grown.scatter
