@@ -88,9 +88,7 @@ def load_model(model, points):
         return datasets.generated_mesh(family, int(seed))
     fillet = family[len("rounded"):]
     if family.startswith("rounded") and seed.isdigit() and fillet.replace(".", "", 1).isdigit():
-        v, f = datasets.prism_mesh(int(seed))
-        a, b, c = (v[f[:, i]] for i in range(3))
-        area = 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1).sum()
+        area = datasets.face_normals(*datasets.prism_mesh(int(seed)))[1].sum()
         spacing = POISSON_SPACING * np.sqrt(area / points)
         return datasets.prism_mesh(int(seed), fillet=float(fillet) * spacing)
     paths = [os.path.join(DATA, model + ext) for ext in (".off", ".obj", ".ply")]

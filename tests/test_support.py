@@ -39,8 +39,7 @@ def test_support_reads_only_each_rows_count():
 
 def _prism(fillet_spacings, n):
     v, f = datasets.prism_mesh(0)
-    a, b, c = (v[f[:, i]] for i in range(3))
-    area = 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1).sum()
+    area = datasets.face_normals(v, f)[1].sum()
     return datasets.prism_mesh(0, fillet=fillet_spacings * 0.77 * math.sqrt(area / n)) if fillet_spacings else (v, f)
 
 
