@@ -20,7 +20,7 @@ from fastfeat.kernels.local_noise import pooled_quantiles
 from fastfeat.kernels.order import scatter_back
 from fastfeat.kernels.plane import inplane_nearest, plane_distance, project_to_plane, shift_projection
 from fastfeat.kernels.quadric import quadric_variance
-from fastfeat.kernels.support import dilate
+from fastfeat.kernels.support import marked_neighbours
 from fastfeat.kernels.vote import majority
 from fastfeat.knn import sorted_search, table_rows
 from fastfeat.params import Parameters
@@ -61,6 +61,7 @@ class _Grown:
         # squared distance of each row's last neighbour (inf if short): tiles prove rows exact with it
         self.reach2 = np.empty(n, np.float64) if reach else None
         self.plane = None  # plane distance estimate, when asked for
+        self.sparse = None  # float32 local sparseness (seed_sparseness), where the zero-set support runs
         self.scatter = np.zeros(n, np.bool_)  # volumetric scatter (see scatter_mask), set by the growth
 
 
@@ -119,6 +120,8 @@ def _grow_all(spts, rows, params, timer, progress=None, plane=None, reach=False,
     g = _Grown(n, nf, reach, filter_rows, spacing_cut)
     if plane is not None and plane.active:
         g.plane = np.empty(n, np.float64)
+        if filter_rows and plane.support_seed > 0.0:
+            g.sparse = np.empty(n, np.float32)
     # the scatter test runs in the growth's pass (its running sums, or with moved points the unmoved
     # row's); off (0), the flags stay False
     scatter_k = scatter_width(params)
@@ -142,6 +145,8 @@ def _grow_all(spts, rows, params, timer, progress=None, plane=None, reach=False,
                 g.f_rows.put(start, idx, cnt)
             if reach:
                 g.reach2[sl] = np.where(cnt >= width, d2[:, width - 1], np.inf)
+            if g.sparse is not None:
+                g.sparse[sl] = seed_sparseness(d2, cnt, min(NOISE_K, params.k_max), plane.area_r2)
         if g.plane is not None:
             with timer.stage("plane"):
                 plane_distance(spts, q, idx, d2, cnt, params.k_min, params.k_max, plane.tau, plane.far_radius,
@@ -881,27 +886,35 @@ def _mean_spacing(nn_dist, cut=math.inf):
 # A distance needs its zero set (session 17). The plane estimate reads a smooth face of radius R as
 # leaving the tangent plane about sqrt(2 R tau) away (1.3 + 0.5 spacings of sampling gap at R = 4
 # and tau = 0.2), so a fillet up to ~6 spacings in radius is a plateau of h below the threshold with
-# no feature under it, where along a crease the points on it read h near 0. So where no point within
-# SUPPORT_HOPS hops over the filter's rows has raw h at most SUPPORT_SEED mean spacings (the
-# growth's firing points, h = 0, included), h is the growth's radius instead, if larger (the
-# paper's h). Over the 18 seed-0 sets (noise along the normal, isotropic, i.i.d., range, density
-# ratios), sums of the changes in the mean default F1: nine models +0.063, the 12 held-out parts
+# no feature under it, where along a crease the points on it read h near 0. So where no seed lies
+# within SUPPORT_HOPS hops over the filter's rows, h is the growth's radius instead, if larger (the
+# paper's h). A seed reads raw h at most SUPPORT_SEED mean spacings (the growth's firing points, h =
+# 0, included) times the local sparseness (seed_sparseness: where the sampling is sparser, a crease
+# line's h is larger), and (session 18) has SUPPORT_COMPANY other such points in its own row: a
+# plateau's h dips to near 0 at scattered points, a crease's line of them is contiguous. Over the 18
+# seed-0 sets (noise along the normal, isotropic, i.i.d., range, density ratios), sums of the
+# changes in the mean default F1 against no support: nine models +0.063, the 12 held-out parts
 # +0.024, the held-out prisms with fillets of 2 / 4 / 8 spacings (quality.py --models filleted)
-# +0.159; no set's mean fell; parts more than 0.03 below their best 37 -> 33. Per part (mean over the
-# sets): sharp_sphere +0.017, rocker-arm +0.011, rounded4-0 +0.035; the gentle creases lose a little
-# where their crease line reads no h near 0 (lathe-1 -0.003, worst -0.019; convex-2 -0.001, worst
-# -0.013). A seed of 0.85 spacings gained more on the fillets (+0.285) and cost more (rocker-arm -0.080
-# in one set); raising h wherever the nearest seed is farther than h + 1.5 spacings (not only where
-# none is in reach) cost the gentle creases up to 0.07: along a crease the seeds are a few spacings
-# apart. See docs/robust.md#fillets-curved-faces-a-few-spacings-across-session-17.
+# +0.159 (session 17, the seed alone); company and sparseness on top: +0.034 / +0.003 / +0.126 (the
+# medians -0.025 / +0.020 / +0.110), worst part on average lathe-4 -0.003 (worst set -0.019). Either
+# alone was worse: company with one global seed cost the gentle creases, whose line has few seeds on
+# sparse samples (lathe-1 -0.011 on average, worst -0.043), and the sparseness alone cost the
+# fillets what it gained on the creases. A seed of 0.85 spacings gained more on the fillets (+0.285) and
+# cost more (rocker-arm -0.080 in one set); raising h wherever the nearest seed is farther than h +
+# 1.5 spacings (not only where none is in reach) cost the gentle creases up to 0.07: along a crease
+# the seeds are a few spacings apart. See docs/robust.md#fillets-curved-faces-a-few-spacings-across-session-17.
 SUPPORT_SEED = 1.0
 SUPPORT_HOPS = 2
+SUPPORT_COMPANY = 1
 
 
 def support_hops(params):
-    """Row hops :func:`supported_distance` reads: ``SUPPORT_HOPS`` where h is the plane estimate and
-    the filter has rows, else 0."""
-    return SUPPORT_HOPS if uses_plane(params) and params.filter_neighbors else 0
+    """Row hops :func:`supported` reads from a point: its ``SUPPORT_HOPS`` of dilation and, with
+    ``SUPPORT_COMPANY``, one more for the seeds' company, where h is the plane estimate and the
+    filter has rows; else 0."""
+    if not (uses_plane(params) and params.filter_neighbors):
+        return 0
+    return SUPPORT_HOPS + (1 if SUPPORT_COMPANY else 0)
 
 
 def support_active(params, plane):
@@ -909,16 +922,46 @@ def support_active(params, plane):
     return plane.support_seed > 0.0 and support_hops(params) > 0
 
 
+def seed_sparseness(d2, cnt, k, area_r2):
+    """Per row, how much sparser than typical the sampling is: the ``k``-th neighbour's distance
+    (the row's last where it has fewer) over the cloud's typical one ``sqrt(area_r2)``, at least 1
+    (float32; 1 where ``area_r2`` is 0).  The zero-set seed of :func:`supported` scales with it.
+
+    Parameters
+    ----------
+    d2 : (m, W) float array
+        Squared neighbour distances per row, ascending (input units squared).
+    cnt : (m,) int array
+        Neighbours per row.
+    k : int
+        Neighbour whose distance is read (1-based).
+    area_r2 : float
+        Typical squared distance of the ``k``-th neighbour (``PlaneTolerance.area_r2``).
+
+    Returns
+    -------
+    (m,) float32
+    """
+    out = np.ones(d2.shape[0], np.float32)
+    if area_r2 > 0.0 and d2.shape[1]:
+        last = np.clip(np.minimum(cnt, k), 1, d2.shape[1]) - 1
+        r2 = np.where(cnt > 0, d2[np.arange(d2.shape[0]), last], 0.0)
+        np.maximum(out, np.sqrt(r2 / area_r2), out=out, casting="unsafe")
+    return out
+
+
 def supported(h, g, params, plane):
     """Raw h (processing order, changed in place) after the zero-set support where it applies:
-    :func:`supported_distance` over the growth's filter rows ``g.f_rows`` and radius ``g.radius``."""
+    :func:`supported_distance` over the growth's filter rows ``g.f_rows`` and radius ``g.radius``,
+    the seed ``plane.support_seed`` times each point's :func:`seed_sparseness` ``g.sparse``."""
     if not support_active(params, plane):
         return h
-    return supported_distance(h, g.radius, (g.f_rows, params.filter_neighbors), plane.support_seed,
-                              support_hops(params))
+    seed = plane.support_seed * g.sparse if g.sparse is not None else plane.support_seed
+    return supported_distance(h, g.radius, (g.f_rows, params.filter_neighbors), seed, SUPPORT_HOPS,
+                              SUPPORT_COMPANY)
 
 
-def supported_distance(h, radius, rows, seed, hops):
+def supported_distance(h, radius, rows, seed, hops, company=0):
     """h kept where the zero set is near, else at least the growth's radius (in place).
 
     Parameters
@@ -927,21 +970,30 @@ def supported_distance(h, radius, rows, seed, hops):
         Raw distance (changed in place and returned) and the growth's stopping radius, input units.
     rows : tuple
         ``(idx, count)`` or ``(row function, width)`` for every point (see :func:`_run_filter`).
-    seed : float
-        Raw h at most this marks a point of the zero set (input units).
+    seed : float or (N,) array
+        Raw h at most this marks a candidate point of the zero set (input units; one for all or
+        per point).
     hops : int
-        Rows hopped from each point to look for one.
+        Rows hopped from each point to look for a seed.
+    company : int, optional
+        A candidate is a seed only with at least this many candidates in its own row (default 0:
+        every candidate is one).
 
     Returns
     -------
     (N,) float64
-        ``h``, raised to ``max(h, radius)`` where no marked point lies within ``hops`` hops.
+        ``h``, raised to ``max(h, radius)`` where no seed lies within ``hops`` hops.
     """
     marked = h <= seed
     nxt = np.empty_like(marked)
+    if company:
+        for _, q, idx, cnt in _row_chunks(rows, h.size):
+            marked_neighbours(q, idx, cnt, marked, company, nxt)
+        marked &= nxt
     for _ in range(hops):
         for _, q, idx, cnt in _row_chunks(rows, h.size):
-            dilate(q, idx, cnt, marked, nxt)
+            marked_neighbours(q, idx, cnt, marked, 1, nxt)
+        nxt |= marked
         marked, nxt = nxt, marked
     np.maximum(h, radius, out=h, where=~marked)
     return h

@@ -1,11 +1,13 @@
-"""One hop of a dilation over neighbour rows: which points have a marked point in their row
-(the zero-set support of the plane distance estimate, :func:`fastfeat.pipeline.supported_distance`)."""
+"""Counting marked points over neighbour rows: the zero-set support of the plane distance
+estimate (:func:`fastfeat.pipeline.supported_distance`) dilates its seeds with it, and keeps
+only the seeds that have seed company."""
 from numba import njit, prange
 
 
 @njit(parallel=True, cache=True)
-def dilate(query, nbr, count, mask, out):
-    """``out[query[r]]``: whether ``query[r]`` or one of its first ``count[r]`` neighbours is marked.
+def marked_neighbours(query, nbr, count, mask, need, out):
+    """``out[query[r]]``: whether at least ``need`` of the first ``count[r]`` neighbours of
+    ``query[r]`` (the point itself not counted) are marked.
 
     Parameters
     ----------
@@ -17,14 +19,16 @@ def dilate(query, nbr, count, mask, out):
         Neighbours to read per row.
     mask : (N,) bool array
         Marked points (read only; must not alias ``out``).
+    need : int
+        Marked neighbours asked for (0: always True).
     out : (N,) bool array
         Written at ``query`` only.
     """
     for r in prange(query.shape[0]):
-        p = query[r]
-        hit = mask[p]
+        c = 0
         j = 0
-        while not hit and j < count[r]:
-            hit = mask[nbr[r, j]]
+        while c < need and j < count[r]:
+            if mask[nbr[r, j]]:
+                c += 1
             j += 1
-        out[p] = hit
+        out[query[r]] = c >= need

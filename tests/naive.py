@@ -5,6 +5,8 @@ neighbours exclude the point itself and are ordered by (d2, x, y, z); the
 covariance is rebuilt from scratch at every k and solved with
 ``np.linalg.eigvalsh``; the filter is a double loop.
 """
+import math
+
 import numpy as np
 
 
@@ -407,10 +409,24 @@ def spanning_forest_weight(n, u, v, w):
     return total
 
 
-def supported_distance(nbr, h, radius, seed, hops):
-    """h where a point of h <= seed lies within ``hops`` hops over the rows ``nbr`` ((N, k) neighbour
-    indices, self excluded), else max(h, radius): the plane estimate's zero-set support."""
-    marked = np.asarray(h) <= seed
+def supported_distance(nbr, h, radius, seed, hops, company=0):
+    """h where a seed lies within ``hops`` hops over the rows ``nbr`` ((N, k) neighbour indices, self
+    excluded), else max(h, radius): the plane estimate's zero-set support. A seed is a point of
+    h <= seed (per point or one for all) with at least ``company`` such points in its row."""
+    low = np.asarray(h) <= seed
+    marked = np.array([low[i] and int(low[nbr[i]].sum()) >= company for i in range(len(low))], dtype=bool)
     for _ in range(hops):
         marked = np.array([marked[i] or bool(marked[nbr[i]].any()) for i in range(len(marked))])
     return np.where(marked, h, np.maximum(h, radius))
+
+
+def seed_sparseness(points, k, area_r2):
+    """Per point: the distance of its k-th nearest other point (the farthest where there are fewer)
+    over sqrt(area_r2), at least 1; 1 everywhere where area_r2 is 0 or there is no other point."""
+    p = np.asarray(points, dtype=np.float64)
+    out = np.ones(p.shape[0])
+    for i in range(p.shape[0]):
+        d = np.sort(np.linalg.norm(np.delete(p, i, axis=0) - p[i], axis=1))
+        if area_r2 > 0 and d.size:
+            out[i] = max(1.0, d[min(k, d.size) - 1] / math.sqrt(area_r2))
+    return out

@@ -14,8 +14,8 @@ from fastfeat.metrics import mask_scores
 
 @settings(max_examples=60, deadline=None)
 @given(n=st.integers(2, 40), k=st.integers(0, 6), hops=st.integers(0, 3), seed=st.floats(-1.0, 2.0),
-       data=st.data())
-def test_support_matches_naive(n, k, hops, seed, data):
+       company=st.integers(0, 3), data=st.data())
+def test_support_matches_naive(n, k, hops, seed, company, data):
     k = min(k, n - 1)
     rng = np.random.default_rng(data.draw(st.integers(0, 2 ** 31)))
     pts = rng.normal(size=(n, 3))
@@ -24,9 +24,27 @@ def test_support_matches_naive(n, k, hops, seed, data):
     radius = rng.uniform(0.0, 3.0, n)
     nbr, _ = naive.knn(pts, k) if k else (np.zeros((n, 0), np.int64), None)
     count = np.full(n, k, np.int64)
-    got = pipeline.supported_distance(h.copy(), radius, (nbr, count), seed, hops)
-    assert np.array_equal(got, naive.supported_distance(nbr, h, radius, seed, hops))
+    if data.draw(st.booleans()):  # a seed per point, as the local sparseness scales it
+        seed = seed * rng.uniform(1.0, 3.0, n)
+    got = pipeline.supported_distance(h.copy(), radius, (nbr, count), seed, hops, company)
+    assert np.array_equal(got, naive.supported_distance(nbr, h, radius, seed, hops, company))
     assert np.all(got >= h)
+
+
+@settings(max_examples=60, deadline=None)
+@given(n=st.integers(1, 30), width=st.integers(0, 8), k=st.integers(1, 10), area=st.sampled_from([0.0, 0.01, 0.3, 4.0]),
+       dup=st.booleans(), data=st.data())
+def test_seed_sparseness_matches_naive(n, width, k, area, dup, data):
+    rng = np.random.default_rng(data.draw(st.integers(0, 2 ** 31)))
+    pts = rng.normal(size=(n, 3))
+    if dup and n > 1:
+        pts[1] = pts[0]  # a repeated point: a zero distance in the row
+    width = min(width, n - 1)
+    _, d2 = naive.knn(pts, width)
+    got = pipeline.seed_sparseness(d2, np.full(n, width), k, area)
+    assert got.dtype == np.float32
+    want = naive.seed_sparseness(pts, min(k, width), area) if width else np.ones(n)
+    assert np.allclose(got, want, rtol=1e-6)
 
 
 def test_support_reads_only_each_rows_count():
@@ -35,6 +53,14 @@ def test_support_reads_only_each_rows_count():
     nbr = np.array([[1, 2], [0, 2], [1, 0]])
     got = pipeline.supported_distance(h.copy(), np.full(3, 9.0), (nbr, np.array([1, 2, 2])), 0.5, 1)
     assert got.tolist() == [9.0, 1.5, 0.0]
+
+
+def test_a_lone_seed_has_no_company():
+    # points 0-1 read h 0, point 3 alone; rows of one neighbour: 0 <-> 1, 2 -> 3, 3 -> 2
+    h = np.array([0.0, 0.0, 1.5, 0.0])
+    nbr = np.array([[1], [0], [3], [2]])
+    got = pipeline.supported_distance(h.copy(), np.full(4, 9.0), (nbr, np.ones(4, np.int64)), 0.5, 1, 1)
+    assert got.tolist() == [0.0, 0.0, 9.0, 9.0]  # 3 is no seed, so neither it nor 2 is supported
 
 
 def _prism(fillet_spacings, n):
@@ -95,3 +121,30 @@ def test_tiles_keep_the_support_exact(filleted):
     run = detect_tiled(filleted.points, tile_points=3_000)
     assert run.tiles >= 4
     assert_same(ref, run.result)
+
+
+def test_sparse_regions_keep_their_crease_seeds(monkeypatch):
+    # density falling 10x across the part: on the sparse side a crease's raw h is larger in absolute
+    # terms, so a seed of one typical spacing misses points of it; scaled with the local spacing it
+    # keeps them (recall up, precision as before)
+    v, f = datasets.generated_mesh("convex", 2)
+    s = datasets.sample_mesh(v, f, 20_000, seed=3, density_ratio=10.0)
+    truth = s.edge_distance <= 2 * s.spacing
+    local = mask_scores(fastfeat.detect(s.points).is_feature, truth)
+    monkeypatch.setattr(pipeline, "seed_sparseness", lambda d2, cnt, k, area_r2: np.ones(d2.shape[0], np.float32))
+    one = mask_scores(fastfeat.detect(s.points).is_feature, truth)
+    assert local["recall"] > one["recall"] + 0.01
+    assert local["precision"] > one["precision"] - 0.005
+
+
+def test_lone_seeds_on_a_fillet_support_nothing(filleted, monkeypatch):
+    # a fillet's plateau of h dips to near 0 at a few scattered points; without company each
+    # would support its surroundings (2.3% of the points far from the rims flagged, not 1.2%)
+    s = filleted
+    truth = s.edge_distance <= 2 * s.spacing
+    far = s.edge_distance > 4 * s.spacing
+    with_company = fastfeat.detect(s.points)
+    monkeypatch.setattr(pipeline, "SUPPORT_COMPANY", 0)
+    alone = fastfeat.detect(s.points)
+    assert with_company.is_feature[far].mean() < 0.7 * alone.is_feature[far].mean()
+    assert mask_scores(with_company.is_feature, truth)["f1"] > mask_scores(alone.is_feature, truth)["f1"] + 0.02
