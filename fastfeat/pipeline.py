@@ -891,7 +891,11 @@ def _mean_spacing(nn_dist, cut=math.inf):
 # paper's h). A seed reads raw h at most SUPPORT_SEED mean spacings (the growth's firing points, h =
 # 0, included) times the local sparseness (seed_sparseness: where the sampling is sparser, a crease
 # line's h is larger), and (session 18) has SUPPORT_COMPANY other such points in its own row: a
-# plateau's h dips to near 0 at scattered points, a crease's line of them is contiguous. Over the 18
+# plateau's h dips to near 0 at scattered points, a crease's line of them is contiguous. Where only
+# such lone candidates are in reach, h is raised to min(radius, SUPPORT_LONE_CAP seeds) only: above
+# the threshold as the radius is, but points of a gentle crease whose seeds lack company (i.i.d.
+# samples) are not sent to the radius, which would cost the distance's RMSE (nine models, i.i.d.
+# clean, median 0.98 spacings -> 1.17 raised to the radius, 0.97 capped; F1 the same). Over the 18
 # seed-0 sets (noise along the normal, isotropic, i.i.d., range, density ratios), sums of the
 # changes in the mean default F1 against no support: nine models +0.063, the 12 held-out parts
 # +0.024, the held-out prisms with fillets of 2 / 4 / 8 spacings (quality.py --models filleted)
@@ -906,6 +910,7 @@ def _mean_spacing(nn_dist, cut=math.inf):
 SUPPORT_SEED = 1.0
 SUPPORT_HOPS = 2
 SUPPORT_COMPANY = 1
+SUPPORT_LONE_CAP = 3.0
 
 
 def support_hops(params):
@@ -958,11 +963,11 @@ def supported(h, g, params, plane):
         return h
     seed = plane.support_seed * g.sparse if g.sparse is not None else plane.support_seed
     return supported_distance(h, g.radius, (g.f_rows, params.filter_neighbors), seed, SUPPORT_HOPS,
-                              SUPPORT_COMPANY)
+                              SUPPORT_COMPANY, SUPPORT_LONE_CAP)
 
 
-def supported_distance(h, radius, rows, seed, hops, company=0):
-    """h kept where the zero set is near, else at least the growth's radius (in place).
+def supported_distance(h, radius, rows, seed, hops, company=0, lone_cap=0.0):
+    """h kept where the zero set is near, else raised (in place).
 
     Parameters
     ----------
@@ -978,25 +983,40 @@ def supported_distance(h, radius, rows, seed, hops, company=0):
     company : int, optional
         A candidate is a seed only with at least this many candidates in its own row (default 0:
         every candidate is one).
+    lone_cap : float, optional
+        Where no seed but a candidate without company lies within ``hops``, h is raised to
+        ``min(radius, lone_cap * seed)`` only (default 0: to the radius there too).
 
     Returns
     -------
     (N,) float64
-        ``h``, raised to ``max(h, radius)`` where no seed lies within ``hops`` hops.
+        ``h``, raised to ``max(h, radius)`` where no candidate lies within ``hops`` hops, and as
+        ``lone_cap`` says where only candidates without company do.
     """
-    marked = h <= seed
-    nxt = np.empty_like(marked)
-    if company:
-        for _, q, idx, cnt in _row_chunks(rows, h.size):
-            marked_neighbours(q, idx, cnt, marked, company, nxt)
-        marked &= nxt
-    for _ in range(hops):
-        for _, q, idx, cnt in _row_chunks(rows, h.size):
-            marked_neighbours(q, idx, cnt, marked, 1, nxt)
-        nxt |= marked
-        marked, nxt = nxt, marked
-    np.maximum(h, radius, out=h, where=~marked)
+    cand = h <= seed
+    seeds = cand & _row_has(rows, cand, company) if company else cand
+    near = _dilated(rows, seeds, hops)
+    if company and lone_cap > 0.0:
+        near_cand = _dilated(rows, cand, hops)
+        np.maximum(h, np.minimum(radius, lone_cap * seed), out=h, where=near_cand & ~near)
+        near |= near_cand
+    np.maximum(h, radius, out=h, where=~near)
     return h
+
+
+def _row_has(rows, mask, need):
+    """Whether at least ``need`` of each point's row neighbours are in ``mask``."""
+    out = np.empty_like(mask)
+    for _, q, idx, cnt in _row_chunks(rows, mask.size):
+        marked_neighbours(q, idx, cnt, mask, need, out)
+    return out
+
+
+def _dilated(rows, mask, hops):
+    """``mask`` grown by ``hops`` hops over the rows (a new array)."""
+    for _ in range(hops):
+        mask = _row_has(rows, mask, 1) | mask
+    return mask.copy() if hops == 0 else mask
 
 
 def _raw_distance(g, params):

@@ -409,15 +409,27 @@ def spanning_forest_weight(n, u, v, w):
     return total
 
 
-def supported_distance(nbr, h, radius, seed, hops, company=0):
+def supported_distance(nbr, h, radius, seed, hops, company=0, lone_cap=0.0):
     """h where a seed lies within ``hops`` hops over the rows ``nbr`` ((N, k) neighbour indices, self
     excluded), else max(h, radius): the plane estimate's zero-set support. A seed is a point of
-    h <= seed (per point or one for all) with at least ``company`` such points in its row."""
-    low = np.asarray(h) <= seed
-    marked = np.array([low[i] and int(low[nbr[i]].sum()) >= company for i in range(len(low))], dtype=bool)
-    for _ in range(hops):
-        marked = np.array([marked[i] or bool(marked[nbr[i]].any()) for i in range(len(marked))])
-    return np.where(marked, h, np.maximum(h, radius))
+    h <= seed (a candidate; seed per point or one for all) with at least ``company`` candidates in
+    its row; with company and ``lone_cap`` > 0, where only candidates lie within reach, h is raised to
+    min(radius, lone_cap * seed) instead."""
+    h = np.asarray(h, dtype=np.float64)
+    low = h <= seed
+    seeds = np.array([low[i] and int(low[nbr[i]].sum()) >= company for i in range(len(low))], dtype=bool)
+
+    def reach(marked):
+        for _ in range(hops):
+            marked = np.array([marked[i] or bool(marked[nbr[i]].any()) for i in range(len(marked))], dtype=bool)
+        return marked
+
+    near, near_low = reach(seeds), reach(low)
+    out = np.where(near, h, np.maximum(h, radius))
+    if company and lone_cap > 0:
+        cap = np.minimum(radius, lone_cap * np.broadcast_to(seed, h.shape))
+        out = np.where(near_low & ~near, np.maximum(h, cap), out)
+    return out
 
 
 def seed_sparseness(points, k, area_r2):

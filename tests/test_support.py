@@ -14,8 +14,8 @@ from fastfeat.metrics import mask_scores
 
 @settings(max_examples=60, deadline=None)
 @given(n=st.integers(2, 40), k=st.integers(0, 6), hops=st.integers(0, 3), seed=st.floats(-1.0, 2.0),
-       company=st.integers(0, 3), data=st.data())
-def test_support_matches_naive(n, k, hops, seed, company, data):
+       company=st.integers(0, 3), lone_cap=st.sampled_from([0.0, 0.5, 3.0]), data=st.data())
+def test_support_matches_naive(n, k, hops, seed, company, lone_cap, data):
     k = min(k, n - 1)
     rng = np.random.default_rng(data.draw(st.integers(0, 2 ** 31)))
     pts = rng.normal(size=(n, 3))
@@ -26,8 +26,8 @@ def test_support_matches_naive(n, k, hops, seed, company, data):
     count = np.full(n, k, np.int64)
     if data.draw(st.booleans()):  # a seed per point, as the local sparseness scales it
         seed = seed * rng.uniform(1.0, 3.0, n)
-    got = pipeline.supported_distance(h.copy(), radius, (nbr, count), seed, hops, company)
-    assert np.array_equal(got, naive.supported_distance(nbr, h, radius, seed, hops, company))
+    got = pipeline.supported_distance(h.copy(), radius, (nbr, count), seed, hops, company, lone_cap)
+    assert np.array_equal(got, naive.supported_distance(nbr, h, radius, seed, hops, company, lone_cap))
     assert np.all(got >= h)
 
 
@@ -61,6 +61,9 @@ def test_a_lone_seed_has_no_company():
     nbr = np.array([[1], [0], [3], [2]])
     got = pipeline.supported_distance(h.copy(), np.full(4, 9.0), (nbr, np.ones(4, np.int64)), 0.5, 1, 1)
     assert got.tolist() == [0.0, 0.0, 9.0, 9.0]  # 3 is no seed, so neither it nor 2 is supported
+    # with a cap, points that reach only the lone candidate rise to min(radius, cap x seed)
+    got = pipeline.supported_distance(h.copy(), np.full(4, 9.0), (nbr, np.ones(4, np.int64)), 0.5, 1, 1, 3.0)
+    assert got.tolist() == [0.0, 0.0, 1.5, 1.5]
 
 
 def _prism(fillet_spacings, n):
