@@ -958,7 +958,8 @@ def seed_sparseness(d2, cnt, k, area_r2):
 def supported(h, g, params, plane):
     """Raw h (processing order, changed in place) after the zero-set support where it applies:
     :func:`supported_distance` over the growth's filter rows ``g.f_rows`` and radius ``g.radius``,
-    the seed ``plane.support_seed`` times each point's :func:`seed_sparseness` ``g.sparse``."""
+    the seed ``plane.support_seed`` times each point's :func:`seed_sparseness` ``g.sparse``, with
+    ``SUPPORT_HOPS``, ``SUPPORT_COMPANY`` and ``SUPPORT_LONE_CAP``."""
     if not support_active(params, plane):
         return h
     seed = plane.support_seed * g.sparse if g.sparse is not None else plane.support_seed
@@ -990,8 +991,9 @@ def supported_distance(h, radius, rows, seed, hops, company=0, lone_cap=0.0):
     Returns
     -------
     (N,) float64
-        ``h``, raised to ``max(h, radius)`` where no candidate lies within ``hops`` hops, and as
-        ``lone_cap`` says where only candidates without company do.
+        ``h``, raised to ``max(h, radius)`` where no seed lies within ``hops`` hops; with
+        ``company`` and ``lone_cap``, where a candidate does but no seed, to at least
+        ``min(radius, lone_cap * seed)`` only.
     """
     cand = h <= seed
     seeds = cand & _row_has(rows, cand, company) if company else cand
