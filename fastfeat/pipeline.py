@@ -1015,10 +1015,10 @@ def _row_has(rows, mask, need):
 
 
 def _dilated(rows, mask, hops):
-    """``mask`` grown by ``hops`` hops over the rows (a new array)."""
+    """``mask`` grown by ``hops`` hops over the rows."""
     for _ in range(hops):
         mask = _row_has(rows, mask, 1) | mask
-    return mask.copy() if hops == 0 else mask
+    return mask
 
 
 def _raw_distance(g, params):
