@@ -88,6 +88,7 @@ def _refuse_existing_output(args):
 def _detect(args) -> int:
     import fastfeat
     from fastfeat.io import read_points, write_points
+    from fastfeat.io.metadata import result_metadata
 
     params = _params_from(args)
     _refuse_existing_output(args)
@@ -103,7 +104,7 @@ def _detect(args) -> int:
     finally:
         progress.close()
     t2 = time.perf_counter()
-    write_points(args.output, cloud, res.fields(), overwrite=args.overwrite)
+    write_points(args.output, cloud, res.fields(), overwrite=args.overwrite, metadata=result_metadata(res))
     t3 = time.perf_counter()
     summary = {
         "input": args.input, "output": args.output, "points": len(cloud), "features": res.n_features,
@@ -185,15 +186,18 @@ def _render(args) -> int:
         mask = np.asarray(cloud.fields["is_feature"]).astype(bool)
         scatter = np.asarray(cloud.fields["feature_type"]) == 2 if "feature_type" in cloud.fields else None
         how = "fields of a detect output"
+        res = None
     else:
         res = fastfeat.detect(cloud.xyz, params=_params_from(args), threads=args.threads, nonfinite="drop")
         values, mask, scatter, how = res.filtered, res.is_feature, res.feature_type == 2, "detected now"
     lines = None
     if args.lines:
+        from fastfeat.io.metadata import read_metadata
         from fastfeat.lines import feature_lines
 
         ok = np.isfinite(cloud.xyz).all(axis=1)
-        spacing = _robust_spacing(cloud.xyz[ok], args.threads)
+        spacing = res.spacing if res is not None else (
+            (read_metadata(args.input) or {}).get("spacing") or _robust_spacing(cloud.xyz[ok], args.threads))
         keep = mask & ok & (scatter is None or ~np.asarray(scatter, bool))
         lines = feature_lines(cloud.xyz[ok], keep[ok], spacing, threads=args.threads)
     render(cloud.xyz, values, args.output, is_feature=mask, scatter=scatter, width=args.width, height=args.height,
@@ -204,7 +208,8 @@ def _render(args) -> int:
 
 
 def _robust_spacing(xyz, threads):
-    """The spacing a detect output's lengths were in (the file does not store it)."""
+    """The spacing a detect output's lengths were in, where the file does not store it (NPY,
+    text, or written by another tool): measured again over every point."""
     from fastfeat.pipeline import robust_spacing
 
     spacing = robust_spacing(xyz, threads=threads)
@@ -213,23 +218,51 @@ def _robust_spacing(xyz, threads):
     return spacing
 
 
+LINES_CHUNK = 1_000_000  # points per chunk when `lines` streams a detect output
+
+
+def _streamed_features(src):
+    """Coordinates of the feature points of a streamed detect output (is_feature set, not
+    volumetric scatter, finite), read a chunk at a time: only they are held."""
+    names = ("is_feature",) + (("feature_type",) if "feature_type" in src.field_names else ())
+    kept = [np.zeros((0, 3))]
+    for _, xyz, f in src.chunks_with(LINES_CHUNK, names):
+        keep = np.asarray(f["is_feature"]).astype(bool) & np.isfinite(xyz).all(axis=1)
+        if "feature_type" in f:
+            keep &= np.asarray(f["feature_type"]) != 2
+        kept.append(xyz[keep])
+    return np.concatenate(kept)
+
+
 def _lines(args) -> int:
     import fastfeat
     from fastfeat.io import read_points
+    from fastfeat.io.metadata import read_metadata
     from fastfeat.lines import feature_lines, write_lines
+    from fastfeat.sources import STREAMED, open_source
 
     _refuse_existing_output(args)
-    cloud = read_points(args.input)
-    if "is_feature" in cloud.fields and not args.detect:
-        mask = np.asarray(cloud.fields["is_feature"]).astype(bool)
-        if "feature_type" in cloud.fields:
-            mask &= np.asarray(cloud.fields["feature_type"]) != 2
-        spacing = args.spacing or _robust_spacing(cloud.xyz, args.threads)
-        how = "features of a detect output"
-    else:
-        res = fastfeat.detect(cloud.xyz, params=_params_from(args), threads=args.threads, nonfinite="drop")
-        mask, spacing, how = res.is_feature, args.spacing or res.spacing, "detected now"
-    lines = feature_lines(cloud.xyz, mask, spacing, radius=args.radius, step=args.step, min_length=args.min_length,
+    points = None
+    if not args.detect and os.path.splitext(args.input)[1].lower() in STREAMED:
+        src = open_source(args.input)
+        spacing = args.spacing or (read_metadata(args.input) or {}).get("spacing")
+        if "is_feature" in src.field_names and spacing:  # the detection's spacing: no need for every point
+            points = _streamed_features(src)
+            mask = np.ones(points.shape[0], bool)
+            how = "features of a detect output, streamed"
+    if points is None:
+        cloud = read_points(args.input)
+        points = cloud.xyz
+        if "is_feature" in cloud.fields and not args.detect:
+            mask = np.asarray(cloud.fields["is_feature"]).astype(bool)
+            if "feature_type" in cloud.fields:
+                mask &= np.asarray(cloud.fields["feature_type"]) != 2
+            spacing = args.spacing or _robust_spacing(cloud.xyz, args.threads)
+            how = "features of a detect output"
+        else:
+            res = fastfeat.detect(cloud.xyz, params=_params_from(args), threads=args.threads, nonfinite="drop")
+            mask, spacing, how = res.is_feature, args.spacing or res.spacing, "detected now"
+    lines = feature_lines(points, mask, spacing, radius=args.radius, step=args.step, min_length=args.min_length,
                           threads=args.threads)
     write_lines(args.output, lines, overwrite=args.overwrite)
     if not args.quiet:
@@ -242,6 +275,7 @@ def _lines(args) -> int:
 def _info(args) -> int:
     from fastfeat.datasets import mean_spacing
     from fastfeat.io import read_points
+    from fastfeat.io.metadata import read_metadata
 
     cloud = read_points(args.input)
     n = len(cloud)
@@ -249,6 +283,9 @@ def _info(args) -> int:
             "bounds_min": cloud.xyz.min(axis=0).tolist() if n else None,
             "bounds_max": cloud.xyz.max(axis=0).tolist() if n else None,
             "fields": {k: str(np.asarray(v).dtype) for k, v in cloud.fields.items()}}
+    meta = read_metadata(args.input)
+    if meta is not None:
+        info["detection"] = meta
     if n >= 2:
         sub = cloud.xyz if n <= 200_000 else cloud.xyz[np.random.default_rng(0).choice(n, 200_000, replace=False)]
         info["mean_spacing_estimate"] = mean_spacing(np.unique(sub, axis=0)) * (len(sub) / n) ** 0.5
@@ -278,10 +315,12 @@ def _demo(args) -> int:
     }
     if args.output:
         from fastfeat.io import PointFile, write_points
+        from fastfeat.io.metadata import result_metadata
 
         os.makedirs(args.output, exist_ok=True)
         out = os.path.join(args.output, f"{args.shape}_features.ply")
-        write_points(out, PointFile.from_xyz(sample.points), res.fields(), overwrite=True)
+        write_points(out, PointFile.from_xyz(sample.points), res.fields(), overwrite=True,
+                     metadata=result_metadata(res))
         summary["result_file"] = out
         try:
             from fastfeat.render import render
@@ -330,12 +369,15 @@ def build_parser() -> argparse.ArgumentParser:
     _add_param_flags(d)
     d.set_defaults(func=_detect)
     ln = sub.add_parser("lines", help="feature lines (polylines along the creases) as OBJ or PLY")
-    ln.add_argument("input", help="a detect output (uses its is_feature field) or any point file (detects first)")
+    ln.add_argument("input", help="a detect output (uses its is_feature field; a LAS/LAZ/PLY one with the "
+                                  "detection's stored spacing is streamed, only its feature points held) or any "
+                                  "point file (detects first)")
     ln.add_argument("-o", "--output", required=True, help=".obj (v/l records) or .ply (vertex and edge elements)")
     ln.add_argument("--overwrite", action="store_true", help="replace an existing output file")
     ln.add_argument("--detect", action="store_true", help="detect again even if the file has feature fields")
     ln.add_argument("--spacing", type=float, default=None,
-                    help="mean spacing the lengths below are in (default: the cloud's mean nearest-neighbour distance)")
+                    help="mean spacing the lengths below are in (default: the detection's, stored in a LAS/LAZ/PLY "
+                         "detect output, else the cloud's mean nearest-neighbour distance)")
     ln.add_argument("--radius", type=float, default=2.5, help="line-fit radius, in spacings (default 2.5)")
     ln.add_argument("--step", type=float, default=1.0, help="vertex spacing along the lines, in spacings (default 1)")
     ln.add_argument("--min-length", type=float, default=8.0,

@@ -1,7 +1,8 @@
 """Point sources read in chunks, for clouds larger than memory.
 
 A source yields its coordinates as ``(start, xyz)`` chunks in the file's
-point order, any number of times (each pass re-reads the file).  LAS/LAZ are
+point order, any number of times (each pass re-reads the file), and with
+``chunks_with`` named per-point fields beside them (``field_names`` lists them).  LAS/LAZ are
 streamed with laspy's chunk iterator, binary PLY through a memory map of its
 vertex element; other formats and in-memory arrays are held whole.
 """
@@ -25,10 +26,17 @@ class ArraySource:
         self.count = int(self.points.shape[0])
         self.name = name
         self.path = None
+        self.field_names = ()
 
     def chunks(self, size: int):
         for start in range(0, self.count, size):
             yield start, self.points[start:start + size]
+
+    def chunks_with(self, size: int, names=()):
+        if names:
+            raise InputError(f"{self.name}: has no fields {', '.join(names)}")
+        for start, xyz in self.chunks(size):
+            yield start, xyz, {}
 
 
 class LasSource:
@@ -42,10 +50,17 @@ class LasSource:
         try:
             with laspy.open(self.path) as reader:
                 self.count = int(reader.header.point_count)
+                names = reader.header.point_format.dimension_names
         except Exception as exc:
             raise InputError(f"{self.path}: cannot read as LAS/LAZ file: {exc}") from exc
+        self.field_names = tuple(n for n in names if n not in ("X", "Y", "Z"))
 
     def chunks(self, size: int):
+        for start, xyz, _ in self.chunks_with(size):
+            yield start, xyz
+
+    def chunks_with(self, size: int, names=()):
+        """``(start, xyz, {name: values})`` chunks: the coordinates and the named dimensions."""
         import laspy
 
         start = 0
@@ -53,7 +68,7 @@ class LasSource:
             for pts in reader.chunk_iterator(size):
                 xyz = np.column_stack([np.asarray(pts.x, np.float64), np.asarray(pts.y, np.float64),
                                        np.asarray(pts.z, np.float64)])
-                yield start, xyz
+                yield start, xyz, {n: np.asarray(pts[n]) for n in names}
                 start += xyz.shape[0]
         if start != self.count:
             raise InputError(f"{self.path}: header says {self.count} points, file holds {start}")
@@ -76,12 +91,19 @@ class PlySource:
             if c not in v.dtype.names:
                 raise InputError(f"{self.path}: PLY vertex element has no '{c}' property")
         self.count = int(v.shape[0])
+        self.field_names = tuple(n for n in v.dtype.names if n not in ("x", "y", "z"))
 
     def chunks(self, size: int):
+        for start, xyz, _ in self.chunks_with(size):
+            yield start, xyz
+
+    def chunks_with(self, size: int, names=()):
+        """``(start, xyz, {name: values})`` chunks: the coordinates and the named properties."""
         v = self._ply["vertex"].data
         for start in range(0, self.count, size):
             part = v[start:start + size]
-            yield start, np.column_stack([part["x"], part["y"], part["z"]]).astype(np.float64)
+            yield (start, np.column_stack([part["x"], part["y"], part["z"]]).astype(np.float64),
+                   {n: np.asarray(part[n]) for n in names})
 
 
 def open_source(source):

@@ -14,6 +14,7 @@ import numpy as np
 
 from fastfeat.io import PointFile, read_points, rename_normals, write_points
 from fastfeat.io.base import atomic_output, stored_type
+from fastfeat.io.metadata import las_vlrs, ply_comments
 from fastfeat.result import FIELD_DTYPES, result_fields
 
 
@@ -26,24 +27,25 @@ def _type_counts(arrays):
     return np.bincount(arrays["feature_type"], minlength=3)[:3].astype(np.int64)
 
 
-def write_streamed(src, output, sink, bucket: int) -> int:
-    """Write ``src`` plus the sink's fields to ``output``; return the points per feature_type
-    (surface, edge, scatter)."""
+def write_streamed(src, output, sink, bucket: int, metadata: dict | None = None) -> int:
+    """Write ``src`` plus the sink's fields (and, where the format has a header for it, the
+    detection's ``metadata``: :mod:`fastfeat.io.metadata`) to ``output``; return the points per
+    feature_type (surface, edge, scatter)."""
     ext = os.path.splitext(os.fspath(output))[1].lower()
     in_ext = os.path.splitext(src.path or "")[1].lower()
     if ext in (".las", ".laz") and in_ext in (".las", ".laz"):
-        return _write_las(src, output, sink, bucket)
+        return _write_las(src, output, sink, bucket, metadata)
     if ext == ".ply" and in_ext == ".ply":
-        return _write_ply(src, output, sink, bucket)
+        return _write_ply(src, output, sink, bucket, metadata)
     # different formats or non-streamed ones: whole file (the points are in memory anyway)
     cloud = read_points(src.path) if src.path else PointFile.from_xyz(src.points)
     parts = [arr for _, arr in sink.chunks(bucket)]
     arrays = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
-    write_points(output, cloud, _fields(arrays), overwrite=True)
+    write_points(output, cloud, _fields(arrays), overwrite=True, metadata=metadata)
     return _type_counts(arrays)
 
 
-def _write_las(src, output, sink, bucket):
+def _write_las(src, output, sink, bucket, metadata):
     import laspy
 
     counts = np.zeros(3, np.int64)
@@ -54,6 +56,8 @@ def _write_las(src, output, sink, bucket):
         new = [laspy.ExtraBytesParams(name=n, type=stored_type(n, t)) for n, t in names.items() if n not in existing]
         if new:
             header.add_extra_dims(new)
+        if metadata is not None:
+            header.vlrs = las_vlrs(header.vlrs, metadata)
         evlrs = reader.evlrs if reader.evlrs is not None else reader.read_evlrs()
         with laspy.open(tmp, mode="w", header=header, do_compress=str(output).lower().endswith(".laz")) as writer:
             chunks = sink.chunks(bucket)
@@ -71,7 +75,7 @@ def _write_las(src, output, sink, bucket):
     return counts
 
 
-def _write_ply(src, output, sink, bucket):
+def _write_ply(src, output, sink, bucket, metadata):
     from plyfile import PlyData
 
     ply = PlyData.read(src.path, mmap=True)
@@ -85,7 +89,8 @@ def _write_ply(src, output, sink, bucket):
     counts = np.zeros(3, np.int64)
     with atomic_output(output) as tmp, open(tmp, "wb") as fh:
         lines = ["ply", "format binary_little_endian 1.0"]
-        lines += [f"comment {c}" for c in ply.comments] + [f"obj_info {c}" for c in ply.obj_info]
+        comments = ply_comments(ply.comments, metadata) if metadata is not None else ply.comments
+        lines += [f"comment {c}" for c in comments] + [f"obj_info {c}" for c in ply.obj_info]
         for el in ply.elements:
             if el.name == "vertex":
                 lines.append(f"element vertex {el.count}")

@@ -864,9 +864,13 @@ def detect_tiled(source, *, output=None, memory_limit=None, tile_points: int | N
                                    noise_sigma=noise_sigma, denoise_neighbors=g.denoise_k,
                                    distance_estimate=estimate, local_noise=g.local_noise, timings=dict(timer))
         else:
+            from fastfeat.io.metadata import detection_metadata
             from fastfeat.tiled_output import write_streamed
 
-            counts = write_streamed(src, output, sink, bucket)
+            meta = detection_metadata(spacing=spacing, threshold=g.threshold, max_distance=g.max_h,
+                                      noise_sigma=noise_sigma, denoise_neighbors=g.denoise_k,
+                                      distance_estimate=estimate)
+            counts = write_streamed(src, output, sink, bucket, meta)
         since("write", t0)
         return TiledRun(points=src.count, features=int(counts[1]), scatter=int(counts[2]), spacing=spacing,
                         max_distance=g.max_h, threshold=g.threshold, noise_sigma=noise_sigma,

@@ -56,6 +56,13 @@ def test_info_and_demo(tmp_path):
     assert p.returncode == 0, p.stderr
     info = json.loads(p.stdout)
     assert info["points"] == 1065 and "intensity" in info["fields"] and info["mean_spacing_estimate"] > 0
+    assert "detection" not in info
+    p = run("detect", shared_file("scans/simple.las"), "-o", tmp_path / "d.las", "--k-max", 32,
+            "--summary", tmp_path / "s.json")
+    assert p.returncode == 0, p.stderr
+    s = json.loads((tmp_path / "s.json").read_text())
+    info = json.loads(run("info", tmp_path / "d.las").stdout)  # the detection's own spacing and threshold
+    assert (info["detection"]["spacing"], info["detection"]["threshold"]) == (s["mean_spacing"], s["threshold"])
     p = run("demo", "--points", 4000, "-o", tmp_path)
     assert p.returncode == 0, p.stderr
     demo = json.loads(p.stdout)
@@ -78,13 +85,18 @@ def test_lines_command(tmp_path):
     assert run("detect", tmp_path / "cube.npy", "-o", tmp_path / "d.ply").returncode == 0
     p = run("lines", tmp_path / "d.ply", "-o", tmp_path / "l.obj")
     assert p.returncode == 0, p.stderr
-    assert "polylines" in p.stderr and "features of a detect output" in p.stderr
+    assert "polylines" in p.stderr and "features of a detect output, streamed" in p.stderr
     res = fastfeat.detect(pts)
-    # the detect output's spacing is recomputed from the file: the same mean nearest distance
+    # the PLY holds the detection's spacing: only the feature points are read, in its lengths
     want = feature_lines(pts, res.is_feature, res.spacing)
     text = (tmp_path / "l.obj").read_text().splitlines()
     assert sum(t.startswith("v ") for t in text) == want.vertices.shape[0]
     assert sum(t.startswith("l ") for t in text) == len(want.polylines)
+    # an NPY detect output holds no spacing: the mean nearest distance is measured again, the same
+    assert run("detect", tmp_path / "cube.npy", "-o", tmp_path / "d.npy").returncode == 0
+    p = run("lines", tmp_path / "d.npy", "-o", tmp_path / "n.obj")
+    assert p.returncode == 0 and "streamed" not in p.stderr, p.stderr
+    assert (tmp_path / "n.obj").read_text() == (tmp_path / "l.obj").read_text()
     # a plain point file is detected first; an existing output is kept
     p = run("lines", tmp_path / "cube.npy", "-o", tmp_path / "l.ply")
     assert p.returncode == 0 and "detected now" in p.stderr, p.stderr
@@ -99,7 +111,31 @@ def test_lines_command(tmp_path):
     p = run("lines", tmp_path / "s.ply", "-o", tmp_path / "s.obj")
     got = float(p.stderr.rsplit("spacing ", 1)[1].rstrip(")\n"))
     ref = fastfeat.detect(np.vstack([pts, strays])).spacing
+    assert p.returncode == 0 and abs(got / ref - 1) < 1e-5, (got, ref)
+    # measured again (an NPY output): within 1%
+    assert run("detect", tmp_path / "strays.npy", "-o", tmp_path / "s2.npy").returncode == 0
+    p = run("lines", tmp_path / "s2.npy", "-o", tmp_path / "s2.obj")
+    got = float(p.stderr.rsplit("spacing ", 1)[1].rstrip(")\n"))
     assert p.returncode == 0 and abs(got / ref - 1) < 0.01, (got, ref)
+
+
+def test_lines_streams_a_las_detect_output_chunk_by_chunk(tmp_path, monkeypatch):
+    from fastfeat import cli, datasets
+    from fastfeat.io.metadata import read_metadata
+    from fastfeat.lines import feature_lines, write_lines
+
+    v, f = datasets.box_cylinder_mesh()
+    pts = datasets.sample_mesh(v, f, 20_000, seed=2).points * 100 + [500000, 4000000, 100]
+    np.save(tmp_path / "bc.npy", pts)
+    assert run("detect", tmp_path / "bc.npy", "-o", tmp_path / "d.laz").returncode == 0
+    d = read_points(tmp_path / "d.laz")
+    spacing = read_metadata(tmp_path / "d.laz")["spacing"]
+    mask = d.fields["is_feature"].astype(bool) & (d.fields["feature_type"] != 2)
+    want = feature_lines(d.xyz, mask, spacing)
+    monkeypatch.setattr(cli, "LINES_CHUNK", 1_500)  # 14 chunks
+    assert cli.main(["lines", str(tmp_path / "d.laz"), "-o", str(tmp_path / "l.obj"), "--quiet"]) == 0
+    write_lines(tmp_path / "w.obj", want)
+    assert want.polylines and (tmp_path / "l.obj").read_text() == (tmp_path / "w.obj").read_text()
 
 
 def test_render_command_on_detect_output(tmp_path):

@@ -119,7 +119,7 @@ def test_refuses_existing_output_and_the_input(tmp_path, cloud):
 def test_failed_write_leaves_nothing(tmp_path, cloud, monkeypatch):
     from fastfeat.io import npy
 
-    def boom(tmp, c, f):
+    def boom(tmp, c, f, metadata):
         with open(tmp, "wb") as fh:
             fh.write(b"partial")
         raise OSError(28, "No space left on device")
@@ -158,3 +158,50 @@ def test_existing_normals_are_kept(tmp_path, cloud):
     back = read_points(tmp_path / "o.ply")
     np.testing.assert_array_equal(back.fields["nz"], 1.0)
     np.testing.assert_allclose(back.fields["feature_nz"], res.normal[:, 2], rtol=1e-6)
+
+
+@pytest.mark.parametrize("name", ["o.las", "o.laz", "o.ply", "t.ply"])
+def test_detection_metadata_round_trip_and_replaced(tmp_path, cloud, name):
+    from fastfeat.io.metadata import read_metadata, result_metadata
+
+    res = fastfeat.detect(cloud)
+    src = PointFile.from_xyz(cloud)
+    if name == "t.ply":  # ascii PLY from plyfile, with a comment of its own
+        v = np.empty(len(cloud), dtype=[("x", "f8"), ("y", "f8"), ("z", "f8")])
+        for i, c in enumerate("xyz"):
+            v[c] = cloud[:, i]
+        plyfile.PlyData([plyfile.PlyElement.describe(v, "vertex")], text=True,
+                        comments=["scanned by hand"]).write(tmp_path / "in.ply")
+        src = read_points(tmp_path / "in.ply")
+        assert read_metadata(tmp_path / "in.ply") is None
+    meta = result_metadata(res)
+    write_points(tmp_path / name, src, res.fields(), metadata=meta)
+    got = read_metadata(tmp_path / name)
+    assert got == meta and got["spacing"] == res.spacing and got["threshold"] == res.threshold
+    # detecting again on a detect output replaces the record, never adds a second one
+    again = read_points(tmp_path / name)
+    write_points(tmp_path / ("2" + name), again, res.fields(), metadata={**meta, "spacing": 2.0})
+    assert read_metadata(tmp_path / ("2" + name))["spacing"] == 2.0
+    if name.endswith(".ply"):
+        comments = plyfile.PlyData.read(tmp_path / ("2" + name)).comments
+        assert sum(c.startswith("fastfeat ") for c in comments) == 1
+        assert ("scanned by hand" in comments) == (name == "t.ply")
+    else:
+        vlrs = laspy.read(tmp_path / ("2" + name)).header.vlrs
+        assert sum(v.user_id == "fastfeat" for v in vlrs) == 1
+    # without metadata nothing is written
+    write_points(tmp_path / ("3" + name), src, res.fields())
+    assert read_metadata(tmp_path / ("3" + name)) is None
+
+
+def test_metadata_absent_or_unreadable_is_none(tmp_path, cloud):
+    from fastfeat.io.metadata import read_metadata
+
+    write_points(tmp_path / "o.npy", PointFile.from_xyz(cloud), {}, metadata={"spacing": 1.0})
+    assert read_metadata(tmp_path / "o.npy") is None  # no header to hold it
+    assert read_metadata(shared_file("scans/simple.las")) is None
+    las = laspy.LasData(laspy.LasHeader(point_format=6, version="1.4"))
+    las.x, las.y, las.z = cloud[:, 0], cloud[:, 1], cloud[:, 2]
+    las.header.vlrs = [laspy.VLR(user_id="fastfeat", record_id=1, record_data=b"{not json")]
+    las.write(tmp_path / "bad.las")
+    assert read_metadata(tmp_path / "bad.las") is None

@@ -8,6 +8,7 @@ from pykdtree.kdtree import KDTree
 import fastfeat
 import fastfeat.datasets as ds
 from fastfeat.io import InputError, read_points
+from fastfeat.io.metadata import read_metadata, result_metadata
 from fastfeat.tiles import detect_tiled, parse_memory, plan_tiles, scan, tile_points_for
 from fastfeat.sources import ArraySource
 
@@ -118,6 +119,7 @@ def test_laz_file_streamed_in_tiles_equals_in_memory_and_keeps_fields(tmp_path, 
     assert got.fields["feature_type"].dtype == np.uint8
     assert np.array_equal(got.fields["feature_type"], ref.feature_type)
     assert np.allclose(got.fields["nx"], ref.normal[:, 0], atol=1e-6)
+    assert read_metadata(out) == result_metadata(ref)  # the same spacing and threshold as in memory
     assert not [p for p in os.listdir(tmp_path) if ".part" in p]
 
 
@@ -175,6 +177,7 @@ def test_binary_ply_streamed_keeps_properties_and_faces(tmp_path):
     assert np.array_equal(g["feature_distance_filtered"], ref.filtered)
     assert np.array_equal(g["k_stop"], ref.k_stop)
     assert len(got["face"].data) == 2
+    assert read_metadata(out) == result_metadata(ref)
 
 
 def test_nonfinite_points_raise_with_the_name_or_are_dropped():

@@ -87,7 +87,8 @@ def check_output(path, input_path=None, overwrite: bool = False) -> None:
         raise InputError(f"{path}: output folder {folder} does not exist")
 
 
-def write_points(path, cloud: PointFile, fields: dict, *, overwrite: bool = False) -> None:
+def write_points(path, cloud: PointFile, fields: dict, *, overwrite: bool = False,
+                 metadata: dict | None = None) -> None:
     """Write ``cloud`` with extra per-point ``fields`` to ``path`` (format by extension).
 
     Parameters
@@ -105,6 +106,10 @@ def write_points(path, cloud: PointFile, fields: dict, *, overwrite: bool = Fals
     overwrite : bool, default False
         Replace an existing output file.  The input file itself is never
         overwritten.
+    metadata : dict, optional
+        The detection's global quantities (:func:`fastfeat.io.metadata.detection_metadata`),
+        stored where the format has a header for them (LAS/LAZ VLR, PLY comment; replacing an
+        earlier fastfeat record) and read back by :func:`fastfeat.io.metadata.read_metadata`.
     """
     path = os.fspath(path)
     mod = _module(path)
@@ -115,4 +120,4 @@ def write_points(path, cloud: PointFile, fields: dict, *, overwrite: bool = Fals
         if len(arr) != n:
             raise ValueError(f"field {name!r} has {len(arr)} values for {n} points")
     with atomic_output(path) as tmp:
-        mod.write(tmp, cloud, fields)
+        mod.write(tmp, cloud, fields, metadata)

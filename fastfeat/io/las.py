@@ -1,13 +1,17 @@
 """LAS/LAZ through laspy (LAZ via the lazrs backend).
 
 Every dimension, the header, VLRs/EVLRs and the CRS are kept; new fields are
-added as extra-bytes dimensions.
+added as extra-bytes dimensions, the detection's global quantities as a VLR
+(:mod:`fastfeat.io.metadata`).
 """
 from __future__ import annotations
+
+import copy
 
 import numpy as np
 
 from fastfeat.io.base import InputError, PointFile, stored_type
+from fastfeat.io.metadata import las_vlrs
 
 
 def read(path) -> PointFile:
@@ -23,7 +27,7 @@ def read(path) -> PointFile:
     return PointFile(xyz, fields, str(path), las)
 
 
-def write(tmp, cloud: PointFile, fields: dict) -> None:
+def write(tmp, cloud: PointFile, fields: dict, metadata: dict | None = None) -> None:
     import laspy
 
     las = cloud.source
@@ -34,8 +38,10 @@ def write(tmp, cloud: PointFile, fields: dict) -> None:
         las = laspy.LasData(header)
         las.x, las.y, las.z = cloud.xyz[:, 0], cloud.xyz[:, 1], cloud.xyz[:, 2]
     else:
-        las = laspy.LasData(las.header, las.points.copy())
+        las = laspy.LasData(copy.deepcopy(las.header), las.points.copy())
         las.evlrs = cloud.source.evlrs
+    if metadata is not None:
+        las.header.vlrs = las_vlrs(las.header.vlrs, metadata)
     existing = set(las.point_format.dimension_names)
     new = []
     for name, arr in fields.items():

@@ -34,7 +34,8 @@ def read(path) -> PointFile:
     return PointFile(np.ascontiguousarray(xyz), fields, str(path))
 
 
-def write(tmp, cloud: PointFile, fields: dict) -> None:
+def write(tmp, cloud: PointFile, fields: dict, metadata: dict | None = None) -> None:
+    """``metadata`` is not stored: the format has no header to hold it."""
     allf = {**cloud.fields, **fields}
     if str(tmp).lower().endswith(".npz"):
         with open(tmp, "wb") as fh:

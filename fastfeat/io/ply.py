@@ -1,9 +1,11 @@
-"""PLY through plyfile: ascii or binary, every vertex property and element (faces) kept."""
+"""PLY through plyfile: ascii or binary, every vertex property and element (faces) kept; the
+detection's global quantities go in a header comment (:mod:`fastfeat.io.metadata`)."""
 from __future__ import annotations
 
 import numpy as np
 
 from fastfeat.io.base import InputError, PointFile, stored_type
+from fastfeat.io.metadata import ply_comments
 
 
 def read(path) -> PointFile:
@@ -21,7 +23,7 @@ def read(path) -> PointFile:
     return PointFile(xyz, fields, str(path), ply)
 
 
-def write(tmp, cloud: PointFile, fields: dict) -> None:
+def write(tmp, cloud: PointFile, fields: dict, metadata: dict | None = None) -> None:
     from plyfile import PlyData, PlyElement
 
     src = cloud.source
@@ -43,12 +45,13 @@ def write(tmp, cloud: PointFile, fields: dict) -> None:
     for name, arr in fields.items():
         out[name] = arr
     elements = [PlyElement.describe(out, "vertex")]
-    text = False
+    comments = list(src.comments) if src is not None else []
+    if metadata is not None:
+        comments = ply_comments(comments, metadata)
     if src is not None:
         elements += [e for e in src.elements if e.name != "vertex"]
-        text = src.text
-        ply = PlyData(elements, text=text, byte_order=src.byte_order, comments=src.comments,
+        ply = PlyData(elements, text=src.text, byte_order=src.byte_order, comments=comments,
                       obj_info=src.obj_info)
     else:
-        ply = PlyData(elements, text=text)
+        ply = PlyData(elements, text=False, comments=comments)
     ply.write(tmp)

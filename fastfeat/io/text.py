@@ -30,7 +30,8 @@ def read(path) -> PointFile:
                      {"header": header, "delimiter": delim, "names": names})
 
 
-def write(tmp, cloud: PointFile, fields: dict) -> None:
+def write(tmp, cloud: PointFile, fields: dict, metadata: dict | None = None) -> None:
+    """``metadata`` is not stored: the format has no header to hold it."""
     src = cloud.source or {"header": None, "delimiter": None, "names": ["x", "y", "z"]}
     names = list(src["names"][:3]) + [n for n in cloud.fields if n not in fields] + list(fields)
     cols = [cloud.xyz[:, 0], cloud.xyz[:, 1], cloud.xyz[:, 2]]
