@@ -176,34 +176,46 @@ def _detect_tiled(args, params) -> int:
 
 def _render(args) -> int:
     import fastfeat
+    from fastfeat.detect_output import is_streamable, read_streamed
     from fastfeat.io import read_points
-    from fastfeat.render import render
+    from fastfeat.io.metadata import read_metadata
+    from fastfeat.render import DRAWN_POINTS, render
 
     _refuse_existing_output(args)
-    cloud = read_points(args.input)
-    if "feature_distance_filtered" in cloud.fields and "is_feature" in cloud.fields and not args.detect:
-        values = cloud.fields["feature_distance_filtered"]
-        mask = np.asarray(cloud.fields["is_feature"]).astype(bool)
-        scatter = np.asarray(cloud.fields["feature_type"]) == 2 if "feature_type" in cloud.fields else None
-        how = "fields of a detect output"
-        res = None
+    out, spacing = None, None
+    if not args.detect and is_streamable(args.input):
+        spacing = (read_metadata(args.input) or {}).get("spacing")
+        if spacing or not args.lines:  # lines need the spacing: measured over every point where not stored
+            out = read_streamed(args.input, sample=DRAWN_POINTS)
+    if out is not None:
+        xyz, values, mask, scatter, features = out.xyz, out.filtered, out.is_feature, out.scatter, out.features
+        how = "fields of a detect output, streamed"
     else:
-        res = fastfeat.detect(cloud.xyz, params=_params_from(args), threads=args.threads, nonfinite="drop")
-        values, mask, scatter, how = res.filtered, res.is_feature, res.feature_type == 2, "detected now"
+        cloud = read_points(args.input)
+        xyz = cloud.xyz
+        ok = np.isfinite(xyz).all(axis=1)
+        if "feature_distance_filtered" in cloud.fields and "is_feature" in cloud.fields and not args.detect:
+            values = cloud.fields["feature_distance_filtered"]
+            mask = np.asarray(cloud.fields["is_feature"]).astype(bool)
+            scatter = np.asarray(cloud.fields["feature_type"]) == 2 if "feature_type" in cloud.fields else None
+            how = "fields of a detect output"
+            if args.lines:
+                spacing = spacing or _robust_spacing(xyz[ok], args.threads)
+        else:
+            res = fastfeat.detect(xyz, params=_params_from(args), threads=args.threads, nonfinite="drop")
+            values, mask, scatter, spacing = res.filtered, res.is_feature, res.feature_type == 2, res.spacing
+            how = "detected now"
+        features = xyz[mask & ok & (scatter is None or ~np.asarray(scatter, bool))]
     lines = None
     if args.lines:
-        from fastfeat.io.metadata import read_metadata
         from fastfeat.lines import feature_lines
 
-        ok = np.isfinite(cloud.xyz).all(axis=1)
-        spacing = res.spacing if res is not None else (
-            (read_metadata(args.input) or {}).get("spacing") or _robust_spacing(cloud.xyz[ok], args.threads))
-        keep = mask & ok & (scatter is None or ~np.asarray(scatter, bool))
-        lines = feature_lines(cloud.xyz[ok], keep[ok], spacing, threads=args.threads)
-    render(cloud.xyz, values, args.output, is_feature=mask, scatter=scatter, width=args.width, height=args.height,
+        lines = feature_lines(features, np.ones(features.shape[0], bool), spacing, threads=args.threads)
+    render(xyz, values, args.output, is_feature=mask, scatter=scatter, width=args.width, height=args.height,
            views=args.views.split(","), title=args.title or os.path.basename(args.input), lines=lines)
     if not args.quiet:
-        print(f"{args.output}: {args.width}x{args.height} PNG ({how}, {int(mask.sum()):,} features)", file=sys.stderr)
+        print(f"{args.output}: {args.width}x{args.height} PNG ({how}, {features.shape[0]:,} features)",
+              file=sys.stderr)
     return EXIT_OK
 
 
@@ -218,36 +230,19 @@ def _robust_spacing(xyz, threads):
     return spacing
 
 
-LINES_CHUNK = 1_000_000  # points per chunk when `lines` streams a detect output
-
-
-def _streamed_features(src):
-    """Coordinates of the feature points of a streamed detect output (is_feature set, not
-    volumetric scatter, finite), read a chunk at a time: only they are held."""
-    names = ("is_feature",) + (("feature_type",) if "feature_type" in src.field_names else ())
-    kept = [np.zeros((0, 3))]
-    for _, xyz, f in src.chunks_with(LINES_CHUNK, names):
-        keep = np.asarray(f["is_feature"]).astype(bool) & np.isfinite(xyz).all(axis=1)
-        if "feature_type" in f:
-            keep &= np.asarray(f["feature_type"]) != 2
-        kept.append(xyz[keep])
-    return np.concatenate(kept)
-
-
 def _lines(args) -> int:
     import fastfeat
+    from fastfeat.detect_output import is_streamable, read_streamed
     from fastfeat.io import read_points
     from fastfeat.io.metadata import read_metadata
     from fastfeat.lines import feature_lines, write_lines
-    from fastfeat.sources import STREAMED, open_source
 
     _refuse_existing_output(args)
     points = None
-    if not args.detect and os.path.splitext(args.input)[1].lower() in STREAMED:
-        src = open_source(args.input)
+    if not args.detect and is_streamable(args.input):
         spacing = args.spacing or (read_metadata(args.input) or {}).get("spacing")
-        if "is_feature" in src.field_names and spacing:  # the detection's spacing: no need for every point
-            points = _streamed_features(src)
+        if spacing:  # the detection's own: no need for every point
+            points = read_streamed(args.input).features
             mask = np.ones(points.shape[0], bool)
             how = "features of a detect output, streamed"
     if points is None:

@@ -10,6 +10,7 @@ from fastfeat.io.base import atomic_output
 
 # (azimuth, elevation) in degrees of the viewing direction
 VIEWS = {"front": (-90.0, 0.0), "side": (0.0, 0.0), "top": (-90.0, 90.0), "iso": (-60.0, 30.0)}
+DRAWN_POINTS = 400_000  # larger clouds are subsampled for drawing
 _COLORBAR_PX = 110  # right margin: bar (12 px), tick labels and the bar's label
 
 
@@ -25,7 +26,7 @@ def _project(points, azim, elev, center):
 
 
 def render(points, values, path, *, is_feature=None, scatter=None, width: int = 1600, height: int = 900,
-           views=("front", "side", "top", "iso"), title: str | None = None, max_points: int = 400_000,
+           views=("front", "side", "top", "iso"), title: str | None = None, max_points: int = DRAWN_POINTS,
            seed: int = 0, lines=None) -> None:
     """Write a PNG: top row the distance function, bottom row the features.
 

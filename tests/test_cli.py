@@ -97,6 +97,8 @@ def test_lines_command(tmp_path):
     p = run("lines", tmp_path / "d.npy", "-o", tmp_path / "n.obj")
     assert p.returncode == 0 and "streamed" not in p.stderr, p.stderr
     assert (tmp_path / "n.obj").read_text() == (tmp_path / "l.obj").read_text()
+    p = run("render", tmp_path / "d.npy", "-o", tmp_path / "n.png", "--lines", "--views", "top")
+    assert p.returncode == 0 and "fields of a detect output" in p.stderr and "streamed" not in p.stderr, p.stderr
     # a plain point file is detected first; an existing output is kept
     p = run("lines", tmp_path / "cube.npy", "-o", tmp_path / "l.ply")
     assert p.returncode == 0 and "detected now" in p.stderr, p.stderr
@@ -119,8 +121,8 @@ def test_lines_command(tmp_path):
     assert p.returncode == 0 and abs(got / ref - 1) < 0.01, (got, ref)
 
 
-def test_lines_streams_a_las_detect_output_chunk_by_chunk(tmp_path, monkeypatch):
-    from fastfeat import cli, datasets
+def test_lines_and_render_stream_a_las_detect_output_chunk_by_chunk(tmp_path, monkeypatch):
+    from fastfeat import cli, datasets, detect_output
     from fastfeat.io.metadata import read_metadata
     from fastfeat.lines import feature_lines, write_lines
 
@@ -132,10 +134,25 @@ def test_lines_streams_a_las_detect_output_chunk_by_chunk(tmp_path, monkeypatch)
     spacing = read_metadata(tmp_path / "d.laz")["spacing"]
     mask = d.fields["is_feature"].astype(bool) & (d.fields["feature_type"] != 2)
     want = feature_lines(d.xyz, mask, spacing)
-    monkeypatch.setattr(cli, "LINES_CHUNK", 1_500)  # 14 chunks
+    monkeypatch.setattr(detect_output, "CHUNK", 1_500)  # 14 chunks
     assert cli.main(["lines", str(tmp_path / "d.laz"), "-o", str(tmp_path / "l.obj"), "--quiet"]) == 0
     write_lines(tmp_path / "w.obj", want)
     assert want.polylines and (tmp_path / "l.obj").read_text() == (tmp_path / "w.obj").read_text()
+    # every point where the file has no more than the sample asked; else about that many, at random
+    got = detect_output.read_streamed(tmp_path / "d.laz", sample=len(d))
+    np.testing.assert_array_equal(got.xyz, d.xyz)
+    np.testing.assert_array_equal(got.filtered, d.fields["feature_distance_filtered"])
+    np.testing.assert_array_equal(got.features, d.xyz[mask])
+    got = detect_output.read_streamed(tmp_path / "d.laz", sample=2_000)
+    assert 1_800 < len(got.xyz) < 2_200 and got.features.shape == (int(mask.sum()), 3)
+    at = {tuple(p): i for i, p in enumerate(d.xyz)}
+    rows = np.array([at[tuple(p)] for p in got.xyz])
+    assert np.all(np.diff(rows) > 0)  # in file order
+    np.testing.assert_array_equal(got.filtered, d.fields["feature_distance_filtered"][rows])
+    np.testing.assert_array_equal(got.scatter, d.fields["feature_type"][rows] == 2)
+    monkeypatch.undo()
+    p = run("render", tmp_path / "d.laz", "-o", tmp_path / "d.png", "--lines", "--views", "top")
+    assert p.returncode == 0 and "streamed" in p.stderr and f"{int(mask.sum()):,} features" in p.stderr, p.stderr
 
 
 def test_render_command_on_detect_output(tmp_path):
