@@ -721,8 +721,10 @@ def detect_tiled(source, *, output=None, memory_limit=None, tile_points: int | N
         held whole); other formats are read whole.
     output : path, optional
         Write the source with the result fields added (format by extension,
-        input point order; LAS/LAZ streamed, atomically).  Without it the
-        arrays are returned in ``TiledRun.result``.
+        input point order; LAS/LAZ streamed, atomically), and the detection's
+        spacing, threshold and noise in its header where the format has one
+        (:mod:`fastfeat.io.metadata`).  Without it the arrays are returned in
+        ``TiledRun.result``.
     memory_limit : int or str, optional
         Budget for the working set, bytes or e.g. ``'2GB'``.  Default: half the
         memory available now.  Sets the tile size (see ``tile_points``).
