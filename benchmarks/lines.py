@@ -1,7 +1,7 @@
 """Feature lines against the true sharp edges, one table for all models and noise levels.
 
     python benchmarks/lines.py [--points 50000] [--models fandisk,block,...] [--noise 0,0.2,0.4]
-                               [--tolerance 1]
+                               [--tolerance 1] [--sampling poisson|uniform]
 
 Each model of ../shared/data (and two random convex polyhedra) is sampled (Poisson-disk, noise
 along the normal in mean spacings), detected with method='robust' at default parameters, and
@@ -9,6 +9,8 @@ fastfeat.lines.feature_lines turns the feature points into polylines. Scored wit
 fastfeat.metrics.line_scores: precision (the lines' length within --tolerance mean spacings of
 a true sharp edge), recall (the true edges' length within it of a line), F1, and the Chamfer
 distance (mean of both mean distances, in mean spacings); the lines' count and seconds too.
+With --sampling uniform the samples are i.i.d. (not Poisson-disk), and the tolerance is in the
+mean spacing of a Poisson-disk sample of the same size (an i.i.d. sample's own is 0.65 of it).
 """
 from __future__ import annotations
 
@@ -30,6 +32,7 @@ def main():
     ap.add_argument("--models", default=",".join(m for m in MODELS if m != "bumpy-cube"))
     ap.add_argument("--noise", default="0,0.2,0.4")
     ap.add_argument("--tolerance", type=float, default=1.0)
+    ap.add_argument("--sampling", choices=("poisson", "uniform"), default="poisson")
     args = ap.parse_args()
     noises = [float(x) for x in args.noise.split(",")]
     rows = []
@@ -39,14 +42,16 @@ def main():
             continue
         v, f = mesh
         e = datasets.sharp_edges(v, f)
+        even_spacing = datasets.sample_mesh(v, f, args.points, seed=1).spacing if args.sampling != "poisson" else None
         for noise in noises:
-            s = datasets.sample_mesh(v, f, args.points, seed=1, noise=noise)
+            s = datasets.sample_mesh(v, f, args.points, seed=1, noise=noise, sampling=args.sampling)
+            unit = s.spacing if args.sampling == "poisson" else even_spacing
             res = fastfeat.detect(s.points)
             t = time.perf_counter()
             lines = feature_lines(s.points, res.is_feature, res.spacing)
             sec = time.perf_counter() - t
-            sc = line_scores(lines.vertices, lines.edges, v[e[:, 0]], v[e[:, 1]], args.tolerance * s.spacing)
-            rows.append((model, noise, dict(sc, chamfer=sc["chamfer"] / s.spacing)))
+            sc = line_scores(lines.vertices, lines.edges, v[e[:, 0]], v[e[:, 1]], args.tolerance * unit)
+            rows.append((model, noise, dict(sc, chamfer=sc["chamfer"] / unit)))
             print(f"{model:>12} noise {noise:<4} P {sc['precision']:.3f} R {sc['recall']:.3f} F1 {sc['f1']:.3f} "
                   f"chamfer {rows[-1][2]['chamfer']:.2f} sp  {len(lines.polylines)} polylines  {sec:.2f} s",
                   flush=True)

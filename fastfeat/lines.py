@@ -23,6 +23,17 @@ from fastfeat.validate import as_points
 
 LINE_NEIGHBORS = 24  # feature neighbours a line fit may use (those within `radius`)
 LINK_NEIGHBORS = 8  # candidate edges per node of the spanning forest
+# Lengths are in spacings times the feature points' unevenness (unevenness): the median distance
+# to the 4th feature neighbour reads 1.6 mean spacings on Poisson-disk samples (1.51-1.69 over
+# eleven models, clean and at 0.2 spacings of noise) and ~2.4 on i.i.d. ones, whose mean spacing is
+# 0.65 of an even sample's of the same density and whose bands have holes; the link reach grows with
+# it once more. Nine models, i.i.d. samples (seed 1, 50k), line F1 within one even-sample spacing,
+# median clean / 0.2 / 0.4: 0.358 / 0.329 / 0.367 before, 0.713 / 0.656 / 0.586 with the unit,
+# 0.878 / 0.844 / 0.692 with the link too (a fixed link of 3.5 or 5: 0.854 / 0.797 / 0.657, 0.881 /
+# 0.854 / 0.731, but 5 cost Poisson-disk samples at 0.4 0.851 -> 0.818); Poisson-disk samples
+# unchanged (0.968 / 0.925 / 0.851 -> 0.972 / 0.928 / 0.849, means within 0.001).
+SAMPLING_K = 4
+SAMPLING_D = 1.6
 # a corner's band of feature points is no line, so the lines stop about 2 spacings short of it (or
 # meet inside it): ends within CORNER_REACH spacings of each other meet at the point nearest to all
 # their lines, if it lies ahead of each end, within that reach and within CORNER_OFF_LINE spacings
@@ -72,7 +83,7 @@ def _check_length(name, value):
 
 
 def feature_lines(points, features, spacing: float, *, radius: float = 2.5, step: float = 1.0,
-                  link: float = 2.5, min_length: float = 8.0, iterations: int = 2,
+                  link: float = 3.0, min_length: float = 8.0, iterations: int = 2,
                   threads: int | None = None) -> FeatureLines:
     """Polylines along the sharp features marked by a feature mask.
 
@@ -84,14 +95,17 @@ def feature_lines(points, features, spacing: float, *, radius: float = 2.5, step
         Which points are feature points (``FeatureResult.is_feature``).
     spacing : float
         Mean nearest-neighbour spacing (input units; ``FeatureResult.spacing``).
-        Every length below is in these.
+        Every length below is in these, times the feature points' :func:`unevenness`
+        (1 on even, Poisson-disk-like samples; about 1.5 on i.i.d. ones, whose mean
+        spacing is 0.65 of an even sample's of the same density).
     radius : float, default 2.5
         Feature neighbours within this many spacings fit each point's local line.
     step : float, default 1
         Edge length of the grid cells that thin the moved points to one node
         each: about the spacing of the polyline vertices.
-    link : float, default 2.5
-        Nodes at most ``link * step`` spacings apart may be joined.
+    link : float, default 3
+        Nodes at most ``link * step`` spacings apart may be joined, times the
+        unevenness once more (the holes in an uneven sample's band grow with it).
     min_length : float, default 8
         Side branches and whole polylines shorter than this (spacings) are
         dropped: a band of feature points is a few spacings wide, its
@@ -109,6 +123,8 @@ def feature_lines(points, features, spacing: float, *, radius: float = 2.5, step
     50k clean and at 0.4 spacings of noise; block at 0.2): mean line F1 at 1 spacing
     0.916; radius 3 and 3 rounds 0.884, radius 2 0.891, one round 0.887 (wider fits
     and more rounds pull the lines off the corners and into the faces' curvature).
+    The link was 2.5 until the unevenness (see ``SAMPLING_K``), which made 3 as good on
+    Poisson-disk samples and better on i.i.d. ones.
 
     Returns
     -------
@@ -129,12 +145,29 @@ def feature_lines(points, features, spacing: float, *, radius: float = 2.5, step
                       min_length, int(iterations))
 
 
+def unevenness(q, spacing, dist=None):
+    """How much more sparsely or unevenly the feature points ``q`` are sampled than a Poisson-disk
+    sample of mean spacing ``spacing``: max(1, median distance to each one's SAMPLING_K-th feature
+    neighbour / (SAMPLING_D x spacing)); 1 where there are too few. ``dist``: their sorted
+    neighbour distances (at least SAMPLING_K columns), if already found."""
+    if q.shape[0] <= SAMPLING_K:
+        return 1.0
+    if dist is None:
+        dist = neighbors(q, SAMPLING_K)[1]
+    return max(1.0, float(np.median(dist[:, SAMPLING_K - 1])) / (SAMPLING_D * spacing))
+
+
 def _lines(q, spacing, radius, step, link, min_length, iterations):
     empty = FeatureLines(np.zeros((0, 3)), [])
     if q.shape[0] < 2:
         return empty
-    for _ in range(iterations):
-        idx, dist = neighbors(q, min(LINE_NEIGHBORS, q.shape[0] - 1))
+    idx, dist = neighbors(q, min(LINE_NEIGHBORS, q.shape[0] - 1))
+    uneven = unevenness(q, spacing, dist)
+    spacing *= uneven  # the unit follows the feature points' own sampling
+    link *= uneven  # ... and so do the holes in their band, which the links must bridge
+    for it in range(iterations):
+        if it:
+            idx, dist = neighbors(q, min(LINE_NEIGHBORS, q.shape[0] - 1))
         moved = np.empty_like(q)
         line_projection(q, idx, dist, radius * spacing, moved)
         q = moved

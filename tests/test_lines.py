@@ -147,6 +147,24 @@ def test_lines_on_noisy_fandisk():
     assert sc["f1"] >= 0.85, sc
 
 
+def test_lines_on_iid_samples_follow_the_sampling_not_the_mean_spacing():
+    # an i.i.d. sample's mean spacing is 0.65 of an even one's of the same density, and its band of
+    # feature points has holes: in mean spacings the lines fell apart (F1 0.46 here at 1 even-sample
+    # spacing, 52 pieces); counted in the feature points' own unevenness they hold together (0.90, 19)
+    from fastfeat.lines import unevenness
+
+    v, f = datasets.box_cylinder_mesh()
+    even = datasets.sample_mesh(v, f, 40_000, seed=2)
+    iid = datasets.sample_mesh(v, f, 40_000, seed=2, sampling="uniform")
+    res_even, res_iid = fastfeat.detect(even.points), fastfeat.detect(iid.points)
+    u_even = unevenness(even.points[res_even.is_feature], res_even.spacing)
+    u_iid = unevenness(iid.points[res_iid.is_feature], res_iid.spacing)
+    assert 1.0 <= u_even < 1.1 and 1.35 < u_iid < 1.75, (u_even, u_iid)
+    lines = feature_lines(iid.points, res_iid.is_feature, res_iid.spacing)
+    sc = line_scores(lines.vertices, lines.edges, *_truth(v, f), even.spacing)
+    assert sc["f1"] >= 0.85 and len(lines.polylines) <= 40, (sc, len(lines.polylines))
+
+
 def _segments(lines):
     e = lines.edges
     a, b = lines.vertices[e[:, 0]], lines.vertices[e[:, 1]]
