@@ -17,6 +17,10 @@ ANGLE_FADE = math.radians(10.0)
 ANGLE_LOW = math.radians(25.0)
 ANGLE_HIGH = math.radians(90.0)
 ANGLE_REF = math.radians(65.0)
+# a nearest off-plane neighbour more than 45 degrees off the tangent plane is another sheet, unless
+# the off-plane neighbours around it fit a plane steeper than this to the tangent plane: the far
+# face of a crease seen from close to it (a thin part's far wall runs parallel)
+STEEP_FACE_SIN = math.sin(math.radians(45.0))
 
 
 @njit(cache=True)
@@ -57,6 +61,14 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, 
     degrees off the plane counts with its full distance: that is another sheet
     (the far wall of a thin part), whose in-plane distance would be about 0,
     not a crease, beyond which the surface leaves the plane gradually.
+
+    Where that neighbour is more than 45 degrees off the plane, the off-plane
+    neighbours (steep ones too) within ``far_radius`` of it may still fit a plane
+    (the RMS test below) that meets the tangent plane at more than 45 degrees: the
+    far face of a crease seen from close to it, not a parallel sheet; then the
+    result is the in-plane distance to their intersection line, if that is smaller.
+    On i.i.d. samples the far face has holes, and the nearest far-face point above
+    a point beside a right-angle crease was often 2-3 spacings up.
 
     That nearest off-plane neighbour q lies past the crease by its height
     over the slope of the far face: for a 35 degree crease and ``tau`` = 0.2
@@ -203,6 +215,7 @@ def _row_distance(pts, query, nbr, d2, count, r, k_plane, k_max, tau, far_radius
         return np.sqrt(best)
     company2 = company * company
     bj = -1  # the nearest off-plane neighbour, if it is not on another sheet
+    bs = -1  # ... if it is
     for j in range(kmax):
         off[j, 4] = off[j, 0] * nx + off[j, 1] * ny + off[j, 2] * nz  # offset from p along the normal
     for j in range(kmax):
@@ -219,6 +232,7 @@ def _row_distance(pts, query, nbr, d2, count, r, k_plane, k_max, tau, far_radius
             if ip2 < best and (company2 <= 0.0 or _has_company(off, kmax, j, off0, tau, company2)):
                 best = ip2
                 bj = -1 if sheet else j
+                bs = j if sheet else -1
     h = np.sqrt(best)
     nearest = best < cap2  # h is an off-plane neighbour's distance
     if bj >= 0 and far_radius > 0.0:
@@ -235,6 +249,12 @@ def _row_distance(pts, query, nbr, d2, count, r, k_plane, k_max, tau, far_radius
                 nearest = False
         if angle_gain > 0.0 and angle > ANGLE_FADE:
             h = max(0.0, h + angle_gain * _angle_move(angle))
+    if bs >= 0 and far_radius > 0.0:  # a crease's steep far face, or a sheet?
+        line = _crease_line(_far_face(off, kmax, off0, tau, bs, far_radius, True), nx, ny, nz, off0, far_rms,
+                            STEEP_FACE_SIN)[0]
+        if line < h:
+            h = line
+            nearest = False
     if gap > 0.0 and nearest and q_dense >= gap_dense:
         h += gap * (1.0 - max(0.25, 1.0 / np.sqrt(q_dense)))
     return h
@@ -285,11 +305,12 @@ def _dist2(d2, r, j, disp, dx, dy, dz):
 
 
 @njit(cache=True)
-def _far_face(off, kmax, off0, tau, bj, far_radius):
-    """Plane of the off-plane, not-another-sheet neighbours within ``far_radius`` of neighbour
-    ``bj`` (``off``: the neighbours' offsets from p, squared distances and offsets along p's
-    normal; ``off0``: the tangent plane's offset from p): their count, their mean's offset from
-    p, the residual sum of squares and the unit normal (count < 5: no fit)."""
+def _far_face(off, kmax, off0, tau, bj, far_radius, steep=False):
+    """Plane of the off-plane, not-another-sheet neighbours (with ``steep``, those more than 45
+    degrees off the plane too) within ``far_radius`` of neighbour ``bj`` (``off``: the
+    neighbours' offsets from p, squared distances and offsets along p's normal; ``off0``: the
+    tangent plane's offset from p): their count, their mean's offset from p, the residual sum of
+    squares and the unit normal (count < 5: no fit)."""
     fr2 = far_radius * far_radius
     # moments of the far face about q = neighbour bj (small offsets)
     s00 = s01 = s02 = s11 = s12 = s22 = sx = sy = sz = 0.0
@@ -302,7 +323,7 @@ def _far_face(off, kmax, off0, tau, bj, far_radius):
             continue
         along = off[j, 4]
         ip2 = off[j, 3] - along * along
-        if abs(along - off0) <= tau or along * along > ip2:
+        if abs(along - off0) <= tau or (along * along > ip2 and not steep):
             continue
         s00, s01, s02, s11, s12, s22, sx, sy, sz = add_offset(s00, s01, s02, s11, s12, s22, sx, sy, sz, ex, ey, ez)
         cnt += 1

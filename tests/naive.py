@@ -196,8 +196,11 @@ def plane_distance(points, k_plane, k_max, tau, far_radius=0.0, far_rms=0.0, sin
     plane) also has such a far face, meeting the first at more than asin(sin_min), and the point
     of their intersection line nearest the point lies within two_faces x tau (at least
     two_faces_floor) of it along the normal: the smaller of h and the in-plane distance to that
-    point (before the angle correction).  ``tau`` and ``far_rms`` may be per-point arrays
-    (:func:`local_tolerance`).
+    point (before the angle correction).  Where q is such a sheet, the off-plane neighbours within
+    far_radius of q (steep ones too, 5 or more) may fit a plane (RMS <= far_rms) at more than 45
+    degrees to the tangent plane: then the smaller of h and the in-plane distance to the planes'
+    intersection line (a crease's far face seen from close to it; no angle correction).  ``tau``
+    and ``far_rms`` may be per-point arrays (:func:`local_tolerance`).
     """
     out = np.empty(len(points))
     for i, (h, nearest, q) in enumerate(_plane_distance_parts(points, k_plane, k_max, tau, far_radius, far_rms,
@@ -246,8 +249,22 @@ def _plane_distance_parts(points, k_plane, k_max, tau, far_radius, far_rms, sin_
         h = min(dist[i, -1], inplane[seen].min()) if seen.any() else dist[i, -1]
         nearest = h < dist[i, -1]
         j = np.flatnonzero(seen)[np.argmin(inplane[seen])] if seen.any() else -1
+        if far_radius > 0 and nearest and sheet[j]:  # a crease's steep far face, or another sheet?
+            far = q[off & (((q - q[j]) ** 2).sum(axis=1) < far_radius ** 2)]
+            if len(far) >= 5:
+                m = far.mean(axis=0)
+                w2, v2 = np.linalg.eigh((far - m).T @ (far - m))
+                f = v2[:, 0]
+                u = f - (f @ n) * n
+                if w2[0] <= far_rms ** 2 * len(far) and np.linalg.norm(u) > np.sin(np.radians(45.0)):
+                    p0 = p + ((c - p) @ n) * n
+                    line = abs((p0 - m) @ f) / np.linalg.norm(u)
+                    if line < h:
+                        h, nearest = line, False
+            yield h, nearest, q_dense
+            continue
         far = q[off & ~sheet & (((q - q[j]) ** 2).sum(axis=1) < far_radius ** 2)] if j >= 0 else q[:0]
-        if far_radius <= 0 or not nearest or sheet[j] or len(far) < 5:
+        if far_radius <= 0 or not nearest or len(far) < 5:
             yield h, nearest, q_dense
             continue
         m = far.mean(axis=0)

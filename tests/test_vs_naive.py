@@ -186,6 +186,31 @@ def test_plane_distance_with_company_matches_naive(name, company):
         assert not np.allclose(ref, naive.plane_distance(pts, 8, 30, *args), rtol=1e-7, atol=1e-12)
 
 
+def test_plane_distance_reads_a_steep_far_face_as_a_crease_and_a_parallel_one_as_a_sheet():
+    # beside a right-angle crease whose wall has a hole near the floor (as i.i.d. samples do), the
+    # nearest off-plane neighbour is a wall point 1 unit up: more than 45 degrees off the plane,
+    # so it counted as another sheet with its full distance (1.27 here); the wall points fit a plane
+    # at 90 degrees, and the distance is the in-plane one to the crease (0.25). A thin plate's far
+    # wall runs parallel: that stays a sheet, at its full distance.
+    from fastfeat.kernels.plane import plane_distance
+
+    g = np.arange(0, 10, 0.5) + 0.25
+    a, b = (x.ravel() for x in np.meshgrid(g, g))
+    floor = np.column_stack([a, b, np.zeros(a.size)])
+    wall = np.column_stack([np.zeros(a.size), a, b])
+    rng = np.random.default_rng(0)
+    for pts, want in ((np.vstack([floor, wall[wall[:, 2] > 1.0]]), 0.25), (np.vstack([floor, floor + [0, 0, 1.5]]), 1.5)):
+        pts = pts + rng.normal(0, 1e-4, pts.shape)
+        q = np.argmin(np.abs(pts - [0.25, 5.25, 0.0]).sum(axis=1))
+        idx, dist = fastfeat.neighbors(pts, 64)
+        out = np.empty(len(pts))
+        args = (0.1, 1.25, 0.015, 0.5, 0.05)  # 0.2 / 2.5 / 0.03 spacings of 0.5
+        plane_distance(pts, np.arange(len(pts)), idx.astype(np.int32), dist ** 2, np.full(len(pts), 64), 8, 64,
+                       *args, out)
+        assert np.allclose(out, naive.plane_distance(pts, 8, 64, *args), rtol=1e-7, atol=1e-12)
+        assert out[q] == pytest.approx(want, abs=0.01)
+
+
 def _plane_rows(name, k=30):
     """A small cloud, its k-neighbour distances, mean spacing and the plane_distance row arguments."""
     pts = CLOUDS[name]
