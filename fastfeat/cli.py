@@ -252,13 +252,14 @@ def _lines(args) -> int:
             mask = np.asarray(cloud.fields["is_feature"]).astype(bool)
             if "feature_type" in cloud.fields:
                 mask &= np.asarray(cloud.fields["feature_type"]) != 2
-            spacing = args.spacing or _robust_spacing(cloud.xyz, args.threads)
+            spacing = args.spacing or _robust_spacing(points[np.isfinite(points).all(axis=1)], args.threads)
             how = "features of a detect output"
         else:
             res = fastfeat.detect(cloud.xyz, params=_params_from(args), threads=args.threads, nonfinite="drop")
             mask, spacing, how = res.is_feature, args.spacing or res.spacing, "detected now"
-    lines = feature_lines(points, mask, spacing, radius=args.radius, step=args.step, min_length=args.min_length,
-                          threads=args.threads)
+    ok = np.isfinite(points).all(axis=1)  # rows detect dropped (NaN coordinates) are no feature
+    lines = feature_lines(points[ok], mask[ok], spacing, radius=args.radius, step=args.step,
+                          min_length=args.min_length, threads=args.threads)
     write_lines(args.output, lines, overwrite=args.overwrite)
     if not args.quiet:
         print(f"{args.output}: {len(lines.polylines):,} polylines, {lines.vertices.shape[0]:,} vertices, "

@@ -114,6 +114,15 @@ def test_lines_command(tmp_path):
     got = float(p.stderr.rsplit("spacing ", 1)[1].rstrip(")\n"))
     ref = fastfeat.detect(np.vstack([pts, strays])).spacing
     assert p.returncode == 0 and abs(got / ref - 1) < 1e-5, (got, ref)
+    # rows with NaN coordinates: detect drops them, lines leaves them out (detected now or from its output)
+    bad = np.vstack([pts, [[np.nan, 0.0, 0.0]]])
+    np.save(tmp_path / "nan.npy", bad)
+    assert run("lines", tmp_path / "nan.npy", "-o", tmp_path / "nan.obj").returncode == 0
+    assert run("detect", tmp_path / "nan.npy", "-o", tmp_path / "dnan.npy", "--nonfinite", "drop").returncode == 0
+    p = run("lines", tmp_path / "dnan.npy", "-o", tmp_path / "dnan.obj")
+    assert p.returncode == 0, p.stderr
+    for name in ("nan.obj", "dnan.obj"):
+        assert any(t.startswith("l ") for t in (tmp_path / name).read_text().splitlines()), name
     # measured again (an NPY output): within 1%
     assert run("detect", tmp_path / "strays.npy", "-o", tmp_path / "s2.npy").returncode == 0
     p = run("lines", tmp_path / "s2.npy", "-o", tmp_path / "s2.obj")
