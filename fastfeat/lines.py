@@ -23,7 +23,7 @@ from fastfeat.validate import as_points
 
 LINE_NEIGHBORS = 24  # feature neighbours a line fit may use (those within `radius`)
 LINK_NEIGHBORS = 8  # candidate edges per node of the spanning forest
-# Lengths are in spacings times the feature points' unevenness (unevenness): the median distance
+# Lengths are in spacings times the feature points' unevenness (see unevenness()): the median distance
 # to the 4th feature neighbour reads 1.6 mean spacings on Poisson-disk samples (1.51-1.69 over
 # eleven models, clean and at 0.2 spacings of noise) and ~2.4 on i.i.d. ones, whose mean spacing is
 # 0.65 of an even sample's of the same density and whose bands have holes; the link reach grows with

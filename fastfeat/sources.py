@@ -33,6 +33,7 @@ class ArraySource:
             yield start, self.points[start:start + size]
 
     def chunks_with(self, size: int, names=()):
+        """``(start, xyz, {})`` chunks: an array has no named fields."""
         if names:
             raise InputError(f"{self.name}: has no fields {', '.join(names)}")
         for start, xyz in self.chunks(size):
