@@ -951,7 +951,9 @@ def seed_sparseness(d2, cnt, k, area_r2):
     if area_r2 > 0.0 and d2.shape[1]:
         last = np.clip(np.minimum(cnt, k), 1, d2.shape[1]) - 1
         r2 = np.where(cnt > 0, d2[np.arange(d2.shape[0]), last], 0.0)
-        np.maximum(out, np.sqrt(r2 / area_r2), out=out, casting="unsafe")
+        # clipped to float32's range: a far stray's ratio would overflow the cast (inf seeds nothing less)
+        ratio = np.minimum(np.sqrt(r2 / area_r2), np.finfo(np.float32).max)
+        np.maximum(out, ratio, out=out, casting="unsafe")
     return out
 
 
@@ -962,7 +964,8 @@ def supported(h, g, params, plane):
     ``SUPPORT_HOPS``, ``SUPPORT_COMPANY`` and ``SUPPORT_LONE_CAP``."""
     if not support_active(params, plane):
         return h
-    seed = plane.support_seed * g.sparse if g.sparse is not None else plane.support_seed
+    # in float64: float32 sparseness times the seed's length would overflow at a far stray
+    seed = np.multiply(g.sparse, plane.support_seed, dtype=np.float64) if g.sparse is not None else plane.support_seed
     return supported_distance(h, g.radius, (g.f_rows, params.filter_neighbors), seed, SUPPORT_HOPS,
                               SUPPORT_COMPANY, SUPPORT_LONE_CAP)
 
