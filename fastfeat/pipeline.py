@@ -20,7 +20,7 @@ from fastfeat.kernels.local_noise import pooled_quantiles
 from fastfeat.kernels.order import scatter_back
 from fastfeat.kernels.plane import inplane_nearest, plane_distance, project_to_plane, shift_projection
 from fastfeat.kernels.quadric import quadric_variance
-from fastfeat.kernels.support import marked_neighbours
+from fastfeat.kernels.support import marked_neighbours, neighbour_max
 from fastfeat.kernels.vote import majority
 from fastfeat.knn import sorted_search, table_rows
 from fastfeat.params import Parameters
@@ -1000,12 +1000,13 @@ def supported_distance(h, radius, rows, seed, hops, company=0, lone_cap=0.0):
     """
     cand = h <= seed
     seeds = cand & _row_has(rows, cand, company) if company else cand
-    near = _dilated(rows, seeds, hops)
     if company and lone_cap > 0.0:
-        near_cand = _dilated(rows, cand, hops)
-        np.maximum(h, np.minimum(radius, lone_cap * seed), out=h, where=near_cand & ~near)
-        near |= near_cand
-    np.maximum(h, radius, out=h, where=~near)
+        # 2 where a seed is within reach, 1 where only lone candidates are: one dilation for both
+        level = _dilated(rows, cand.astype(np.uint8) + seeds, hops, 2)
+        np.maximum(h, np.minimum(radius, lone_cap * seed), out=h, where=level == 1)
+    else:
+        level = _dilated(rows, seeds.astype(np.uint8), hops, 1)
+    np.maximum(h, radius, out=h, where=level == 0)
     return h
 
 
@@ -1017,11 +1018,15 @@ def _row_has(rows, mask, need):
     return out
 
 
-def _dilated(rows, mask, hops):
-    """``mask`` grown by ``hops`` hops over the rows."""
+def _dilated(rows, level, hops, top):
+    """``level`` (uint8 per point, at most ``top``) raised ``hops`` times to the largest level
+    in each point's row (changed in place or returned anew)."""
+    out = np.empty_like(level)
     for _ in range(hops):
-        mask = _row_has(rows, mask, 1) | mask
-    return mask
+        for _, q, idx, cnt in _row_chunks(rows, level.size):
+            neighbour_max(q, idx, cnt, level, top, out)
+        level, out = out, level
+    return level
 
 
 def _raw_distance(g, params):
