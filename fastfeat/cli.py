@@ -176,17 +176,18 @@ def _detect_tiled(args, params) -> int:
 
 def _render(args) -> int:
     import fastfeat
-    from fastfeat.detect_output import is_streamable, read_streamed
+    from fastfeat.detect_output import read_streamed, streamable_source
     from fastfeat.io import read_points
     from fastfeat.io.metadata import read_metadata
     from fastfeat.render import DRAWN_POINTS, render
 
     _refuse_existing_output(args)
     out, spacing = None, None
-    if not args.detect and is_streamable(args.input):
+    src = None if args.detect else streamable_source(args.input)
+    if src is not None:
         spacing = (read_metadata(args.input) or {}).get("spacing")
         if spacing or not args.lines:  # lines need the spacing: measured over every point where not stored
-            out = read_streamed(args.input, sample=DRAWN_POINTS)
+            out = read_streamed(src, sample=DRAWN_POINTS)
     if out is not None:
         xyz, values, mask, scatter, features = out.xyz, out.filtered, out.is_feature, out.scatter, out.features
         how = "fields of a detect output, streamed"
@@ -232,17 +233,18 @@ def _robust_spacing(xyz, threads):
 
 def _lines(args) -> int:
     import fastfeat
-    from fastfeat.detect_output import is_streamable, read_streamed
+    from fastfeat.detect_output import read_streamed, streamable_source
     from fastfeat.io import read_points
     from fastfeat.io.metadata import read_metadata
     from fastfeat.lines import feature_lines, write_lines
 
     _refuse_existing_output(args)
     points = None
-    if not args.detect and is_streamable(args.input):
+    src = None if args.detect else streamable_source(args.input)
+    if src is not None:
         spacing = args.spacing or (read_metadata(args.input) or {}).get("spacing")
         if spacing:  # the detection's own: no need for every point
-            points = read_streamed(args.input).features
+            points = read_streamed(src).features
             mask = np.ones(points.shape[0], bool)
             how = "features of a detect output, streamed"
     if points is None:

@@ -36,11 +36,13 @@ class StreamedOutput:
     scatter: np.ndarray | None = None
 
 
-def is_streamable(path) -> bool:
-    """Whether ``path`` is a LAS/LAZ/PLY file with a detect output's fields (its header only read)."""
+def streamable_source(path):
+    """The chunked source of ``path`` if it is a LAS/LAZ/PLY file with a detect output's fields
+    (its header only read), else None."""
     if os.path.splitext(str(path))[1].lower() not in STREAMED:
-        return False
-    return set(FIELDS) <= set(open_source(path).field_names)
+        return None
+    src = open_source(path)
+    return src if set(FIELDS) <= set(src.field_names) else None
 
 
 def read_streamed(path, sample: int = 0, seed: int = 0) -> StreamedOutput:
@@ -50,8 +52,8 @@ def read_streamed(path, sample: int = 0, seed: int = 0) -> StreamedOutput:
 
     Parameters
     ----------
-    path : str or os.PathLike
-        A detect output (:func:`is_streamable`).
+    path : str, os.PathLike or source
+        A detect output, or its source (:func:`streamable_source`).
     sample : int, default 0
         Expected number of points sampled for drawing (0: none).
     seed : int, default 0
