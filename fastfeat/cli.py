@@ -260,7 +260,7 @@ def _lines(args) -> int:
             res = fastfeat.detect(cloud.xyz, params=_params_from(args), threads=args.threads, nonfinite="drop")
             mask, spacing, how = res.is_feature, args.spacing or res.spacing, "detected now"
     ok = np.isfinite(points).all(axis=1)  # rows detect dropped (NaN coordinates) are no feature
-    lines = feature_lines(points[ok], mask[ok], spacing, radius=args.radius, step=args.step,
+    lines = feature_lines(points[ok], mask[ok], spacing, radius=args.radius, step=args.step, link=args.link,
                           min_length=args.min_length, threads=args.threads)
     write_lines(args.output, lines, overwrite=args.overwrite)
     if not args.quiet:
@@ -378,6 +378,9 @@ def build_parser() -> argparse.ArgumentParser:
                          "detect output, else the cloud's mean nearest-neighbour distance)")
     ln.add_argument("--radius", type=float, default=2.5, help="line-fit radius, in spacings (default 2.5)")
     ln.add_argument("--step", type=float, default=1.0, help="vertex spacing along the lines, in spacings (default 1)")
+    ln.add_argument("--link", type=float, default=3.0,
+                    help="nodes at most this many steps apart may be joined (x the feature points' unevenness; "
+                         "default 3)")
     ln.add_argument("--min-length", type=float, default=8.0,
                     help="shorter side branches and pieces are dropped, in spacings (default 8)")
     ln.add_argument("--threads", type=int, default=None)

@@ -92,6 +92,11 @@ def test_lines_command(tmp_path):
     text = (tmp_path / "l.obj").read_text().splitlines()
     assert sum(t.startswith("v ") for t in text) == want.vertices.shape[0]
     assert sum(t.startswith("l ") for t in text) == len(want.polylines)
+    p = run("lines", tmp_path / "d.ply", "-o", tmp_path / "short.obj", "--link", 1.2)  # reaches fewer gaps
+    short = feature_lines(pts, res.is_feature, res.spacing, link=1.2)
+    text = (tmp_path / "short.obj").read_text().splitlines()
+    assert p.returncode == 0 and sum(t.startswith("l ") for t in text) == len(short.polylines), p.stderr
+    assert short.length < 0.5 * want.length  # a cube's 12 edges fall apart into short pieces, dropped
     # an NPY detect output holds no spacing: the mean nearest distance is measured again, the same
     assert run("detect", tmp_path / "cube.npy", "-o", tmp_path / "d.npy").returncode == 0
     p = run("lines", tmp_path / "d.npy", "-o", tmp_path / "n.obj")
