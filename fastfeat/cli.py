@@ -358,7 +358,7 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--nonfinite", choices=["raise", "drop"], default="raise",
                    help="points with NaN/inf coordinates: an error (default) or dropped, with NaN/-1/0 outputs")
     d.add_argument("--memory-limit", default=None, metavar="SIZE",
-                   help="working-memory budget, e.g. 2GB (default: half the available memory); LAS/LAZ/PLY "
+                   help="working-memory budget, e.g. 2GB (default: half the available memory); LAS/LAZ/PLY/NPY "
                         "files that would not fit are processed in tiles, with exactly the same result")
     d.add_argument("--tile-points", type=int, default=None, metavar="N",
                    help="process in tiles of at most N core points (overrides --memory-limit)")

@@ -1,5 +1,5 @@
 """A detect output read back a chunk at a time: its feature points and a random sample of the
-rest, for feature lines and pictures of clouds larger than memory (LAS/LAZ, PLY)."""
+rest, for feature lines and pictures of clouds larger than memory (LAS/LAZ, PLY, NPY)."""
 from __future__ import annotations
 
 import os
@@ -37,7 +37,7 @@ class StreamedOutput:
 
 
 def streamable_source(path):
-    """The chunked source of ``path`` if it is a LAS/LAZ/PLY file with a detect output's fields
+    """The chunked source of ``path`` if it is a LAS/LAZ/PLY/NPY file with a detect output's fields
     (its header only read), else None."""
     if os.path.splitext(str(path))[1].lower() not in STREAMED:
         return None
@@ -46,7 +46,7 @@ def streamable_source(path):
 
 
 def read_streamed(path, sample: int = 0, seed: int = 0) -> StreamedOutput:
-    """Read a LAS/LAZ/PLY detect output chunk by chunk, holding only its feature points and, with
+    """Read a LAS/LAZ/PLY/NPY detect output chunk by chunk, holding only its feature points and, with
     ``sample``, about that many of its finite points picked at random (every one where the file
     has no more).
 

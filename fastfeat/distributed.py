@@ -69,7 +69,7 @@ def detect(client, source, *, output=None, tile_points: int | None = None, scrat
         A connected client.
     source : array_like (N, 3) or path
         Points (scattered to every worker once), or a point file the client
-        reads (LAS/LAZ/PLY streamed) and splits into tile files in ``scratch``.
+        reads (LAS/LAZ/PLY/NPY streamed) and splits into tile files in ``scratch``.
     output : path, optional
         Write the source plus the result fields there (see
         :func:`fastfeat.tiles.detect_tiled`); then a ``TiledRun`` is returned.

@@ -4,7 +4,8 @@ A source yields its coordinates as ``(start, xyz)`` chunks in the file's
 point order, any number of times (each pass re-reads the file), and with
 ``chunks_with`` named per-point fields beside them (``field_names`` lists them).  LAS/LAZ are
 streamed with laspy's chunk iterator, binary PLY through a memory map of its
-vertex element; other formats and in-memory arrays are held whole.
+vertex element, NPY through a memory map of its array; other formats (text, NPZ) and in-memory
+arrays are held whole.
 """
 from __future__ import annotations
 
@@ -15,7 +16,7 @@ import numpy as np
 from fastfeat.io import InputError, read_points
 from fastfeat.validate import as_points
 
-STREAMED = (".las", ".laz", ".ply")
+STREAMED = (".las", ".laz", ".ply", ".npy")
 
 
 class ArraySource:
@@ -107,8 +108,50 @@ class PlySource:
                    {n: np.asarray(part[n]) for n in names})
 
 
+class NpySource:
+    """A .npy file (an (N, 3+) array or a structured one with x y z), memory-mapped and read a
+    chunk at a time; fields are named as :func:`fastfeat.io.read_points` names them."""
+
+    def __init__(self, path):
+        self.path = os.fspath(path)
+        self.name = self.path
+        try:
+            arr = np.load(self.path, mmap_mode="r", allow_pickle=False)
+        except Exception as exc:
+            raise InputError(f"{self.path}: cannot read as NPY file: {exc}") from exc
+        names = arr.dtype.names
+        if names:
+            for c in "xyz":
+                if c not in names:
+                    raise InputError(f"{self.path}: structured array has no '{c}' field")
+            self.field_names = tuple(n for n in names if n not in "xyz")
+        elif arr.ndim == 2 and arr.shape[1] >= 3:
+            self.field_names = tuple(f"column_{i}" for i in range(3, arr.shape[1]))
+        else:
+            raise InputError(f"{self.path}: expected an (N, 3) array, got shape {arr.shape}")
+        self.array = arr
+        self.count = int(arr.shape[0])
+
+    def chunks(self, size: int):
+        for start, xyz, _ in self.chunks_with(size):
+            yield start, xyz
+
+    def chunks_with(self, size: int, names=()):
+        """``(start, xyz, {name: values})`` chunks: the coordinates and the named fields."""
+        structured = self.array.dtype.names is not None
+        for start in range(0, self.count, size):
+            part = self.array[start:start + size]
+            if structured:
+                xyz = np.column_stack([part["x"], part["y"], part["z"]]).astype(np.float64)
+                fields = {n: np.asarray(part[n]) for n in names}
+            else:
+                xyz = np.asarray(part[:, :3], dtype=np.float64)
+                fields = {n: np.asarray(part[:, int(n[len("column_"):])]) for n in names}
+            yield start, xyz, fields
+
+
 def open_source(source):
-    """A chunked source for an array, a path (LAS/LAZ/PLY streamed, others read whole) or a source."""
+    """A chunked source for an array, a path (LAS/LAZ/PLY/NPY streamed, others read whole) or a source."""
     if hasattr(source, "chunks") and hasattr(source, "count"):
         return source
     if isinstance(source, (str, os.PathLike)):
@@ -120,6 +163,8 @@ def open_source(source):
             return LasSource(path)
         if ext == ".ply":
             return PlySource(path)
+        if ext == ".npy":
+            return NpySource(path)
         cloud = read_points(path)
         out = ArraySource(cloud.xyz, name=path)
         out.path = path

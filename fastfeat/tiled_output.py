@@ -2,7 +2,7 @@
 
 LAS/LAZ are streamed through laspy (header, VLRs, EVLRs and CRS kept, the
 result fields added as extra bytes); binary PLY is streamed too (other
-elements such as faces are copied).  Other formats are written whole with
+elements such as faces are copied), and NPY to NPY through a memory map.  Other formats are written whole with
 :func:`fastfeat.io.write_points`.  Always to a temporary file, then renamed.
 """
 from __future__ import annotations
@@ -37,6 +37,8 @@ def write_streamed(src, output, sink, bucket: int, metadata: dict | None = None)
         return _write_las(src, output, sink, bucket, metadata)
     if ext == ".ply" and in_ext == ".ply":
         return _write_ply(src, output, sink, bucket, metadata)
+    if ext == ".npy" and in_ext == ".npy" and src.count:
+        return _write_npy(src, output, sink, bucket)
     # different formats or non-streamed ones: whole file (the points are in memory anyway)
     cloud = read_points(src.path) if src.path else PointFile.from_xyz(src.points)
     parts = [arr for _, arr in sink.chunks(bucket)]
@@ -114,6 +116,32 @@ def _write_ply(src, output, sink, bucket, metadata):
         for el in ply.elements:
             if el.name != "vertex":
                 el._write(fh, False, "<")
+    return counts
+
+
+def _write_npy(src, output, sink, bucket):
+    """A structured array as :func:`fastfeat.io.write_points` writes it (x y z as float64, the
+    file's own fields, ours replacing or after them), through a memory map; NPY has no header
+    for the metadata."""
+    own = list(src.field_names)
+    counts = np.zeros(3, np.int64)
+    chunks = sink.chunks(bucket)
+    with atomic_output(output) as tmp:
+        out = None
+        for start, xyz, fields in src.chunks_with(bucket, own):
+            _, arrays = next(chunks)
+            fields.update(rename_normals(_fields(arrays), own))
+            if out is None:
+                dtype = [(c, "f8") for c in "xyz"] + [(n, np.asarray(v).dtype) for n, v in fields.items()]
+                out = np.lib.format.open_memmap(tmp, mode="w+", dtype=dtype, shape=(src.count,))
+            rec = out[start:start + xyz.shape[0]]
+            for i, c in enumerate("xyz"):
+                rec[c] = xyz[:, i]
+            for n, v in fields.items():
+                rec[n] = v
+            counts += _type_counts(arrays)
+        out.flush()
+        del out, rec  # the map closed before the rename
     return counts
 
 

@@ -717,11 +717,12 @@ def detect_tiled(source, *, output=None, memory_limit=None, tile_points: int | N
     Parameters
     ----------
     source : array_like (N, 3) or path
-        Points, or a point file: LAS/LAZ and PLY are streamed in chunks (never
-        held whole); other formats are read whole.
+        Points, or a point file: LAS/LAZ, PLY and NPY are streamed in chunks (never
+        held whole); other formats (text, NPZ) are read whole.
     output : path, optional
         Write the source with the result fields added (format by extension,
-        input point order; LAS/LAZ streamed, atomically), and the detection's
+        input point order; LAS/LAZ, binary PLY and NPY from a file of the same
+        format streamed, atomically), and the detection's
         spacing, threshold and noise in its header where the format has one
         (:mod:`fastfeat.io.metadata`).  Without it the arrays are returned in
         ``TiledRun.result``.

@@ -180,6 +180,58 @@ def test_binary_ply_streamed_keeps_properties_and_faces(tmp_path):
     assert read_metadata(out) == result_metadata(ref)
 
 
+@pytest.mark.parametrize("layout", ["structured", "columns"])
+def test_npy_file_memory_mapped_in_tiles_writes_what_write_points_writes(tmp_path, monkeypatch, layout):
+    from fastfeat import sources, tiled_output
+    from fastfeat.io import write_points
+
+    v, f = ds.box_cylinder_mesh()
+    pts = ds.sample_mesh(v, f, 40_000, seed=8).points
+    if layout == "structured":  # the file's own normals and an old is_feature: kept / replaced in place
+        arr = np.empty(len(pts), dtype=[("x", "f4"), ("y", "f4"), ("z", "f4"), ("nx", "f4"), ("is_feature", "u1"),
+                                        ("intensity", "<u2")])
+        for i, c in enumerate("xyz"):
+            arr[c] = pts[:, i]
+        arr["nx"], arr["is_feature"], arr["intensity"] = 0.5, 9, np.arange(len(pts)) % 1000
+    else:  # an (N, 4) array: its fourth column is column_3
+        arr = np.column_stack([pts, np.arange(len(pts)) % 7]).astype(np.float32)
+    src = tmp_path / "in.npy"
+    np.save(src, arr)
+    cloud = read_points(src)
+    ref = fastfeat.detect(cloud.xyz)
+    want = tmp_path / "want.npy"
+    write_points(want, cloud, ref.fields())
+
+    def whole(*a, **k):
+        raise AssertionError("read whole")
+
+    monkeypatch.setattr(sources, "read_points", whole)
+    monkeypatch.setattr(tiled_output, "read_points", whole)
+    out = tmp_path / "out.npy"
+    run = detect_tiled(src, output=out, tile_points=6_000, chunk=7_000)
+    assert run.tiles >= 6 and run.features == ref.n_features
+    got, exp = np.load(out), np.load(want)
+    assert got.dtype == exp.dtype and np.array_equal(got, exp)
+    if layout == "structured":
+        assert np.all(got["nx"] == 0.5) and np.allclose(got["feature_nx"], ref.normal[:, 0])
+        assert got["is_feature"].dtype == bool and np.array_equal(got["is_feature"], ref.is_feature)
+    assert not [p for p in os.listdir(tmp_path) if ".part" in p]
+
+
+def test_npy_source_names_what_is_wrong(tmp_path):
+    from fastfeat.sources import open_source
+
+    np.save(tmp_path / "flat.npy", np.zeros((10, 2)))
+    with pytest.raises(InputError, match=r"flat.npy: expected an \(N, 3\) array"):
+        open_source(tmp_path / "flat.npy")
+    np.save(tmp_path / "noz.npy", np.zeros(4, dtype=[("x", "f8"), ("y", "f8")]))
+    with pytest.raises(InputError, match="noz.npy: structured array has no 'z' field"):
+        open_source(tmp_path / "noz.npy")
+    (tmp_path / "junk.npy").write_bytes(b"not an array")
+    with pytest.raises(InputError, match="junk.npy: cannot read as NPY file"):
+        open_source(tmp_path / "junk.npy")
+
+
 def test_nonfinite_points_raise_with_the_name_or_are_dropped():
     pts = _noisy_with_outliers(20_000, 7)
     pts[[5, 900]] = np.nan
