@@ -1,14 +1,14 @@
 """Large clouds: points per second and peak RSS in memory, and a tiled run from a LAZ file.
 
-    python benchmarks/large.py [--sizes 1,3,10] [--tiled 30] [--budget 2GB] [--threads 2]
+    python benchmarks/large.py [--sizes 1,3,10] [--tiled 30] [--tiled-format laz|npy] [--budget 2GB] [--threads 2]
 
 The cloud is a "town": copies of a sampled box-with-cylinder building (1M points
 each, uniform by area, random point order) laid on a grid, so every size is
 the same kind of surface.  Each in-memory run is a fresh process that loads
 the saved points and runs ``fastfeat.detect``; peak RSS is its VmHWM (input
-included).  The tiled run writes the town as a LAZ file first (streamed, never
+included).  The tiled run writes the town as a LAZ (or NPY) file first (streamed, never
 held whole) and runs ``fastfeat detect FILE --memory-limit BUDGET`` in a fresh
-process; its peak RSS is measured the same way.  Prints one table.
+process, writing the same format; its peak RSS is measured the same way.  Prints one table.
 """
 import argparse
 import json
@@ -85,10 +85,19 @@ def write_town_laz(path, copies):
             w.write_points(rec)
 
 
+def write_town_npy(path, copies):
+    out = np.lib.format.open_memmap(path, mode="w+", dtype=np.float64, shape=(copies * 1_000_000, 3))
+    for c, pts in enumerate(town_chunks(copies)):
+        out[c * len(pts):(c + 1) * len(pts)] = pts
+    out.flush()
+    del out
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", default="1,3,10", help="in-memory sizes in millions of points")
     ap.add_argument("--tiled", type=int, default=30, help="tiled run size in millions (0: skip)")
+    ap.add_argument("--tiled-format", choices=["laz", "npy"], default="laz", help="file format of the tiled run")
     ap.add_argument("--budget", default="2GB", help="--memory-limit of the tiled run")
     ap.add_argument("--tile-points", default="auto", help="force a tile size (default: from the budget)")
     ap.add_argument("--threads", type=int, default=2)
@@ -101,13 +110,14 @@ def main():
             rows.append((f"in memory {r['points'] / 1e6:.0f}M", r["points"], r["seconds"], r["peak"], note))
             print(rows[-1], file=sys.stderr, flush=True)
         if args.tiled:
-            laz = os.path.join(folder, "town.laz")
+            ext = args.tiled_format
+            src = os.path.join(folder, f"town.{ext}")
             t = time.perf_counter()
-            write_town_laz(laz, args.tiled)
-            print(f"wrote {laz} ({os.path.getsize(laz) / 2**20:.0f} MB) in {time.perf_counter() - t:.0f} s",
+            (write_town_laz if ext == "laz" else write_town_npy)(src, args.tiled)
+            print(f"wrote {src} ({os.path.getsize(src) / 2**20:.0f} MB) in {time.perf_counter() - t:.0f} s",
                   file=sys.stderr, flush=True)
             summ = os.path.join(folder, "summary.json")
-            argv = ["detect", laz, "-o", os.path.join(folder, "out.laz"), "--memory-limit", args.budget,
+            argv = ["detect", src, "-o", os.path.join(folder, f"out.{ext}"), "--memory-limit", args.budget,
                     "--threads", str(args.threads), "--summary", summ, "--quiet"]
             if args.tile_points != "auto":
                 argv += ["--tile-points", args.tile_points]
@@ -117,7 +127,7 @@ def main():
             s = json.load(open(summ))
             note = (f"{s['tiles']} tiles, loaded x{s['loaded_per_point']:.3f}, budget {args.budget}; "
                     + ", ".join(f"{k} {v:.0f}s" for k, v in s["seconds"].items()))
-            rows.append((f"tiled LAZ {s['points'] / 1e6:.0f}M", s["points"], r["seconds"], r["peak"], note))
+            rows.append((f"tiled {ext.upper()} {s['points'] / 1e6:.0f}M", s["points"], r["seconds"], r["peak"], note))
     base = rows[0]
     print(f"\n{'run':18s} {'points':>12s} {'seconds':>9s} {'Mpts/s':>7s} {'x 1st':>6s} {'peak RSS':>9s}  notes")
     for name, n, sec, peak, note in rows:
