@@ -154,7 +154,8 @@ def _grow_all(spts, rows, params, timer, progress=None, plane=None, reach=False,
                                plane.area_r2, min(NOISE_K, params.k_max), PLANE_DENSE, plane.angle_gain,
                                plane.gap, PLANE_GAP_DENSE, plane.rise,
                                local_var if plane.tau_per_sigma > 0.0 else None, LOCAL_NOISE_POOL,
-                               plane.tau_per_sigma, plane.rms_per_sigma, PLANE_TWO_FACES, plane.two_faces_floor)
+                               plane.tau_per_sigma, plane.rms_per_sigma, PLANE_TWO_FACES, plane.two_faces_floor,
+                               PLANE_TRIM)
         if progress is not None:
             progress("grow", start + q.size, n)
     return g
@@ -280,6 +281,22 @@ LOCAL_GATE_QUANTILE = 0.25
 
 PLANE_TOL = 0.2  # 'plane' distance: off-plane tolerance in mean spacings ...
 PLANE_Z = 3.5  # ... or this many noise sigmas, whichever is larger
+# The tangent plane is fitted again without those of its k_min neighbours more than PLANE_TRIM x that
+# tolerance off the first fit (twice, keeping at least 5; kernels.plane TRIM_PASSES / TRIM_KEEP).
+# Within about a k_min radius of a crease the first fit leans towards the far face's points, and
+# the near face's points then leave the tilted plane: h read the nearest of them, short of the
+# crease. On clumped samples the k_min neighbours reach farther in mean spacings, so that radius is
+# 2-3 spacings there: on fandisk's clean i.i.d. sample 30% of the points 2-2.5 spacings from a
+# crease read h more than 0.5 spacings short (1% on the Poisson-disk one; 16% with the refit at 2x,
+# 30% with the crease-line estimate off: not its doing). The 18 seed-0 sets of session 19 (noise
+# along the normal, isotropic, i.i.d., range, density ratios), means summed: nine +0.009, held out
+# +0.051, filleted +0.036, no set's mean lower in any group (i.i.d. clean 0.795 / 0.826 / 0.822 ->
+# 0.800 / 0.841 / 0.837; noisy sets barely move: tau is then 3.5 sigmas). Its cost: rocker-arm,
+# whose coarse tessellated blends the tilted fits had flagged, -0.019 on i.i.d. samples clean. At
+# 2x: held out +0.052, filleted +0.056 but nine -0.002 (rocker-arm's i.i.d. clean -0.041); 4x:
+# +0.008 / +0.035 / +0.012. The off-plane tolerance itself at 0.25 / 0.3 spacings instead (it also
+# removed fandisk i.i.d.'s far false positives): nine -0.017 / -0.065, filleted +0.084 / +0.157.
+PLANE_TRIM = 3.0
 # crease-line estimate (kernels.plane._crease_line): the far face fitted within 2.5 spacings of the
 # nearest off-plane neighbour must be a plane to within max(0.03 spacings, 1.2 noise sigmas left) --
 # curved faces are not -- and meet the tangent plane at more than 30 degrees (the sharp-edge angle of

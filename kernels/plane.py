@@ -21,6 +21,8 @@ ANGLE_REF = math.radians(65.0)
 # the off-plane neighbours around it fit a plane steeper than this to the tangent plane: the far
 # face of a crease seen from close to it (a thin part's far wall runs parallel)
 STEEP_FACE_SIN = math.sin(math.radians(45.0))
+TRIM_PASSES = 2  # refits of the tangent plane without its far neighbours (plane_distance's trim) ...
+TRIM_KEEP = 5  # ... each keeping at least this many of them
 
 
 @njit(cache=True)
@@ -48,12 +50,12 @@ def _plane_of_sums(s00, s01, s02, s11, s12, s22, sx, sy, sz, n):
 def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, far_rms, sin_min, min_spread,
                    out, disp=None, company=0.0, area_r2=0.0, k_ref=0, dense=1.4, angle_gain=0.0,
                    gap=0.0, gap_dense=1.2, rise=0.0, local_var=None, local_n=25, tau_per_sigma=0.0,
-                   rms_per_sigma=0.0, two_faces=0.0, two_faces_floor=0.0):
+                   rms_per_sigma=0.0, two_faces=0.0, two_faces_floor=0.0, trim=0.0):
     """In-plane distance from each query to the nearest neighbour that leaves its tangent plane,
     or to the crease line where the surface beyond is a plane.
 
     The plane is fitted (about the mean) to the query and its first
-    ``k_plane`` neighbours.  Among the first ``k_max`` neighbours, those whose
+    ``k_plane`` neighbours (less those ``trim`` leaves out).  Among the first ``k_max`` neighbours, those whose
     distance to the plane exceeds ``tau`` are "off the plane"; the result is
     the smallest distance, measured within the plane, from the query to one of
     them, and at most the distance to the ``k_max``-th neighbour (the largest
@@ -161,6 +163,13 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, 
     two_faces_floor : float, default 0
         The least of that tolerance along the normal (input units): the denoising lowers a
         crease's apex by an amount that grows with its neighbourhood, not with the noise left.
+    trim : float, default 0
+        Where positive, the plane is fitted again (up to ``TRIM_PASSES`` times) to the query
+        and those of its ``k_plane`` neighbours within ``trim`` x ``tau`` of the last fit, while
+        that leaves some out and at least ``TRIM_KEEP``: beside a crease the first fit leans
+        towards the far face's points among them, and the near face then leaves the tilted
+        plane as if it were the far side (clumped, i.i.d. samples, whose ``k_plane``
+        neighbours reach farther in mean spacings).
     """
     m = query.shape[0]
     # rows in blocks, each with scratch for its rows' moved offsets (no allocation per row)
@@ -176,13 +185,13 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, 
                 rms = max(rms, rms_per_sigma * s)
             out[r] = _row_distance(pts, query, nbr, d2, count, r, k_plane, k_max, t, far_radius, rms,
                                    sin_min, min_spread, disp, company, area_r2, k_ref, dense, angle_gain, gap,
-                                   gap_dense, rise, off, two_faces, two_faces_floor)
+                                   gap_dense, rise, off, two_faces, two_faces_floor, trim)
 
 
 @njit(cache=True)
 def _row_distance(pts, query, nbr, d2, count, r, k_plane, k_max, tau, far_radius, far_rms, sin_min, min_spread,
                   disp, company, area_r2, k_ref, dense, angle_gain, gap, gap_dense, rise, off, two_faces,
-                  two_faces_floor):
+                  two_faces_floor, trim):
     """:func:`plane_distance` of row ``r``; ``off`` (W, 5) scratch: each neighbour's moved
     offset from the query, its squared distance and its offset along the tangent plane's normal,
     computed once and reused by every test."""
@@ -209,6 +218,18 @@ def _row_distance(pts, query, nbr, d2, count, r, k_plane, k_max, tau, far_radius
                                                               off[j, 0], off[j, 1], off[j, 2])
     mx, my, mz, a, b, c, nx, ny, nz = _plane_of_sums(s00, s01, s02, s11, s12, s22, sx, sy, sz, kp + 1.0)
     off0 = mx * nx + my * ny + mz * nz  # the plane's offset from p along the normal
+    for _ in range(TRIM_PASSES if trim > 0.0 else 0):
+        s00 = s01 = s02 = s11 = s12 = s22 = sx = sy = sz = 0.0
+        n_in = 0
+        for j in range(kp):
+            if abs(off[j, 0] * nx + off[j, 1] * ny + off[j, 2] * nz - off0) <= trim * tau:
+                n_in += 1
+                s00, s01, s02, s11, s12, s22, sx, sy, sz = add_offset(s00, s01, s02, s11, s12, s22, sx, sy, sz,
+                                                                      off[j, 0], off[j, 1], off[j, 2])
+        if n_in == kp or n_in < TRIM_KEEP:
+            break
+        mx, my, mz, a, b, c, nx, ny, nz = _plane_of_sums(s00, s01, s02, s11, s12, s22, sx, sy, sz, n_in + 1.0)
+        off0 = mx * nx + my * ny + mz * nz
     best = off[kmax - 1, 3] if kmax > 0 else 0.0
     cap2 = best
     if not b > min_spread * c:  # neighbours along a line (a scan line): no tangent plane to leave

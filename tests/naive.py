@@ -168,7 +168,7 @@ def detect(points, k_min=8, k_max=64, k_step=1, ratio_threshold=0.1, ratio_kind=
 
 def plane_distance(points, k_plane, k_max, tau, far_radius=0.0, far_rms=0.0, sin_min=0.5, min_spread=0.0,
                    rows_from=None, company=0.0, area_r2=0.0, k_ref=0, dense=1.4, angle_gain=0.0, gap=0.0,
-                   gap_dense=1.2, rise=0.0, two_faces=0.0, two_faces_floor=0.0):
+                   gap_dense=1.2, rise=0.0, two_faces=0.0, two_faces_floor=0.0, trim=0.0):
     """In-plane distance to the nearest of the k_max neighbours farther than tau from the
     plane fitted (about the mean) to the point and its k_plane neighbours, or the full distance
     for a neighbour more than 45 degrees off the plane; at most the k_max radius.  Where that
@@ -200,19 +200,21 @@ def plane_distance(points, k_plane, k_max, tau, far_radius=0.0, far_rms=0.0, sin
     far_radius of q (steep ones too, 5 or more) may fit a plane (RMS <= far_rms) at more than 45
     degrees to the tangent plane: then the smaller of h and the in-plane distance to the planes'
     intersection line (a crease's far face seen from close to it; no angle correction).  ``tau``
-    and ``far_rms`` may be per-point arrays (:func:`local_tolerance`).
+    and ``far_rms`` may be per-point arrays (:func:`local_tolerance`).  ``trim`` > 0: the plane is
+    fitted again to the point and those of its k_plane neighbours within trim x tau of the last
+    fit, at most twice, while that leaves some out and at least 5.
     """
     out = np.empty(len(points))
     for i, (h, nearest, q) in enumerate(_plane_distance_parts(points, k_plane, k_max, tau, far_radius, far_rms,
                                                                sin_min, min_spread, rows_from, company, area_r2,
                                                                k_ref, dense, angle_gain, rise, two_faces,
-                                                               two_faces_floor)):
+                                                               two_faces_floor, trim)):
         out[i] = h + gap * (1.0 - max(0.25, 1.0 / np.sqrt(q))) if gap > 0 and nearest and q >= gap_dense else h
     return out
 
 
 def _plane_distance_parts(points, k_plane, k_max, tau, far_radius, far_rms, sin_min, min_spread, rows_from, company,
-                          area_r2, k_ref, dense, angle_gain, rise, two_faces=0.0, two_faces_floor=0.0):
+                          area_r2, k_ref, dense, angle_gain, rise, two_faces=0.0, two_faces_floor=0.0, trim=0.0):
     """Per point of :func:`plane_distance`: (h before the gap, whether h is the nearest
     off-plane neighbour's distance, the row's density q, 0 where not read)."""
     idx, d2 = knn(points if rows_from is None else rows_from, k_max)
@@ -231,6 +233,14 @@ def _plane_distance_parts(points, k_plane, k_max, tau, far_radius, far_rms, sin_
         c = nb.mean(axis=0)
         w, v = np.linalg.eigh((nb - c).T @ (nb - c))
         n = v[:, 0]
+        for _ in range(2 if trim > 0 else 0):
+            keep = np.abs((nb[1:] - c) @ n) <= trim * tau
+            if keep.all() or keep.sum() < 5:
+                break
+            fit = np.vstack([p, nb[1:][keep]])
+            c = fit.mean(axis=0)
+            w, v = np.linalg.eigh((fit - c).T @ (fit - c))
+            n = v[:, 0]
         if not w[1] > min_spread * w[2]:
             yield dist[i, -1], False, q_dense
             continue

@@ -399,6 +399,48 @@ def test_crease_line_estimate_on_a_dihedral():
     np.testing.assert_allclose(moved - out, 0.5 * np.radians(40.0 - 65.0), atol=1e-3)
 
 
+@pytest.mark.parametrize("name", ["cube", "box_cylinder_noisy", "wavy_grid"])
+def test_plane_distance_trimmed_fit_matches_naive(name):
+    from fastfeat.kernels.plane import plane_distance
+
+    pts = CLOUDS[name]
+    idx, dist = fastfeat.neighbors(pts, 30)
+    sp = np.sqrt(naive.knn(pts, 1)[1]).mean()
+    args = (0.05 * sp, 2.5 * sp, 0.03 * sp, 0.5, 0.05)
+    out = np.empty(len(pts))
+    plane_distance(pts, np.arange(len(pts)), idx.astype(np.int32), dist ** 2, np.full(len(pts), 30), 8, 30,
+                   *args, out, None, 0.0, 0.0, 0, 1.4, 0.0, 0.0, 1.2, 0.0, None, 25, 0.0, 0.0, 0.0, 0.0, 3.0)
+    ref = naive.plane_distance(pts, 8, 30, *args, trim=3.0)
+    assert np.allclose(out, ref, rtol=1e-7, atol=1e-12)
+    if name == "cube":  # beside its edges some plane neighbours lie on the next face
+        assert not np.allclose(ref, naive.plane_distance(pts, 8, 30, *args), rtol=1e-7, atol=1e-12)
+
+
+def test_trimmed_plane_fit_reads_less_short_beside_a_crease():
+    """A right-angle crease sampled i.i.d.: within a k_min radius or so of it, the tangent plane
+    fitted to the point and its 8 nearest neighbours leans towards the wall's points among them,
+    and the floor's own points then leave it; refitting without the far ones reads short less."""
+    from fastfeat.kernels.plane import plane_distance
+    from fastfeat.pipeline import robust_spacing
+
+    rng = np.random.default_rng(0)
+    n = 20_000
+    floor, wall = rng.uniform([-6, -6], [0, 6], (n, 2)), rng.uniform([0, -6], [6, 6], (n, 2))
+    pts = np.vstack([np.c_[floor, np.zeros(n)], np.c_[np.zeros(n), wall[:, 1], wall[:, 0]]])
+    sp = robust_spacing(pts)
+    idx, dist = fastfeat.neighbors(pts, 64)
+    truth = -pts[:n, 0]
+    sel = np.flatnonzero((np.abs(pts[:n, 1]) < 5.5) & (truth > sp) & (truth < 3 * sp))
+    short = []
+    for trim in (0.0, 3.0):
+        out = np.empty(len(sel))
+        plane_distance(pts, sel, idx[sel].astype(np.int32), dist[sel] ** 2, np.full(len(sel), 64), 8, 64, 0.2 * sp,
+                       0.0, 0.0, 0.5, 0.05, out, None, 0.0, 0.0, 0, 1.4, 0.0, 0.0, 1.2, np.tan(np.radians(8.0)),
+                       None, 25, 0.0, 0.0, 0.0, 0.0, trim)
+        short.append(np.mean(out < truth[sel] - 0.5 * sp))
+    assert len(sel) > 150 and short[0] > 0.2 and short[1] < 0.75 * short[0], short
+
+
 def test_plane_estimate_keeps_the_zero_set_and_the_k_max_cap():
     pts = CLOUDS["cube"]
     a = fastfeat.distance_field(pts)
