@@ -45,6 +45,20 @@ CORNER_SKIP = 4
 CORNER_TANGENT = 8
 # (five clouds, mean line F1 at 1 spacing: 0.916 without; skip / tangent / off / reach 2 / 4 / 1 /
 # 5: 0.929, 3 / 6 / 1 / 5: 0.938, 4 / 8 / 1.5 / 6: 0.944, 5 / 6: 0.931, 6 / 6 / 1.5 / 7: 0.935)
+# A polyline may also bend through a corner (the forest joined two of its edges there) and round it
+# off the same way: where its directions over CORNER_TANGENT vertices CORNER_SKIP before and after
+# a vertex turn by more than BEND_ANGLE degrees, each of those windows straight (its halves turn
+# by less than BEND_LEG_TURN: an arc sharp enough to turn by BEND_ANGLE turns by 15 degrees or
+# more within a window), it is cut at the middle of that run of vertices and the two ends meet
+# like the rest (_bends). A cube (20k points, seeds 1-3)
+# had one or two of its 8 corners 2 spacings off the nearest line vertex, now none over 1.2; line
+# F1 (benchmarks/lines.py's nine models plus four lathe and two prism parts, Poisson-disk, 0 / 0.2
+# / 0.4 spacings) means +0.0005 / +0.0007 / +0.0003, i.i.d. +0.0005 / +0.0004 / 0, medians within
+# 0.001; a lathe part's circles at
+# 2,000 points (12 spacings in radius) stay whole. At 45 degrees, with a straightness test by the
+# windows' chords (0.5 spacings), joint at 0.4 lost 0.008 to noisy wiggles cut as bends
+BEND_ANGLE = 60.0
+BEND_LEG_TURN = 12.0
 
 
 @dataclass(frozen=True)
@@ -185,7 +199,8 @@ def _lines(q, spacing, radius, step, link, min_length, iterations):
     lines = _drop_short_pieces(nodes, lines, min_length * spacing)
     if not lines:
         return empty
-    nodes, lines = _snap_corners(nodes, lines, CORNER_REACH * spacing, CORNER_OFF_LINE * spacing)
+    lines, bends = _cut_at_bends(nodes, lines)
+    nodes, lines = _snap_corners(nodes, lines, CORNER_REACH * spacing, CORNER_OFF_LINE * spacing, bends)
     used = np.unique(np.concatenate(lines))
     new = np.full(nodes.shape[0], -1, np.int64)
     new[used] = np.arange(used.size)
@@ -248,11 +263,52 @@ def _meet(anchors, dirs, reach, off_line):
     return x
 
 
-def _snap_corners(nodes, lines, reach, off_line):
+def _bends(nodes, line):
+    """Positions along ``line`` where it bends through a corner (see BEND_ANGLE), in order."""
+    n, s, t = len(line), CORNER_SKIP, CORNER_TANGENT
+    if n < 2 * (s + t) + 1:
+        return []
+    p = nodes[line]
+    i = np.arange(s + t, n - s - t)
+    before, after = p[i - s] - p[i - s - t], p[i + s + t] - p[i + s]
+    cos = np.einsum("ij,ij->i", before, after) / np.maximum(
+        np.linalg.norm(before, axis=1) * np.linalg.norm(after, axis=1), 1e-300)
+    sharp = cos < math.cos(math.radians(BEND_ANGLE))
+    out = []
+    for run in np.split(np.flatnonzero(sharp), np.flatnonzero(np.diff(np.flatnonzero(sharp)) > 1) + 1):
+        if run.size == 0:
+            continue
+        k = int(i[run[run.size // 2]])
+        if _straight(p[k - s - t:k - s + 1]) and _straight(p[k + s:k + s + t + 1]):
+            out.append(k)
+    return out
+
+
+def _straight(p):
+    """Whether the vertices ``p`` run straight on: the directions over their first and second
+    halves differ by less than BEND_LEG_TURN degrees."""
+    h = len(p) // 2
+    a, b = p[h] - p[0], p[-1] - p[h]
+    cos = float(a @ b) / max(float(np.linalg.norm(a) * np.linalg.norm(b)), 1e-300)
+    return cos > math.cos(math.radians(BEND_LEG_TURN))
+
+
+def _cut_at_bends(nodes, lines):
+    """Polylines cut at their bends (:func:`_bends`), and the nodes they were cut at."""
+    out, bends = [], []
+    for p in lines:
+        ks = _bends(nodes, p)
+        bends += [int(p[k]) for k in ks]
+        out += [p[a:b + 1] for a, b in zip([0] + ks, ks + [len(p) - 1])]
+    return out, bends
+
+
+def _snap_corners(nodes, lines, reach, off_line, bends=()):
     """Corners and junctions where the lines stop short of them: a junction node (the shared end
-    of three or more polylines) moves to the point nearest to all its lines, and free ends (an end
-    no other polyline shares) within ``reach`` of each other are extended to the point nearest to
-    theirs; each joined end's last CORNER_SKIP bent vertices are dropped. Returns (nodes, lines)."""
+    of three or more polylines, or of two cut at a bend: ``bends``) moves to the point nearest to
+    all its lines, and free ends (an end no other polyline shares) within ``reach`` of each other
+    are extended to the point nearest to theirs; each joined end's last CORNER_SKIP bent vertices
+    are dropped. Returns (nodes, lines)."""
     nodes = nodes.copy()
     lines = list(lines)
     ends = np.concatenate([[p[0], p[-1]] for p in lines])
@@ -261,7 +317,8 @@ def _snap_corners(nodes, lines, reach, off_line):
     for i, p in enumerate(lines):
         for side in (0, -1):
             at_end.setdefault(int(p[side]), []).append((i, side))
-    groups = [ends_ for node, ends_ in sorted(at_end.items()) if count[node] >= 3]
+    bent = set(bends)
+    groups = [ends_ for node, ends_ in sorted(at_end.items()) if count[node] >= 3 or node in bent]
     free = [e for node, ends_ in sorted(at_end.items()) if count[node] == 1 for e in ends_]
     if len(free) >= 2:  # free ends within reach of each other, single link
         tip = np.array([nodes[lines[i][side]] for i, side in free])

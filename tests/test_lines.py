@@ -90,18 +90,57 @@ def test_spurs_are_pruned_and_polylines_traced():
     assert alive.all()
 
 
+def _with(fn, **consts):
+    from fastfeat import lines as lines_mod
+
+    old = {k: getattr(lines_mod, k) for k in consts}
+    try:
+        for k, v in consts.items():
+            setattr(lines_mod, k, v)
+        return fn()
+    finally:
+        for k, v in old.items():
+            setattr(lines_mod, k, v)
+
+
+def test_lines_bending_through_a_corner_are_cut_there_and_circles_are_not(cube):
+    s, res, _ = cube
+    corners = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float)
+    corners = corners * (s.points.max(axis=0) - s.points.min(axis=0)) + s.points.min(axis=0)
+
+    def reached(lines):
+        gap = np.linalg.norm(lines.vertices[None] - corners[:, None], axis=2).min(axis=1) / s.spacing
+        return np.count_nonzero(gap <= 1.5)
+
+    plain = _with(lambda: feature_lines(s.points, res.is_feature, res.spacing), BEND_ANGLE=180.0)  # no bends
+    assert reached(plain) <= 7  # a polyline that bends through a corner rounds it off
+    assert reached(feature_lines(s.points, res.is_feature, res.spacing)) == 8
+    # a lathe part's sharp edges are circles, at 2,000 points about 12 spacings in radius: they turn
+    # by over 60 degrees across the windows, but within each window too, so no bend is cut
+    v, f = datasets.generated_mesh("lathe", seed=0)
+    smp = datasets.sample_mesh(v, f, 2_000, seed=2)
+    r = fastfeat.detect(smp.points)
+
+    def lines(**consts):
+        return _with(lambda: feature_lines(smp.points, r.is_feature, r.spacing), **consts)
+
+    got, ref = lines(), lines(BEND_ANGLE=180.0)
+    assert len(got.polylines) == len(ref.polylines) and np.array_equal(got.vertices, ref.vertices)
+    assert len(lines(BEND_LEG_TURN=180.0).polylines) > len(ref.polylines)  # cut, were arcs straight
+
+
 def test_cube_lines_follow_its_edges(cube):
     s, res, (ta, tb) = cube
     lines = feature_lines(s.points, res.is_feature, res.spacing)
     sc = line_scores(lines.vertices, lines.edges, ta, tb, s.spacing)
     assert sc["precision"] >= 0.95 and sc["recall"] >= 0.95, sc
     assert 8 <= len(lines.polylines) <= 30
-    # the lines reach the corners where three of them meet (at least 5 of the 8: where one
-    # polyline bends through a corner, it stays rounded, about 2 spacings short)
+    # the lines reach the corners where three of them meet, also where one polyline bends through
+    # a corner (cut there, its two ends meet like the rest; about 2 spacings short before)
     corners = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float)
     corners = corners * (s.points.max(axis=0) - s.points.min(axis=0)) + s.points.min(axis=0)
     gap = np.linalg.norm(lines.vertices[None] - corners[:, None], axis=2).min(axis=1) / s.spacing
-    assert np.count_nonzero(gap <= 1.5) >= 5, gap
+    assert np.count_nonzero(gap <= 1.5) == 8, gap
     assert sc["length"] == pytest.approx(lines.length)
     # the feature points themselves, unprojected and unthinned, score far worse as "lines"
     assert lines.vertices.shape[0] < 0.5 * res.n_features
