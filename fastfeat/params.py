@@ -63,7 +63,9 @@ class Parameters:
     # radius did (ahn3_cropped_2 5.3% against 11.7%), hence 'auto' is the plane for method 'robust'
     distance_estimate: str = _p("auto", "h where the test did not fire at k_min: 'radius' of the stopping "
                                         "neighbourhood (paper); 'plane': in-plane distance to the nearest of "
-                                        "the k_max neighbours off the k_min tangent plane by more than "
+                                        "the k_max neighbours off the k_min tangent plane (fitted again "
+                                        "without those of its neighbours over 3 tolerances off: beside a "
+                                        "crease, the far face's) by more than "
                                         "max(0.2 spacings, 3.5 noise sigmas left after denoising) (its full "
                                         "distance if it is over 45 degrees off the plane, unless the "
                                         "off-plane neighbours around it fit a plane over 45 degrees steep: "
