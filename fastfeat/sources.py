@@ -13,7 +13,7 @@ import os
 
 import numpy as np
 
-from fastfeat.io import InputError, read_points
+from fastfeat.io import InputError, npy, read_points
 from fastfeat.validate import as_points
 
 STREAMED = (".las", ".laz", ".ply", ".npy")
@@ -119,16 +119,7 @@ class NpySource:
             arr = np.load(self.path, mmap_mode="r", allow_pickle=False)
         except Exception as exc:
             raise InputError(f"{self.path}: cannot read as NPY file: {exc}") from exc
-        names = arr.dtype.names
-        if names:
-            for c in "xyz":
-                if c not in names:
-                    raise InputError(f"{self.path}: structured array has no '{c}' field")
-            self.field_names = tuple(n for n in names if n not in "xyz")
-        elif arr.ndim == 2 and arr.shape[1] >= 3:
-            self.field_names = tuple(f"column_{i}" for i in range(3, arr.shape[1]))
-        else:
-            raise InputError(f"{self.path}: expected an (N, 3) array, got shape {arr.shape}")
+        self.field_names = npy.field_names(self.path, arr)
         self.array = arr
         self.count = int(arr.shape[0])
 
@@ -146,7 +137,7 @@ class NpySource:
                 fields = {n: np.asarray(part[n]) for n in names}
             else:
                 xyz = np.asarray(part[:, :3], dtype=np.float64)
-                fields = {n: np.asarray(part[:, int(n[len("column_"):])]) for n in names}
+                fields = {n: np.asarray(part[:, 3 + self.field_names.index(n)]) for n in names}
             yield start, xyz, fields
 
 

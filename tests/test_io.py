@@ -105,6 +105,18 @@ def test_numpy_roundtrip(tmp_path, cloud, name):
     _check(tmp_path / name, tmp_path / ("out_" + name), len(cloud))
 
 
+def test_numpy_fields_named_like_part_of_xyz_are_kept(tmp_path):
+    from fastfeat.sources import open_source
+
+    arr = np.zeros(5, dtype=[("x", "f8"), ("y", "f8"), ("z", "f8"), ("xy", "f4")])
+    arr["xy"] = 3
+    np.save(tmp_path / "a.npy", arr)
+    np.savez(tmp_path / "b.npz", x=np.zeros(5), y=np.zeros(5), z=np.zeros(5), yz=np.ones(5))
+    assert np.all(read_points(tmp_path / "a.npy").fields["xy"] == 3)
+    assert open_source(tmp_path / "a.npy").field_names == ("xy",)  # the memory-mapped source too
+    assert np.all(read_points(tmp_path / "b.npz").fields["yz"] == 1)
+
+
 def test_refuses_existing_output_and_the_input(tmp_path, cloud):
     np.save(tmp_path / "a.npy", cloud)
     src = read_points(tmp_path / "a.npy")

@@ -6,16 +6,29 @@ import numpy as np
 from fastfeat.io.base import InputError, PointFile
 
 
-def _from_array(path, arr):
+XYZ = ("x", "y", "z")
+
+
+def field_names(path, arr) -> tuple:
+    """The per-point fields of ``arr`` besides x y z (a structured array's other fields, an
+    (N, 3+) array's further columns as ``column_<i>``); an InputError naming ``path`` if it
+    holds no points."""
     if arr.dtype.names:
-        for c in "xyz":
+        for c in XYZ:
             if c not in arr.dtype.names:
                 raise InputError(f"{path}: structured array has no '{c}' field")
-        xyz = np.column_stack([arr["x"], arr["y"], arr["z"]]).astype(np.float64)
-        return xyz, {n: np.asarray(arr[n]) for n in arr.dtype.names if n not in "xyz"}
+        return tuple(n for n in arr.dtype.names if n not in XYZ)
     if arr.ndim != 2 or arr.shape[1] < 3:
         raise InputError(f"{path}: expected an (N, 3) array, got shape {arr.shape}")
-    return arr[:, :3].astype(np.float64), {f"column_{i}": arr[:, i] for i in range(3, arr.shape[1])}
+    return tuple(f"column_{i}" for i in range(3, arr.shape[1]))
+
+
+def _from_array(path, arr):
+    names = field_names(path, arr)
+    if arr.dtype.names:
+        xyz = np.column_stack([arr["x"], arr["y"], arr["z"]]).astype(np.float64)
+        return xyz, {n: np.asarray(arr[n]) for n in names}
+    return arr[:, :3].astype(np.float64), {n: arr[:, 3 + i] for i, n in enumerate(names)}
 
 
 def read(path) -> PointFile:
@@ -26,7 +39,7 @@ def read(path) -> PointFile:
                 fields.update({k: z[k] for k in z.files if k != "points"})
             elif all(c in z for c in "xyz"):
                 xyz = np.column_stack([z["x"], z["y"], z["z"]]).astype(np.float64)
-                fields = {k: z[k] for k in z.files if k not in "xyz"}
+                fields = {k: z[k] for k in z.files if k not in XYZ}
             else:
                 raise InputError(f"{path}: NPZ needs a 'points' array or 'x', 'y', 'z' arrays")
     else:
