@@ -14,6 +14,8 @@ import time
 
 import numpy as np
 
+from fastfeat import __version__
+
 EXIT_OK, EXIT_ERROR, EXIT_INPUT, EXIT_INTERRUPT = 0, 1, 2, 130
 
 
@@ -347,6 +349,7 @@ def build_parser() -> argparse.ArgumentParser:
     """The argparse parser (detector flags are derived from :class:`fastfeat.Parameters`)."""
     p = _Parser(prog="fastfeat", description="Sharp features on 3-D point clouds.")
     p.add_argument("--debug", action="store_true", help="show tracebacks")
+    p.add_argument("--version", action="version", version=f"fastfeat {__version__}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     d = sub.add_parser("detect", help="add feature fields to a point file")
     d.add_argument("input", help="LAS/LAZ, PLY, XYZ/TXT/CSV or NPY/NPZ file")

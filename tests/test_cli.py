@@ -16,6 +16,11 @@ def run(*args, cwd=None):
                           cwd=cwd, timeout=600)
 
 
+def test_version():
+    p = run("--version")
+    assert p.returncode == 0 and p.stdout.strip() == f"fastfeat {fastfeat.__version__}", (p.stdout, p.stderr)
+
+
 def test_detect_fields_equal_api(tmp_path):
     src = shared_file("scans/simple.laz")
     out = tmp_path / "out.laz"
