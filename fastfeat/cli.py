@@ -89,7 +89,7 @@ def _refuse_existing_output(args):
 
 def _detect(args) -> int:
     import fastfeat
-    from fastfeat.io import read_points, write_points
+    from fastfeat.io import check_storable, read_points, write_points
     from fastfeat.io.metadata import result_metadata
 
     params = _params_from(args)
@@ -98,6 +98,7 @@ def _detect(args) -> int:
         return _detect_tiled(args, params)
     t0 = time.perf_counter()
     cloud = read_points(args.input)
+    check_storable(args.output, cloud)  # before the work, not after it
     t1 = time.perf_counter()
     progress = _Progress(not args.quiet)
     try:
@@ -272,23 +273,49 @@ def _lines(args) -> int:
     return EXIT_OK
 
 
+# `fastfeat info`'s mean spacing estimate: the mean nearest-neighbour distance of a random sample of
+# about this many points, times sqrt(sample / points) -- every point's below it; above, that scaling
+# is right for i.i.d. sampling (scan-like), while an even (Poisson-disk) cloud reads about 0.7x
+INFO_SAMPLE = 200_000
+
+
 def _info(args) -> int:
+    """Count, bounds and fields of a point file; LAS/LAZ/PLY/NPY streamed a chunk at a time, so a
+    file larger than memory is read without holding it (the spacing from a random sample)."""
     from fastfeat.datasets import mean_spacing
+    from fastfeat.detect_output import CHUNK
     from fastfeat.io import read_points
     from fastfeat.io.metadata import read_metadata
+    from fastfeat.sources import STREAMED, open_source
 
-    cloud = read_points(args.input)
-    n = len(cloud)
+    if os.path.splitext(args.input)[1].lower() in STREAMED:
+        src = open_source(args.input)
+        n, chunks = src.count, (xyz for _, xyz in src.chunks(CHUNK))
+        first = next(src.chunks_with(1, src.field_names), (0, None, {}))[2]
+        fields = {k: str(np.asarray(v).dtype) for k, v in first.items()}
+    else:
+        cloud = read_points(args.input)
+        n, chunks = len(cloud), iter([cloud.xyz])
+        fields = {k: str(np.asarray(v).dtype) for k, v in cloud.fields.items()}
+    keep = min(1.0, INFO_SAMPLE / n) if n else 0.0
+    rng = np.random.default_rng(0)
+    lo = hi = None
+    sample = []
+    for xyz in chunks:
+        xyz = xyz[np.isfinite(xyz).all(axis=1)]
+        if xyz.shape[0]:
+            lo = xyz.min(axis=0) if lo is None else np.minimum(lo, xyz.min(axis=0))
+            hi = xyz.max(axis=0) if hi is None else np.maximum(hi, xyz.max(axis=0))
+        sample.append(xyz if keep >= 1.0 else xyz[rng.random(xyz.shape[0]) < keep])
     info = {"file": args.input, "points": n,
-            "bounds_min": cloud.xyz.min(axis=0).tolist() if n else None,
-            "bounds_max": cloud.xyz.max(axis=0).tolist() if n else None,
-            "fields": {k: str(np.asarray(v).dtype) for k, v in cloud.fields.items()}}
+            "bounds_min": None if lo is None else lo.tolist(), "bounds_max": None if hi is None else hi.tolist(),
+            "fields": fields}
     meta = read_metadata(args.input)
     if meta is not None:
         info["detection"] = meta
-    if n >= 2:
-        sub = cloud.xyz if n <= 200_000 else cloud.xyz[np.random.default_rng(0).choice(n, 200_000, replace=False)]
-        info["mean_spacing_estimate"] = mean_spacing(np.unique(sub, axis=0)) * (len(sub) / n) ** 0.5
+    sub = np.unique(np.concatenate(sample), axis=0) if sample else np.zeros((0, 3))
+    if sub.shape[0] >= 2:  # the sample's spacing, scaled to every point's density
+        info["mean_spacing_estimate"] = mean_spacing(sub) * (sum(len(s) for s in sample) / n) ** 0.5
     print(json.dumps(info, indent=2))
     return EXIT_OK
 

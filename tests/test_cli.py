@@ -140,6 +140,39 @@ def test_lines_command(tmp_path):
     assert p.returncode == 0 and abs(got / ref - 1) < 0.01, (got, ref)
 
 
+def test_info_streams_las_ply_npy_chunk_by_chunk(tmp_path, monkeypatch, capsys):
+    from fastfeat import cli, datasets, detect_output, sources
+
+    v, f = datasets.box_cylinder_mesh()
+    # i.i.d., as scans are more nearly: a random fifth's spacing x sqrt(5) is then the whole one's
+    pts = datasets.sample_mesh(v, f, 5_000, seed=3, sampling="uniform").points * 100 + [500000, 4000000, 100]
+    pts[7] = np.nan  # not a bound
+    arr = np.empty(len(pts), dtype=[("x", "f8"), ("y", "f8"), ("z", "f8"), ("intensity", "u2")])
+    arr["x"], arr["y"], arr["z"], arr["intensity"] = *pts.T, 5
+    np.save(tmp_path / "a.npy", arr)
+    np.save(tmp_path / "b.npy", arr[np.isfinite(pts).all(axis=1)])  # LAS holds no NaN
+    assert run("detect", tmp_path / "b.npy", "-o", tmp_path / "d.laz").returncode == 0
+    assert run("detect", tmp_path / "a.npy", "-o", tmp_path / "d.ply", "--nonfinite", "drop").returncode == 0
+    monkeypatch.setattr(detect_output, "CHUNK", 700)
+    monkeypatch.setattr(cli, "INFO_SAMPLE", 1_000)  # a sample of about a fifth
+
+    def whole(*a, **k):
+        raise AssertionError("read whole")
+
+    monkeypatch.setattr(sources, "read_points", whole)
+    ok = pts[np.isfinite(pts).all(axis=1)]
+    for name in ("a.npy", "d.laz", "d.ply"):
+        assert cli.main(["info", str(tmp_path / name)]) == 0
+        info = json.loads(capsys.readouterr().out)
+        assert info["points"] == len(pts) - name.endswith(".laz") and info["fields"]["intensity"] == "uint16", name
+        tol = 1e-3 if name.endswith(".laz") else 0  # LAS stores millimetres
+        np.testing.assert_allclose(info["bounds_min"], ok.min(axis=0), atol=tol, rtol=0)
+        np.testing.assert_allclose(info["bounds_max"], ok.max(axis=0), atol=tol, rtol=0)
+        ref = datasets.mean_spacing(ok)
+        assert abs(info["mean_spacing_estimate"] / ref - 1) < 0.1, (name, info["mean_spacing_estimate"], ref)
+        assert ("detection" in info) == (name != "a.npy")
+
+
 def test_lines_and_render_stream_a_las_detect_output_chunk_by_chunk(tmp_path, monkeypatch):
     from fastfeat import cli, datasets, detect_output
     from fastfeat.io.metadata import read_metadata

@@ -1,5 +1,7 @@
 """Round trips for every format, with files written by each format's own library."""
 import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -115,6 +117,45 @@ def test_numpy_fields_named_like_part_of_xyz_are_kept(tmp_path):
     assert np.all(read_points(tmp_path / "a.npy").fields["xy"] == 3)
     assert open_source(tmp_path / "a.npy").field_names == ("xy",)  # the memory-mapped source too
     assert np.all(read_points(tmp_path / "b.npz").fields["yz"] == 1)
+
+
+@pytest.mark.parametrize("extent, scale", [(1e-3, 1e-9), (1.0, 1e-6), (100.0, 1e-4), (1e5, 1e-4), (1e6, 1e-3)])
+def test_new_las_header_keeps_a_millionth_of_any_extent(tmp_path, extent, scale):
+    # a fixed 1e-4 scale rounded a millimetre-wide cloud to a lattice of 10 steps and overflowed
+    # the 32-bit coordinates of one 1,000 km wide
+    pts = np.random.default_rng(2).random((500, 3)) * extent + 5 * extent
+    write_points(tmp_path / "a.laz", PointFile.from_xyz(pts), {})
+    back = read_points(tmp_path / "a.laz")
+    assert np.abs(back.xyz - pts).max() <= 1e-6 * extent
+    np.testing.assert_allclose(back.source.header.scales, scale, rtol=1e-12)
+
+
+def test_las_from_another_format_keeps_its_fields(tmp_path):
+    arr = np.zeros(50, dtype=[("x", "f8"), ("y", "f8"), ("z", "f8"), ("intensity", "u2"), ("temperature", "f4"),
+                              ("flag", "?"), ("is_feature", "u1")])
+    arr["x"], arr["intensity"], arr["temperature"], arr["flag"], arr["is_feature"] = np.arange(50), 7, 1.5, True, 9
+    np.save(tmp_path / "a.npy", arr)
+    write_points(tmp_path / "o.laz", read_points(tmp_path / "a.npy"), {"is_feature": np.zeros(50, bool)})
+    back = read_points(tmp_path / "o.laz").fields
+    assert back["intensity"].dtype == np.uint16 and np.all(back["intensity"] == 7)  # LAS's own dimension
+    assert back["temperature"].dtype == np.float32 and np.all(back["temperature"] == 1.5)
+    assert np.all(back["flag"] == 1) and np.all(back["is_feature"] == 0)  # ours replace the old
+    text = np.array(["a"] * 50)
+    with pytest.raises(InputError, match=r"o2.las: field 'label' \(<U1, shape \(50,\)\) has no LAS/LAZ type"):
+        write_points(tmp_path / "o2.las", PointFile(np.zeros((50, 3)), {"label": text}, None), {})
+
+
+def test_las_refuses_nan_coordinates_before_any_work(tmp_path):
+    pts = np.random.default_rng(3).random((2_000, 3))
+    pts[11] = np.nan
+    with pytest.raises(InputError, match=r"a.las: LAS/LAZ cannot store NaN .* the first is point 11"):
+        write_points(tmp_path / "a.las", PointFile.from_xyz(pts), {})
+    assert not os.listdir(tmp_path)
+    np.save(tmp_path / "in.npy", pts)
+    p = subprocess.run([sys.executable, "-m", "fastfeat", "detect", str(tmp_path / "in.npy"), "-o",
+                        str(tmp_path / "out.laz"), "--nonfinite", "drop"], capture_output=True, text=True)
+    assert p.returncode == 2 and "cannot store NaN" in p.stderr and "grow" not in p.stderr, p.stderr
+    assert sorted(os.listdir(tmp_path)) == ["in.npy"]
 
 
 def test_refuses_existing_output_and_the_input(tmp_path, cloud):

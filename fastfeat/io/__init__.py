@@ -20,7 +20,7 @@ _FORMATS = {
     ".npy": npy, ".npz": npy,
 }
 
-__all__ = ["read_points", "write_points", "check_output", "rename_normals", "PointFile", "InputError", "FORMATS"]
+__all__ = ["read_points", "write_points", "check_output", "check_storable", "rename_normals", "PointFile", "InputError", "FORMATS"]
 FORMATS = tuple(sorted(_FORMATS))
 
 
@@ -87,6 +87,14 @@ def check_output(path, input_path=None, overwrite: bool = False) -> None:
         raise InputError(f"{path}: output folder {folder} does not exist")
 
 
+def check_storable(path, cloud: PointFile) -> None:
+    """Raise an InputError naming ``path`` if its format cannot hold ``cloud``'s coordinates (LAS/LAZ:
+    no NaN or infinity where the header is new): before any work whose result would be lost."""
+    check = getattr(_module(path), "check", None)
+    if check is not None:
+        check(os.fspath(path), cloud)
+
+
 def write_points(path, cloud: PointFile, fields: dict, *, overwrite: bool = False,
                  metadata: dict | None = None) -> None:
     """Write ``cloud`` with extra per-point ``fields`` to ``path`` (format by extension).
@@ -114,6 +122,7 @@ def write_points(path, cloud: PointFile, fields: dict, *, overwrite: bool = Fals
     path = os.fspath(path)
     mod = _module(path)
     check_output(path, cloud.path, overwrite)
+    check_storable(path, cloud)
     n = len(cloud)
     fields = rename_normals(fields, cloud.fields)
     for name, arr in fields.items():

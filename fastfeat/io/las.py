@@ -7,6 +7,7 @@ added as extra-bytes dimensions, the detection's global quantities as a VLR
 from __future__ import annotations
 
 import copy
+import math
 
 import numpy as np
 
@@ -27,16 +28,50 @@ def read(path) -> PointFile:
     return PointFile(xyz, fields, str(path), las)
 
 
+def check(path, cloud: PointFile) -> None:
+    """Refuse what a LAS file cannot hold: a cloud not read from LAS/LAZ gets a new header, whose
+    integer coordinates have no NaN or infinity, and its fields become extra-bytes dimensions, which
+    are numbers, one per point."""
+    if cloud.source is None:
+        bad = np.flatnonzero(~np.isfinite(cloud.xyz).all(axis=1))
+        if bad.size:
+            raise InputError(f"{path}: LAS/LAZ cannot store NaN or infinite coordinates ({bad.size:,} such "
+                             f"points, the first is point {bad[0]}); write PLY, NPY or text, or drop them")
+        for name, arr in cloud.fields.items():
+            arr = np.asarray(arr)
+            if arr.dtype.kind not in "biuf" or arr.ndim != 1:
+                raise InputError(f"{path}: field {name!r} ({arr.dtype}, shape {arr.shape}) has no LAS/LAZ type; "
+                                 "write PLY, NPY or text")
+
+
+def coordinate_scale(xyz) -> float:
+    """Scale of a new header's integer coordinates: 1e-4 as long as that keeps a millionth of the
+    extent (0.1 mm on a 100 m cloud), finer on smaller clouds, and coarse enough that the extent
+    fits the 32-bit integers (a power of ten)."""
+    extent = float(np.ptp(xyz, axis=0).max()) if xyz.shape[0] else 0.0
+    if extent <= 0.0:
+        return 1e-4
+    return 10.0 ** math.ceil(math.log10(max(extent / 2e9, min(1e-4, extent * 1e-6))))
+
+
 def write(tmp, cloud: PointFile, fields: dict, metadata: dict | None = None) -> None:
     import laspy
 
     las = cloud.source
     if las is None:
         header = laspy.LasHeader(point_format=6, version="1.4")
-        header.offsets = cloud.xyz.min(axis=0)
-        header.scales = np.array([1e-4, 1e-4, 1e-4])
+        header.offsets = cloud.xyz.min(axis=0) if len(cloud) else np.zeros(3)
+        header.scales = np.full(3, coordinate_scale(cloud.xyz))
         las = laspy.LasData(header)
         las.x, las.y, las.z = cloud.xyz[:, 0], cloud.xyz[:, 1], cloud.xyz[:, 2]
+        for name, arr in cloud.fields.items():  # the file's own fields (check: numbers), in their types
+            if name in fields:
+                continue
+            dt = np.asarray(arr).dtype
+            if name not in las.point_format.dimension_names:
+                code = "u1" if dt.kind == "b" else dt.str.lstrip("<>=|")
+                las.add_extra_dims([laspy.ExtraBytesParams(name=name, type=code)])
+            las[name] = np.asarray(arr).astype(las[name].dtype, copy=False)
     else:
         las = laspy.LasData(copy.deepcopy(las.header), las.points.copy())
         las.evlrs = cloud.source.evlrs
