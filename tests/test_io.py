@@ -130,19 +130,21 @@ def test_new_las_header_keeps_a_millionth_of_any_extent(tmp_path, extent, scale)
     np.testing.assert_allclose(back.source.header.scales, scale, rtol=1e-12)
 
 
-def test_las_from_another_format_keeps_its_fields(tmp_path):
+@pytest.mark.parametrize("ext", [".laz", ".ply"])
+def test_las_or_ply_from_another_format_keeps_its_fields(tmp_path, ext):
     arr = np.zeros(50, dtype=[("x", "f8"), ("y", "f8"), ("z", "f8"), ("intensity", "u2"), ("temperature", "f4"),
                               ("flag", "?"), ("is_feature", "u1")])
     arr["x"], arr["intensity"], arr["temperature"], arr["flag"], arr["is_feature"] = np.arange(50), 7, 1.5, True, 9
     np.save(tmp_path / "a.npy", arr)
-    write_points(tmp_path / "o.laz", read_points(tmp_path / "a.npy"), {"is_feature": np.zeros(50, bool)})
-    back = read_points(tmp_path / "o.laz").fields
-    assert back["intensity"].dtype == np.uint16 and np.all(back["intensity"] == 7)  # LAS's own dimension
+    write_points(tmp_path / f"o{ext}", read_points(tmp_path / "a.npy"), {"is_feature": np.zeros(50, bool)})
+    back = read_points(tmp_path / f"o{ext}").fields
+    assert back["intensity"].dtype == np.uint16 and np.all(back["intensity"] == 7)  # LAS: its own dimension
     assert back["temperature"].dtype == np.float32 and np.all(back["temperature"] == 1.5)
     assert np.all(back["flag"] == 1) and np.all(back["is_feature"] == 0)  # ours replace the old
     text = np.array(["a"] * 50)
-    with pytest.raises(InputError, match=r"o2.las: field 'label' \(<U1, shape \(50,\)\) has no LAS/LAZ type"):
-        write_points(tmp_path / "o2.las", PointFile(np.zeros((50, 3)), {"label": text}, None), {})
+    kind = "LAS/LAZ" if ext == ".laz" else "PLY"
+    with pytest.raises(InputError, match=rf"o2{ext}: field 'label' \(<U1, shape \(50,\)\) has no {kind} type"):
+        write_points(tmp_path / f"o2{ext}", PointFile(np.zeros((50, 3)), {"label": text}, None), {})
 
 
 def test_las_refuses_nan_coordinates_before_any_work(tmp_path):

@@ -64,6 +64,22 @@ def atomic_output(path):
         raise
 
 
+def check_numeric_fields(path, fields: dict, fmt: str) -> None:
+    """Refuse fields a binary point format stores no type for: each must be numbers (or flags), one
+    per point; the InputError names ``path``, the field and what it is."""
+    for name, arr in fields.items():
+        arr = np.asarray(arr)
+        if arr.dtype.kind not in "biuf" or arr.ndim != 1:
+            raise InputError(f"{path}: field {name!r} ({arr.dtype}, shape {arr.shape}) has no {fmt} type; "
+                             "write NPY or text")
+
+
+def own_type(dtype) -> str:
+    """File type code of a field the input already had: its own (flags in one byte)."""
+    dt = np.dtype(dtype)
+    return "u1" if dt.kind == "b" else dt.str.lstrip("<>=|")
+
+
 def stored_type(name: str, dtype) -> str:
     """File type code of a new per-point field, the same in every format.
 

@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from fastfeat.io.base import InputError, PointFile, stored_type
+from fastfeat.io.base import InputError, PointFile, check_numeric_fields, own_type, stored_type
 from fastfeat.io.metadata import las_vlrs
 
 
@@ -37,11 +37,7 @@ def check(path, cloud: PointFile) -> None:
         if bad.size:
             raise InputError(f"{path}: LAS/LAZ cannot store NaN or infinite coordinates ({bad.size:,} such "
                              f"points, the first is point {bad[0]}); write PLY, NPY or text, or drop them")
-        for name, arr in cloud.fields.items():
-            arr = np.asarray(arr)
-            if arr.dtype.kind not in "biuf" or arr.ndim != 1:
-                raise InputError(f"{path}: field {name!r} ({arr.dtype}, shape {arr.shape}) has no LAS/LAZ type; "
-                                 "write PLY, NPY or text")
+        check_numeric_fields(path, cloud.fields, "LAS/LAZ")
 
 
 def coordinate_scale(xyz) -> float:
@@ -67,10 +63,8 @@ def write(tmp, cloud: PointFile, fields: dict, metadata: dict | None = None) -> 
         for name, arr in cloud.fields.items():  # the file's own fields (check: numbers), in their types
             if name in fields:
                 continue
-            dt = np.asarray(arr).dtype
             if name not in las.point_format.dimension_names:
-                code = "u1" if dt.kind == "b" else dt.str.lstrip("<>=|")
-                las.add_extra_dims([laspy.ExtraBytesParams(name=name, type=code)])
+                las.add_extra_dims([laspy.ExtraBytesParams(name=name, type=own_type(np.asarray(arr).dtype))])
             las[name] = np.asarray(arr).astype(las[name].dtype, copy=False)
     else:
         las = laspy.LasData(copy.deepcopy(las.header), las.points.copy())

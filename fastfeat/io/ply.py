@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fastfeat.io.base import InputError, PointFile, stored_type
+from fastfeat.io.base import InputError, PointFile, check_numeric_fields, own_type, stored_type
 from fastfeat.io.metadata import ply_comments
 
 
@@ -23,16 +23,26 @@ def read(path) -> PointFile:
     return PointFile(xyz, fields, str(path), ply)
 
 
+def check(path, cloud: PointFile) -> None:
+    """A cloud not read from PLY gets a new vertex element: its fields must be numbers."""
+    if cloud.source is None:
+        check_numeric_fields(path, cloud.fields, "PLY")
+
+
 def write(tmp, cloud: PointFile, fields: dict, metadata: dict | None = None) -> None:
     from plyfile import PlyData, PlyElement
 
     src = cloud.source
     if src is not None:
         base = src["vertex"].data
-    else:
-        base = np.empty(len(cloud), dtype=[("x", "f8"), ("y", "f8"), ("z", "f8")])
+    else:  # the coordinates and the file's own fields (check: numbers), in their own types
+        own = {k: np.asarray(v) for k, v in cloud.fields.items() if k not in fields}
+        base = np.empty(len(cloud), dtype=[("x", "f8"), ("y", "f8"), ("z", "f8")]
+                        + [(k, np.dtype(own_type(v.dtype)).newbyteorder("<")) for k, v in own.items()])
         for i, c in enumerate("xyz"):
             base[c] = cloud.xyz[:, i]
+        for k, v in own.items():
+            base[k] = v
     names = list(base.dtype.names)
     dtype = [(nm, base.dtype[nm]) for nm in names]
     for name, arr in fields.items():
