@@ -109,19 +109,37 @@ class PlySource:
 
 
 class NpySource:
-    """A .npy file (an (N, 3+) array or a structured one with x y z), memory-mapped and read a
-    chunk at a time; fields are named as :func:`fastfeat.io.read_points` names them."""
+    """A .npy file (an (N, 3+) array or a structured one with x y z) read a chunk of rows at a time
+    from its file (a Fortran-ordered one through a memory map); fields are named as
+    :func:`fastfeat.io.read_points` names them."""
 
     def __init__(self, path):
         self.path = os.fspath(path)
         self.name = self.path
         try:
             arr = np.load(self.path, mmap_mode="r", allow_pickle=False)
+            with open(self.path, "rb") as fh:
+                version = np.lib.format.read_magic(fh)
+                read_header = (np.lib.format.read_array_header_1_0 if version == (1, 0)
+                               else np.lib.format.read_array_header_2_0)
+                read_header(fh)
+                self._offset = fh.tell()  # where the rows begin
         except Exception as exc:
             raise InputError(f"{self.path}: cannot read as NPY file: {exc}") from exc
         self.field_names = npy.field_names(self.path, arr)
-        self.array = arr
+        self.dtype, self.shape = arr.dtype, arr.shape
+        self._fortran = arr.ndim > 1 and not arr.flags.c_contiguous
         self.count = int(arr.shape[0])
+
+    def _rows(self, start, stop):
+        """Rows ``start:stop`` read from the file (not mapped: pages of a mapping stay resident)."""
+        if self._fortran:
+            return np.array(np.load(self.path, mmap_mode="r")[start:stop])
+        width = int(np.prod(self.shape[1:], dtype=np.int64))
+        with open(self.path, "rb") as fh:
+            fh.seek(self._offset + start * width * self.dtype.itemsize)
+            flat = np.fromfile(fh, dtype=self.dtype, count=(stop - start) * width)
+        return flat.reshape((stop - start,) + tuple(self.shape[1:]))
 
     def chunks(self, size: int):
         for start, xyz, _ in self.chunks_with(size):
@@ -129,9 +147,9 @@ class NpySource:
 
     def chunks_with(self, size: int, names=()):
         """``(start, xyz, {name: values})`` chunks: the coordinates and the named fields."""
-        structured = self.array.dtype.names is not None
+        structured = self.dtype.names is not None
         for start in range(0, self.count, size):
-            part = self.array[start:start + size]
+            part = self._rows(start, min(self.count, start + size))
             if structured:
                 xyz = np.column_stack([part["x"], part["y"], part["z"]]).astype(np.float64)
                 fields = {n: np.asarray(part[n]) for n in names}

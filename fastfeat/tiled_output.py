@@ -2,7 +2,7 @@
 
 LAS/LAZ are streamed through laspy (header, VLRs, EVLRs and CRS kept, the
 result fields added as extra bytes); binary PLY is streamed too (other
-elements such as faces are copied), and NPY to NPY through a memory map.  Other formats are written whole with
+elements such as faces are copied), and NPY to NPY.  Other formats are written whole with
 :func:`fastfeat.io.write_points`.  Always to a temporary file, then renamed.
 """
 from __future__ import annotations
@@ -121,27 +121,31 @@ def _write_ply(src, output, sink, bucket, metadata):
 
 def _write_npy(src, output, sink, bucket):
     """A structured array as :func:`fastfeat.io.write_points` writes it (x y z as float64, the
-    file's own fields, ours replacing or after them), through a memory map; NPY has no header
+    file's own fields, ours replacing or after them), a chunk of rows at a time; NPY has no header
     for the metadata."""
     own = list(src.field_names)
     counts = np.zeros(3, np.int64)
     chunks = sink.chunks(bucket)
-    with atomic_output(output) as tmp:
-        out = None
-        for start, xyz, fields in src.chunks_with(bucket, own):
+    with atomic_output(output) as tmp, open(tmp, "wb") as fh:
+        dtype = None
+        for _, xyz, fields in src.chunks_with(bucket, own):
             _, arrays = next(chunks)
             fields.update(rename_normals(_fields(arrays), own))
-            if out is None:
-                dtype = [(c, "f8") for c in "xyz"] + [(n, np.asarray(v).dtype) for n, v in fields.items()]
-                out = np.lib.format.open_memmap(tmp, mode="w+", dtype=dtype, shape=(src.count,))
-            rec = out[start:start + xyz.shape[0]]
+            if dtype is None:
+                dtype = np.dtype([(c, "f8") for c in "xyz"] + [(n, np.asarray(v).dtype) for n, v in fields.items()])
+                header = {"descr": np.lib.format.dtype_to_descr(dtype), "fortran_order": False,
+                          "shape": (src.count,)}
+                try:  # the header np.save writes: version 1.0 where it fits
+                    np.lib.format.write_array_header_1_0(fh, header)
+                except ValueError:
+                    np.lib.format.write_array_header_2_0(fh, header)
+            rec = np.empty(xyz.shape[0], dtype=dtype)
             for i, c in enumerate("xyz"):
                 rec[c] = xyz[:, i]
             for n, v in fields.items():
                 rec[n] = v
+            fh.write(rec.tobytes())
             counts += _type_counts(arrays)
-        out.flush()
-        del out, rec  # the map closed before the rename
     return counts
 
 

@@ -212,10 +212,24 @@ def test_npy_file_memory_mapped_in_tiles_writes_what_write_points_writes(tmp_pat
     assert run.tiles >= 6 and run.features == ref.n_features
     got, exp = np.load(out), np.load(want)
     assert got.dtype == exp.dtype and np.array_equal(got, exp)
+    assert out.read_bytes() == want.read_bytes()
     if layout == "structured":
         assert np.all(got["nx"] == 0.5) and np.allclose(got["feature_nx"], ref.normal[:, 0])
         assert got["is_feature"].dtype == bool and np.array_equal(got["is_feature"], ref.is_feature)
     assert not [p for p in os.listdir(tmp_path) if ".part" in p]
+
+
+def test_npy_source_reads_rows_in_chunks_in_either_order(tmp_path):
+    from fastfeat.sources import open_source
+
+    arr = np.random.default_rng(5).random((1_003, 5)).astype(np.float32)
+    for name, a in (("c.npy", arr), ("f.npy", np.asfortranarray(arr))):
+        np.save(tmp_path / name, a)
+        src = open_source(tmp_path / name)
+        parts = list(src.chunks_with(100, ("column_4",)))
+        assert [p[0] for p in parts] == list(range(0, 1_003, 100)), name
+        np.testing.assert_array_equal(np.concatenate([p[1] for p in parts]), arr[:, :3].astype(np.float64))
+        np.testing.assert_array_equal(np.concatenate([p[2]["column_4"] for p in parts]), arr[:, 4])
 
 
 def test_npy_source_names_what_is_wrong(tmp_path):
