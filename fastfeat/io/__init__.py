@@ -88,8 +88,9 @@ def check_output(path, input_path=None, overwrite: bool = False) -> None:
 
 
 def check_storable(path, cloud: PointFile) -> None:
-    """Raise an InputError naming ``path`` if its format cannot hold ``cloud``'s coordinates (LAS/LAZ:
-    no NaN or infinity where the header is new): before any work whose result would be lost."""
+    """Raise an InputError naming ``path`` if its format cannot hold ``cloud`` (a new LAS/LAZ header:
+    no NaN or infinite coordinates; a new LAS/LAZ or PLY file: numeric fields only), so a caller can
+    ask before any work whose result would be lost (:func:`write_points` asks too)."""
     check = getattr(_module(path), "check", None)
     if check is not None:
         check(os.fspath(path), cloud)

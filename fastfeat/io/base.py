@@ -71,7 +71,7 @@ def check_numeric_fields(path, fields: dict, fmt: str) -> None:
         arr = np.asarray(arr)
         if arr.dtype.kind not in "biuf" or arr.ndim != 1:
             raise InputError(f"{path}: field {name!r} ({arr.dtype}, shape {arr.shape}) has no {fmt} type; "
-                             "write NPY or text")
+                             "write NPY")
 
 
 def own_type(dtype) -> str:
