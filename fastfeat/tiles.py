@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from fastfeat.io import check_output
+from fastfeat.io import InputError, check_output
 from fastfeat.io.base import atomic_output
 from fastfeat.kernels.balls import in_any_ball
 from fastfeat.knn import neighbors, sorted_search
@@ -118,6 +118,13 @@ class Scan:
 
 def _finite_mask(xyz):
     return np.isfinite(xyz).all(axis=1)
+
+
+def _new_las(output, src) -> bool:
+    """Whether ``output`` is a LAS/LAZ file written with a new header (from a source of another format)."""
+    las = (".las", ".laz")
+    return (os.path.splitext(os.fspath(output))[1].lower() in las
+            and os.path.splitext(src.path or "")[1].lower() not in las)
 
 
 def scan(source, chunk: int, nonfinite: str = "raise") -> Scan:
@@ -774,6 +781,9 @@ def detect_tiled(source, *, output=None, memory_limit=None, tile_points: int | N
     try:
         t0 = (time.perf_counter(), time.process_time())
         sc = scan(src, chunk, nonfinite)
+        if output is not None and sc.finite < sc.count and _new_las(output, src):  # before the work
+            raise InputError(f"{os.fspath(output)}: LAS/LAZ cannot store NaN or infinite coordinates "
+                             f"({sc.count - sc.finite:,} such points in {src.name}); write PLY, NPY or text")
         if sc.finite < params.k_max + 1:
             raise ValueError(f"{src.name} has {sc.finite} finite points; at least k_max + 1 = "
                              f"{params.k_max + 1} are needed")

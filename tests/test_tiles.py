@@ -219,6 +219,22 @@ def test_npy_file_memory_mapped_in_tiles_writes_what_write_points_writes(tmp_pat
     assert not [p for p in os.listdir(tmp_path) if ".part" in p]
 
 
+def test_tiled_las_output_refuses_nan_coordinates_before_the_work(tmp_path, monkeypatch):
+    from fastfeat import tiles
+
+    pts = _noisy_with_outliers(20_000, 9)
+    pts[[3, 40]] = np.nan
+    np.save(tmp_path / "in.npy", pts)
+
+    def no_work(*a, **k):
+        raise AssertionError("tiles grown")
+
+    monkeypatch.setattr(tiles, "TileSet", no_work)
+    with pytest.raises(InputError, match=r"out.laz: LAS/LAZ cannot store NaN .*\(2 such points in .*in.npy\)"):
+        detect_tiled(tmp_path / "in.npy", output=tmp_path / "out.laz", tile_points=5_000, nonfinite="drop")
+    assert sorted(os.listdir(tmp_path)) == ["in.npy"]
+
+
 def test_npy_source_reads_rows_in_chunks_in_either_order(tmp_path):
     from fastfeat.sources import open_source
 
