@@ -118,16 +118,11 @@ class NpySource:
         self.name = self.path
         try:
             arr = np.load(self.path, mmap_mode="r", allow_pickle=False)
-            with open(self.path, "rb") as fh:
-                version = np.lib.format.read_magic(fh)
-                read_header = (np.lib.format.read_array_header_1_0 if version == (1, 0)
-                               else np.lib.format.read_array_header_2_0)
-                read_header(fh)
-                self._offset = fh.tell()  # where the rows begin
         except Exception as exc:
             raise InputError(f"{self.path}: cannot read as NPY file: {exc}") from exc
         self.field_names = npy.field_names(self.path, arr)
         self.dtype, self.shape = arr.dtype, arr.shape
+        self._offset = arr.offset  # where the rows begin, after the header
         self._fortran = arr.ndim > 1 and not arr.flags.c_contiguous
         self.count = int(arr.shape[0])
 
