@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from fastfeat.io import InputError, check_output
+from fastfeat.io import InputError, PointFile, check_output, check_storable
 from fastfeat.io.base import atomic_output
 from fastfeat.kernels.balls import in_any_ball
 from fastfeat.knn import neighbors, sorted_search
@@ -125,6 +125,18 @@ def _new_las(output, src) -> bool:
     las = (".las", ".laz")
     return (os.path.splitext(os.fspath(output))[1].lower() in las
             and os.path.splitext(src.path or "")[1].lower() not in las)
+
+
+def _check_fields_storable(output, src, rows: int) -> None:
+    """Ask ``output``'s format, before any work, whether it can hold the source's fields (names,
+    types, and the first ``rows`` values; the write checks every row again): a field a new LAS or
+    PLY file cannot hold fails now, not after every tile was grown.  The coordinates are the
+    planning scan's to check, over all points."""
+    if not src.count or not src.field_names:
+        return
+    _, xyz, fields = next(src.chunks_with(min(rows, src.count), src.field_names))
+    # ``src`` stands for the file's own original: a writer of the same format keeps the fields as they are
+    check_storable(output, PointFile(np.zeros_like(xyz), fields, src.path, src))
 
 
 def scan(source, chunk: int, nonfinite: str = "raise") -> Scan:
@@ -766,6 +778,7 @@ def detect_tiled(source, *, output=None, memory_limit=None, tile_points: int | N
     src = open_source(source)
     if output is not None:
         check_output(output, src.path, overwrite)
+        _check_fields_storable(output, src, 100_000)
     limit = parse_memory(memory_limit) if memory_limit is not None else default_memory_limit()
     if tile_points is None:
         tile_points = tile_points_for(limit)

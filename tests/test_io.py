@@ -147,6 +147,58 @@ def test_las_or_ply_from_another_format_keeps_its_fields(tmp_path, ext):
         write_points(tmp_path / f"o2{ext}", PointFile(np.zeros((50, 3)), {"label": text}, None), {})
 
 
+FORMATS = [".las", ".laz", ".ply", ".xyz", ".csv", ".npy", ".npz"]
+
+
+@pytest.mark.parametrize("src_ext", FORMATS)
+def test_every_format_converts_to_every_other(tmp_path, src_ext):
+    # a file read from one format and written to another was handed the first format's original
+    # (a laspy LasData given to the PLY writer): LAS -> PLY and PLY -> LAS failed, .csv got spaces
+    rng = np.random.default_rng(5)
+    arr = np.zeros(40, dtype=[("x", "f8"), ("y", "f8"), ("z", "f8"), ("intensity", "u2")])
+    arr["x"], arr["y"], arr["z"] = (rng.random((3, 40)) * 10).round(3)
+    arr["intensity"] = rng.integers(0, 60_000, 40)
+    np.save(tmp_path / "seed.npy", arr)
+    write_points(tmp_path / f"src{src_ext}", read_points(tmp_path / "seed.npy"), {})
+    src = read_points(tmp_path / f"src{src_ext}")
+    for ext in FORMATS:
+        if ext == src_ext:
+            continue
+        out = tmp_path / f"out{ext}"
+        write_points(out, src, {"h": np.arange(40.0)})
+        back = read_points(out)
+        np.testing.assert_allclose(back.xyz, np.column_stack([arr["x"], arr["y"], arr["z"]]), atol=1e-6,
+                                   err_msg=f"{src_ext} -> {ext}")
+        assert np.all(back.fields["intensity"] == arr["intensity"]), f"{src_ext} -> {ext}"
+        assert np.all(back.fields["h"] == np.arange(40.0)), f"{src_ext} -> {ext}"
+
+
+@pytest.mark.parametrize("name, values, message", [
+    ("classification", np.full(20, 300), r"'classification' is LAS/LAZ's own 8-bit dimension, which holds whole "
+                                         r"numbers 0\.\.255; point 0 has 300"),
+    ("return_number", np.r_[np.ones(19), 2.5], r"'return_number' is LAS/LAZ's own 4-bit .* point 19 has 2\.5"),
+    ("X", np.zeros(20), r"'X' would overwrite LAS/LAZ's integer coordinates"),
+    ("a_field_name_well_over_32_bytes_long", np.zeros(20), r"name '\w+' is longer than LAS/LAZ's 32 bytes"),
+])
+def test_new_las_refuses_fields_it_would_wrap_or_clobber(tmp_path, name, values, message):
+    # a field named like a LAS dimension is stored in it: 300 in 'classification' wrapped to 44
+    cloud = PointFile(np.random.default_rng(0).random((20, 3)), {name: values}, None)
+    with pytest.raises(InputError, match=rf"a\.laz: field {message}"):
+        write_points(tmp_path / "a.laz", cloud, {})
+    assert not os.listdir(tmp_path)
+    ok = PointFile(cloud.xyz, {"classification": np.arange(20.0), "user_data": np.full(20, 255, np.int64)}, None)
+    write_points(tmp_path / "b.laz", ok, {})  # whole numbers in range are stored, floats or not
+    back = read_points(tmp_path / "b.laz").fields
+    assert np.all(back["classification"] == np.arange(20)) and np.all(back["user_data"] == 255)
+
+
+def test_new_ply_refuses_names_its_header_cannot_hold(tmp_path):
+    cloud = PointFile(np.zeros((5, 3)), {"surface temperature": np.ones(5)}, None)
+    with pytest.raises(InputError, match=r"a\.ply: field name 'surface temperature' cannot be a PLY property"):
+        write_points(tmp_path / "a.ply", cloud, {})
+    assert not os.listdir(tmp_path)
+
+
 def test_las_refuses_nan_coordinates_before_any_work(tmp_path):
     pts = np.random.default_rng(3).random((2_000, 3))
     pts[11] = np.nan

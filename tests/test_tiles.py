@@ -235,6 +235,23 @@ def test_tiled_las_output_refuses_nan_coordinates_before_the_work(tmp_path, monk
     assert sorted(os.listdir(tmp_path)) == ["in.npy"]
 
 
+def test_tiled_output_refuses_fields_it_cannot_hold_before_the_work(tmp_path, monkeypatch):
+    from fastfeat import tiles
+
+    pts = _noisy_with_outliers(20_000, 9)
+    arr = np.zeros(len(pts), dtype=[("x", "f8"), ("y", "f8"), ("z", "f8"), ("classification", "i4"),
+                                    ("wall temperature", "f4")])
+    arr["x"], arr["y"], arr["z"] = pts.T
+    arr["classification"][7] = 1_000
+    np.save(tmp_path / "in.npy", arr)
+    monkeypatch.setattr(tiles, "scan", lambda *a, **k: pytest.fail("scanned"))
+    with pytest.raises(InputError, match=r"out.laz: field 'classification' .* point 7 has 1000"):
+        detect_tiled(tmp_path / "in.npy", output=tmp_path / "out.laz", tile_points=5_000)
+    with pytest.raises(InputError, match=r"out.ply: field name 'wall temperature' cannot be a PLY property"):
+        detect_tiled(tmp_path / "in.npy", output=tmp_path / "out.ply", tile_points=5_000)
+    assert sorted(os.listdir(tmp_path)) == ["in.npy"]
+
+
 def test_npy_source_reads_rows_in_chunks_in_either_order(tmp_path):
     from fastfeat.sources import open_source
 

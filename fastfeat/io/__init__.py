@@ -93,7 +93,15 @@ def check_storable(path, cloud: PointFile) -> None:
     ask before any work whose result would be lost (:func:`write_points` asks too)."""
     check = getattr(_module(path), "check", None)
     if check is not None:
-        check(os.fspath(path), cloud)
+        check(os.fspath(path), _in_format_of(path, cloud))
+
+
+def _in_format_of(path, cloud: PointFile) -> PointFile:
+    """``cloud`` as ``path``'s format writes it: its format-specific original (header, VLRs, other
+    elements) only where that is the same format; from another, a new file of the points and fields."""
+    if cloud.source is not None and (cloud.path is None or _module(cloud.path) is not _module(path)):
+        return PointFile(cloud.xyz, cloud.fields, cloud.path, None)
+    return cloud
 
 
 def write_points(path, cloud: PointFile, fields: dict, *, overwrite: bool = False,
@@ -123,6 +131,7 @@ def write_points(path, cloud: PointFile, fields: dict, *, overwrite: bool = Fals
     path = os.fspath(path)
     mod = _module(path)
     check_output(path, cloud.path, overwrite)
+    cloud = _in_format_of(path, cloud)
     check_storable(path, cloud)
     n = len(cloud)
     fields = rename_normals(fields, cloud.fields)

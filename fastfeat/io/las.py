@@ -38,6 +38,35 @@ def check(path, cloud: PointFile) -> None:
             raise InputError(f"{path}: LAS/LAZ cannot store NaN or infinite coordinates ({bad.size:,} such "
                              f"points, the first is point {bad[0]}); write PLY, NPY or text, or drop them")
         check_numeric_fields(path, cloud.fields, "LAS/LAZ")
+        _check_dimensions(path, cloud.fields)
+
+
+def _check_dimensions(path, fields: dict) -> None:
+    """A new header's fields: a name of point format 6's own dimensions is stored in that dimension,
+    so its values must be whole numbers in its range (they would wrap); any other becomes an
+    extra-bytes dimension, whose name has 32 bytes."""
+    import laspy
+
+    fmt = laspy.PointFormat(6)
+    for name, arr in fields.items():
+        if name in ("X", "Y", "Z"):
+            raise InputError(f"{path}: field {name!r} would overwrite LAS/LAZ's integer coordinates; rename it")
+        if name not in fmt.dimension_names:
+            if len(name.encode("utf-8", "replace")) > 32:
+                raise InputError(f"{path}: field name {name!r} is longer than LAS/LAZ's 32 bytes; rename it")
+            continue
+        dim = fmt.dimension_by_name(name)
+        if dim.kind == laspy.DimensionKind.FloatingPoint:
+            continue
+        signed = dim.kind == laspy.DimensionKind.SignedInteger
+        lo, hi = (-(2 ** (dim.num_bits - 1)), 2 ** (dim.num_bits - 1) - 1) if signed else (0, 2 ** dim.num_bits - 1)
+        v = np.asarray(arr)
+        bad = np.flatnonzero(~np.isfinite(v) | (v != np.round(v)) | (v < lo) | (v > hi)) if v.dtype.kind == "f" \
+            else np.flatnonzero((v < lo) | (v > hi))
+        if bad.size:
+            raise InputError(f"{path}: field {name!r} is LAS/LAZ's own {dim.num_bits}-bit dimension, which holds "
+                             f"whole numbers {lo}..{hi}; point {bad[0]} has {v[bad[0]].item()} ({bad.size:,} such "
+                             "points); rename the field or write PLY, NPY or text")
 
 
 def coordinate_scale(xyz) -> float:

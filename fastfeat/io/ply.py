@@ -24,9 +24,14 @@ def read(path) -> PointFile:
 
 
 def check(path, cloud: PointFile) -> None:
-    """A cloud not read from PLY gets a new vertex element: its fields must be numbers."""
+    """A cloud not read from PLY gets a new vertex element: its fields must be numbers, their names
+    ASCII without spaces (a PLY header is words)."""
     if cloud.source is None:
         check_numeric_fields(path, cloud.fields, "PLY")
+        for name in cloud.fields:
+            if not name or not name.isascii() or any(c.isspace() for c in name):
+                raise InputError(f"{path}: field name {name!r} cannot be a PLY property name (ASCII without "
+                                 "spaces); rename it")
 
 
 def write(tmp, cloud: PointFile, fields: dict, metadata: dict | None = None) -> None:

@@ -36,7 +36,7 @@ def write(tmp, cloud: PointFile, fields: dict, metadata: dict | None = None) -> 
     names = list(src["names"][:3]) + [n for n in cloud.fields if n not in fields] + list(fields)
     cols = [cloud.xyz[:, 0], cloud.xyz[:, 1], cloud.xyz[:, 2]]
     cols += [cloud.fields[n] for n in cloud.fields if n not in fields] + [fields[n] for n in fields]
-    delim = src["delimiter"] or " "
+    delim = "," if str(tmp).lower().endswith(".csv") else (src["delimiter"] or " ")  # as read() reads it
     fmt = ["%.17g" if np.asarray(c).dtype.kind == "f" else "%d" for c in cols]
     with open(tmp, "w") as fh:
         fh.write(delim.join(names) + "\n")
