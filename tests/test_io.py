@@ -192,10 +192,15 @@ def test_new_las_refuses_fields_it_would_wrap_or_clobber(tmp_path, name, values,
     assert np.all(back["classification"] == np.arange(20)) and np.all(back["user_data"] == 255)
 
 
-def test_new_ply_refuses_names_its_header_cannot_hold(tmp_path):
+def test_new_ply_or_text_refuses_names_its_header_cannot_hold(tmp_path):
     cloud = PointFile(np.zeros((5, 3)), {"surface temperature": np.ones(5)}, None)
     with pytest.raises(InputError, match=r"a\.ply: field name 'surface temperature' cannot be a PLY property"):
         write_points(tmp_path / "a.ply", cloud, {})
+    for name in ("a.xyz", "a.csv"):  # read back, the header would not match the columns: names lost
+        with pytest.raises(InputError, match=rf"{name}: field name 'surface temperature' cannot head a text"):
+            write_points(tmp_path / name, cloud, {})
+    with pytest.raises(InputError, match=r"a\.csv: field name 'a,b' cannot head"):
+        write_points(tmp_path / "a.csv", PointFile(np.zeros((5, 3)), {"a,b": np.ones(5)}, None), {})
     assert not os.listdir(tmp_path)
 
 

@@ -30,6 +30,14 @@ def read(path) -> PointFile:
                      {"header": header, "delimiter": delim, "names": names})
 
 
+def check(path, cloud: PointFile) -> None:
+    """The header line names the columns: a field name must be one word without the delimiter."""
+    for name in cloud.fields:
+        if not name or any(c.isspace() or c == "," for c in name):
+            raise InputError(f"{path}: field name {name!r} cannot head a text column (one word without "
+                             "spaces or commas); rename it")
+
+
 def write(tmp, cloud: PointFile, fields: dict, metadata: dict | None = None) -> None:
     """``metadata`` is not stored: the format has no header to hold it."""
     src = cloud.source or {"header": None, "delimiter": None, "names": ["x", "y", "z"]}
