@@ -15,6 +15,7 @@ The public API is a handful of plain functions over numpy arrays::
 from fastfeat.pipeline import (FEATURE_TYPES, bilateral_filter, detect, distance_field, extract_features,
                                resolve_threshold, surface_variation)
 from fastfeat.knn import neighbors
+from fastfeat.duplicates import NearDuplicateWarning, merge_duplicates
 from fastfeat.lines import FeatureLines, feature_lines, write_lines
 from fastfeat.params import Parameters
 from fastfeat.result import DistanceField, FeatureResult
@@ -26,7 +27,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     "detect", "distance_field", "bilateral_filter", "extract_features", "resolve_threshold",
-    "neighbors", "surface_variation", "feature_lines", "write_lines", "FeatureLines", "Parameters",
+    "neighbors", "merge_duplicates", "NearDuplicateWarning", "surface_variation", "feature_lines", "write_lines", "FeatureLines", "Parameters",
     "FeatureResult", "DistanceField", "FEATURE_TYPES",
     "__version__",
 ]

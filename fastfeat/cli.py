@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import math
 import os
 import sys
 import time
@@ -93,26 +94,36 @@ def _detect(args) -> int:
     from fastfeat.io.metadata import result_metadata
 
     params = _params_from(args)
+    merge = _merge_distance(args.merge_duplicates)
     _refuse_existing_output(args)
     if _use_tiles(args):
+        if merge is not False:
+            raise _Usage("--merge-duplicates runs in memory only; this file would be tiled (raise --memory-limit "
+                         "or merge the points beforehand with fastfeat.merge_duplicates)")
         return _detect_tiled(args, params)
     t0 = time.perf_counter()
     cloud = read_points(args.input)
     check_storable(args.output, cloud)  # before the work, not after it
     t1 = time.perf_counter()
+    keep = inverse = None
+    if merge is not False:
+        keep, inverse = fastfeat.merge_duplicates(cloud.xyz, merge)
     progress = _Progress(not args.quiet)
     try:
-        res = fastfeat.detect(cloud.xyz, params=params, threads=args.threads, nonfinite=args.nonfinite,
-                              progress=progress)
+        res = fastfeat.detect(cloud.xyz if keep is None else cloud.xyz[keep], params=params, threads=args.threads,
+                              nonfinite=args.nonfinite, progress=progress)
     finally:
         progress.close()
     t2 = time.perf_counter()
-    write_points(args.output, cloud, res.fields(), overwrite=args.overwrite, metadata=result_metadata(res))
+    fields = res.fields() if inverse is None else {k: v[inverse] for k, v in res.fields().items()}
+    write_points(args.output, cloud, fields, overwrite=args.overwrite, metadata=result_metadata(res))
     t3 = time.perf_counter()
     summary = {
-        "input": args.input, "output": args.output, "points": len(cloud), "features": res.n_features,
-        "feature_fraction": round(res.n_features / max(len(cloud), 1), 4),
-        "scatter": int(np.count_nonzero(res.feature_type == 2)),
+        "input": args.input, "output": args.output, "points": len(cloud),
+        **({"merged_points": len(cloud) - keep.size} if keep is not None else {}),
+        "features": int(np.count_nonzero(fields["is_feature"])),
+        "feature_fraction": round(int(np.count_nonzero(fields["is_feature"])) / max(len(cloud), 1), 4),
+        "scatter": int(np.count_nonzero(fields["feature_type"] == 2)),
         "mean_spacing": res.spacing, "max_distance": res.max_distance, "threshold": res.threshold,
         "noise_sigma": res.noise_sigma, "denoise_neighbors": res.denoise_neighbors,
         "distance_estimate": res.distance_estimate, "local_noise": res.local_noise,
@@ -123,6 +134,21 @@ def _detect(args) -> int:
     }
     _report(args, summary, "")
     return EXIT_OK
+
+
+def _merge_distance(value):
+    """--merge-duplicates as merge_duplicates' tolerance: False when not given, None for 'auto'."""
+    if value is None:
+        return False
+    if value == "auto":
+        return None
+    try:
+        tol = float(value)
+    except ValueError:
+        tol = math.nan
+    if not (math.isfinite(tol) and tol >= 0):
+        raise _Usage(f"--merge-duplicates: expected a distance >= 0 in input units, got {value!r}")
+    return tol
 
 
 def _report(args, summary, how):
@@ -394,6 +420,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="process in tiles of at most N core points (overrides --memory-limit)")
     d.add_argument("--scratch", default=None, metavar="DIR",
                    help="folder for temporary tile files (default: the system's temporary folder)")
+    d.add_argument("--merge-duplicates", nargs="?", const="auto", default=None, metavar="DISTANCE",
+                   help="detect on one point of each group of points at most DISTANCE apart (input units; "
+                        "default 0.02 x the median 24th-neighbour distance) and give every point its group's "
+                        "result: for near-duplicates (in memory only)")
     _add_param_flags(d)
     d.set_defaults(func=_detect)
     ln = sub.add_parser("lines", help="feature lines (polylines along the creases) as OBJ or PLY")

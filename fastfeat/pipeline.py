@@ -13,6 +13,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from fastfeat.duplicates import near_duplicate_fraction, warn_near_duplicates
 from fastfeat.exactsum import ExactSum
 from fastfeat.kernels.bilateral import bilateral
 from fastfeat.kernels.grow import grow
@@ -448,6 +449,7 @@ def sample_globals(params, nv, nn_sample, rk2_sample, inplane_sample, coords=Non
     ``inplane_sample`` and the sampled points' ``coords`` (m, 3: where they lie on a lattice,
     the noise is at least its rounding error, and counts as alike where that explains at least
     half of it, ROUNDING_ALIKE)."""
+    warn_near_duplicates(near_duplicate_fraction(nn_sample, rk2_sample))
     cut = spacing_cut(params, nn_sample)
     sample_spacing = _mean_spacing(nn_sample, cut)
     sigma = float(np.sqrt(nv.variance))

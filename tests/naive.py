@@ -469,3 +469,24 @@ def seed_sparseness(points, k, area_r2):
         if area_r2 > 0 and d.size:
             out[i] = max(1.0, d[min(k, d.size) - 1] / math.sqrt(area_r2))
     return out
+
+
+def merge_groups(points, tolerance):
+    """Groups of points within ``tolerance`` of each other, chains included (all pairwise
+    distances, then a breadth-first walk): a frozenset of frozensets of indices."""
+    pts = np.asarray(points, dtype=np.float64)
+    close = np.linalg.norm(pts[:, None, :] - pts[None, :, :], axis=2) <= tolerance
+    seen, groups = np.zeros(len(pts), bool), []
+    for start in range(len(pts)):
+        if seen[start]:
+            continue
+        todo, group = [start], set()
+        seen[start] = True
+        while todo:
+            i = todo.pop()
+            group.add(i)
+            for j in np.flatnonzero(close[i] & ~seen):
+                seen[j] = True
+                todo.append(j)
+        groups.append(frozenset(group))
+    return frozenset(groups)

@@ -300,3 +300,28 @@ def test_unreadable_file(tmp_path):
     (tmp_path / "a.npy").chmod(0)
     p = run("detect", tmp_path / "a.npy", "-o", tmp_path / "o.npy")
     assert p.returncode == 2 and "permission" in p.stderr
+
+
+def test_detect_merges_near_duplicates_when_asked(tmp_path):
+    from fastfeat import datasets
+
+    s = datasets.sample_mesh(*datasets.cube_mesh(), 20_000, seed=3)
+    rng = np.random.default_rng(4)
+    twin = np.flatnonzero(rng.random(len(s.points)) < 0.3)
+    pts = np.concatenate([s.points, s.points[twin] + rng.normal(0, 1e-3 * s.spacing, (twin.size, 3))])
+    np.save(tmp_path / "twins.npy", pts)
+    p = run("detect", tmp_path / "twins.npy", "-o", tmp_path / "plain.npy", "--quiet")
+    assert p.returncode == 0 and "NearDuplicateWarning" in p.stderr and "--merge-duplicates" in p.stderr
+    p = run("detect", tmp_path / "twins.npy", "-o", tmp_path / "merged.npy", "--merge-duplicates",
+            "--summary", tmp_path / "s.json")
+    assert p.returncode == 0 and "NearDuplicateWarning" not in p.stderr, p.stderr
+    summary = json.loads((tmp_path / "s.json").read_text())
+    assert summary["merged_points"] == twin.size and summary["points"] == len(pts)
+    got = read_points(tmp_path / "merged.npy").fields["is_feature"]
+    assert got.size == len(pts) and np.array_equal(got[len(s.points):], got[twin])  # a twin gets its group's
+    ref = fastfeat.detect(s.points)
+    assert abs(summary["mean_spacing"] / ref.spacing - 1) < 0.01
+    p = run("detect", tmp_path / "twins.npy", "-o", tmp_path / "t.npy", "--merge-duplicates", "--tile-points", 5000)
+    assert p.returncode == 2 and "--merge-duplicates runs in memory only" in p.stderr
+    p = run("detect", tmp_path / "twins.npy", "-o", tmp_path / "t.npy", "--merge-duplicates=-1")
+    assert p.returncode == 2 and "expected a distance >= 0" in p.stderr
