@@ -5,7 +5,8 @@ Exact duplicates are harmless (the spacing skips them). Points a tiny fraction o
 which every length and tolerance of the detection is expressed, becomes their gap. A clean fandisk
 with 10% of its points doubled 0.001 spacings away scores F1 0.881 instead of 0.971, with half of
 them doubled 0.378. :func:`merge_duplicates` makes each group of such points one point;
-:func:`fastfeat.detect` warns (:class:`NearDuplicateWarning`) where its noise sample sees them.
+:func:`fastfeat.detect` warns (:class:`NearDuplicateWarning`) where its noise sample sees many
+within 0.002 x the 24th-neighbour distance.
 """
 from __future__ import annotations
 
@@ -15,9 +16,15 @@ import numpy as np
 
 from fastfeat.validate import as_points
 
-# a distinct neighbour within this fraction of the typical 24th-neighbour distance (about 0.07
-# even spacings) is a near-duplicate; an i.i.d. sample has ~2% such points by chance, an even one none
+# merge_duplicates' default: points within this fraction of the typical 24th-neighbour distance
+# (about 0.07 even spacings) are one
 NEAR_DUPLICATE = 0.02
+# detect warns where more than WARN_FRACTION of its sample has a distinct neighbour within
+# WARN_DISTANCE x that distance (about 0.007 spacings): an i.i.d. surface sample has none, but a
+# line's or a scan line's i.i.d. points are that close by chance far more often than a surface's
+# (a 1-D i.i.d. line: 36% within NEAR_DUPLICATE, 3.5% within WARN_DISTANCE; the scan lines of
+# ../shared/data/scans/simple1_3.las 11% / 1.7%), so the warning asks for ten times closer
+WARN_DISTANCE = 0.002
 WARN_FRACTION = 0.05
 _PAIR_K = 16  # neighbours searched for a point's near-duplicates
 
@@ -28,17 +35,17 @@ class NearDuplicateWarning(UserWarning):
 
 def near_duplicate_fraction(nn_distinct, rk2) -> float:
     """Fraction of sampled points whose nearest distinct neighbour (``nn_distinct``, input units)
-    lies within NEAR_DUPLICATE x the median 24th-neighbour distance (``rk2``: its squares)."""
+    lies within WARN_DISTANCE x the median 24th-neighbour distance (``rk2``: its squares)."""
     if not nn_distinct.size or not rk2.size:
         return 0.0
-    return float(np.mean(nn_distinct <= NEAR_DUPLICATE * np.sqrt(np.median(rk2))))
+    return float(np.mean(nn_distinct <= WARN_DISTANCE * np.sqrt(np.median(rk2))))
 
 
 def warn_near_duplicates(fraction: float) -> None:
     """Warn where a detection's sample holds more than WARN_FRACTION near-duplicates."""
     if fraction > WARN_FRACTION:
         warnings.warn(
-            f"{fraction:.0%} of the sampled points have another point within {NEAR_DUPLICATE} x the typical "
+            f"{fraction:.0%} of the sampled points have another point within {WARN_DISTANCE} x the typical "
             "24th-neighbour distance (near-duplicates, e.g. fused depth maps or tiles merged at different "
             "scales); the mean spacing, and every length in it, is then their gap. Merge them first: "
             "keep, inverse = fastfeat.merge_duplicates(points); res = fastfeat.detect(points[keep]); "
