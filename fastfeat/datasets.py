@@ -32,15 +32,19 @@ class Sample:
     normals : (N, 3) float64
         Unit normals of the faces the samples were drawn from.
     edge_distance : (N,) float64
-        Distance of each clean (noise-free) sample to the nearest sharp edge.
+        Distance of each clean (noise-free) sample to the nearest sharp edge; an outlier's is
+        measured from where it was moved to (it is no longer a sample of the surface).
     spacing : float
         Mean nearest-neighbour distance of the clean samples.
+    outlier : (N,) bool
+        The samples moved into the bounding box (``outliers``).
     """
 
     points: np.ndarray
     normals: np.ndarray
     edge_distance: np.ndarray
     spacing: float
+    outlier: np.ndarray = None
 
 
 def load_mesh(path) -> tuple[np.ndarray, np.ndarray]:
@@ -292,7 +296,8 @@ def sample_mesh(vertices, faces, n: int, *, angle: float = 30.0, noise: float = 
         ``viewpoint`` (a scanner's range noise: its part along the normal follows the
         incidence angle, so it differs from face to face; no occlusion is modelled).
     outliers : float, default 0
-        Fraction of samples displaced uniformly within the bounding box.
+        Fraction of samples displaced uniformly within the bounding box (their distance to
+        the nearest sharp edge is then measured from there: ``Sample.outlier`` marks them).
     sampling : {'poisson', 'uniform'}, default 'poisson'
         'poisson': blue-noise (Poisson-disk) samples with the even spacing of
         scanners and remeshed models (exactly ``n`` points, or slightly fewer
@@ -342,12 +347,16 @@ def sample_mesh(vertices, faces, n: int, *, angle: float = 30.0, noise: float = 
             pts += ray * rng.normal(0.0, sigma, n)[:, None]
         else:
             pts += rng.normal(0.0, sigma, (n, 3))
+    outlier = np.zeros(n, bool)
     if outliers > 0:
         m = int(round(outliers * n))
         pick = rng.choice(n, m, replace=False)
         lo, hi = vertices.min(axis=0), vertices.max(axis=0)
         pts[pick] = lo + rng.random((m, 3)) * (hi - lo)
-    return Sample(points=pts, normals=nrm, edge_distance=dist, spacing=spacing)
+        outlier[pick] = True
+        # an outlier keeps no clean position: "within r of a sharp edge" is where it now lies
+        dist[pick] = distance_to_segments(pts[pick], vertices[edges[:, 0]], vertices[edges[:, 1]])
+    return Sample(points=pts, normals=nrm, edge_distance=dist, spacing=spacing, outlier=outlier)
 
 
 def _viewpoint(vertices, viewpoint):

@@ -490,3 +490,11 @@ def merge_groups(points, tolerance):
                 todo.append(j)
         groups.append(frozenset(group))
     return frozenset(groups)
+
+
+def segment_distance(points, a, b):
+    """Distance of each point to the nearest segment a[i] -> b[i], every segment tried."""
+    p = np.asarray(points, dtype=np.float64)[:, None, :]
+    seg = (b - a)[None, :, :]
+    t = np.clip(np.sum((p - a[None]) * seg, axis=2) / np.maximum(np.sum(seg * seg, axis=2), 1e-300), 0.0, 1.0)
+    return np.linalg.norm(p - (a[None] + t[..., None] * seg), axis=2).min(axis=1)

@@ -189,3 +189,29 @@ def test_range_noise_runs_along_the_rays_from_the_viewpoint():
         ds.sample_mesh(v, f, 500, noise=0.3, noise_model="range", viewpoint=(0.5, 0.5, 0.5))
     with pytest.raises(ValueError, match="viewpoint"):
         ds.sample_mesh(v, f, 500, noise=0.3, noise_model="range", viewpoint=(1.0, np.nan, 2.0))
+
+
+def test_distance_to_segments_is_exact():
+    import naive
+
+    rng = np.random.default_rng(11)
+    a, b = rng.random((40, 3)), rng.random((40, 3))
+    pts = rng.random((500, 3)) * 1.4 - 0.2
+    np.testing.assert_allclose(ds.distance_to_segments(pts, a, b), naive.segment_distance(pts, a, b),
+                               rtol=0, atol=1e-12)
+
+
+def test_outliers_are_scored_where_they_lie():
+    # an outlier kept its clean sample's distance: one moved from a crease into the open still
+    # counted as "within 2 spacings of a sharp edge"
+    v, f = ds.cube_mesh()
+    clean = ds.sample_mesh(v, f, 5_000, seed=2)
+    s = ds.sample_mesh(v, f, 5_000, seed=2, outliers=0.1)
+    assert s.outlier.sum() == 500 and not clean.outlier.any()
+    np.testing.assert_array_equal(s.edge_distance[~s.outlier], clean.edge_distance[~s.outlier])
+    edges = ds.sharp_edges(v, f)
+    import naive
+
+    np.testing.assert_allclose(s.edge_distance[s.outlier],
+                               naive.segment_distance(s.points[s.outlier], v[edges[:, 0]], v[edges[:, 1]]), atol=1e-12)
+    assert np.mean(s.edge_distance[s.outlier] <= 2 * s.spacing) < 0.1  # few lie that near an edge
