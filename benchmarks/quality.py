@@ -118,11 +118,16 @@ def main():
                     help="noise along the normal or isotropic (datasets.sample_mesh)")
     ap.add_argument("--sampling", default="poisson", choices=datasets.SAMPLINGS,
                     help="Poisson-disk or i.i.d. uniform samples (datasets.sample_mesh)")
+    ap.add_argument("--outliers", type=float, default=0.0,
+                    help="fraction of points thrown uniformly into the bounding box (datasets.sample_mesh; "
+                         "scored where they land)")
     ap.add_argument("--quantize", type=float, default=0.0,
                     help="round coordinates to multiples of this many mean spacings (LAS-style; 0: off)")
     args = ap.parse_args()
     if not (args.quantize >= 0.0):
         ap.error(f"--quantize must be >= 0, got {args.quantize}")
+    if not (0.0 <= args.outliers <= 1.0):
+        ap.error(f"--outliers must be a fraction in [0, 1], got {args.outliers}")
     models = [x for m in args.models.split(",") if m for x in GROUPS.get(m, [m])]
     noises = [float(x) for x in args.noise.split(",")]
     rows = []
@@ -133,7 +138,7 @@ def main():
         v, f = mesh
         for noise in noises:
             s = datasets.sample_mesh(v, f, args.points, seed=1, noise=noise, density_ratio=args.density_ratio,
-                                     noise_model=args.noise_model, sampling=args.sampling)
+                                     noise_model=args.noise_model, sampling=args.sampling, outliers=args.outliers)
             if args.quantize > 0.0:
                 step = args.quantize * s.spacing
                 s.points[:] = np.round(s.points / step) * step

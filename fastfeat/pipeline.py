@@ -484,7 +484,8 @@ def sample_globals(params, nv, nn_sample, rk2_sample, inplane_sample, coords=Non
                                PLANE_ANGLE_GAIN * max(0.0, small - PLANE_ANGLE_NOISE) * sample_spacing,
                                PLANE_GAP * sample_spacing, math.tan(math.radians(PLANE_RISE)),
                                two_faces_floor=PLANE_TWO_FACES_ROUNDING * math.sqrt(k + 1) * sample_spacing
-                               if k else 0.0, support_seed=SUPPORT_SEED * sample_spacing)
+                               if k else 0.0, support_seed=SUPPORT_SEED * sample_spacing,
+                               first_fire=FIRST_FIRE_UNITS * max(sample_spacing, density))
     if local and plane.active:
         plane = plane._replace(tau_per_sigma=PLANE_Z * shrink, rms_per_sigma=PLANE_FAR_Z * shrink)
     return SampleEstimates(k, sigma if params.method == "robust" else 0.0, plane, cut, local)
@@ -588,6 +589,9 @@ class PlaneTolerance(NamedTuple):
     rms_per_sigma: float = 0.0
     two_faces_floor: float = 0.0  # the two-faces apex tolerance's least value (the denoising's sag)
     support_seed: float = 0.0  # raw h at most this marks the zero set (supported_distance; 0: off)
+    # a point whose test fired at k_min has h = 0 only where the plane estimate puts a crease within
+    # this and within its k_min radius (see FIRST_FIRE_UNITS; 0: always, the paper's rule)
+    first_fire: float = 0.0
 
     @property
     def active(self) -> bool:
@@ -928,6 +932,22 @@ def _mean_spacing(nn_dist, cut=math.inf):
 # the seeds are a few spacings apart. See docs/robust.md#fillets-curved-faces-a-few-spacings-across-session-17.
 SUPPORT_SEED = 1.0
 SUPPORT_HOPS = 2
+
+# The paper's h = 0 where the test fires at the very first k is also what one stray point does: an
+# outlier among a surface point's k_min neighbours lifts a/c over T, and a stray in open space fires
+# among the strays around it. With the plane estimate, such a point is on a feature only where that
+# estimate agrees: a crease within FIRST_FIRE_RADIUS x its k_min radius and within FIRST_FIRE_UNITS
+# even spacings (max of the sample's mean and density spacings). Where the test fired at a crease
+# the plane estimate reads 0.36-0.75 x the k_min radius and 0.8-1.5 spacings (10th-90th
+# percentiles, fandisk / block / convex-1, Poisson-disk and i.i.d.); beside an outlier it reads
+# 1.0-3.1 x that radius (the far face it found, or k_max), at a stray 2-34 spacings. Clean fandisk
+# with 3% of its points thrown into the bounding box: F1 0.916 -> 0.956. Nine models / held out,
+# 3% outliers clean 0.839 / 0.845 -> 0.917 / 0.939, at 0.2 spacings 0.865 / 0.872 -> 0.892 /
+# 0.908; 10% 0.717 / 0.620 -> 0.763 / 0.756; without outliers within 0.002 (i.i.d. clean 0.859 ->
+# 0.857). 1.5 units: i.i.d. clean 0.846; the radius test alone (no units): 3% clean 0.894 only,
+# the strays in open space, whose k_min radius is as wide as their distance, stay features.
+FIRST_FIRE_RADIUS = 1.0
+FIRST_FIRE_UNITS = 2.0
 SUPPORT_COMPANY = 1
 SUPPORT_LONE_CAP = 3.0
 
@@ -1048,11 +1068,15 @@ def _dilated(rows, level, hops, top):
     return level
 
 
-def _raw_distance(g, params):
-    """Raw h, 0 where the test fired at k_min: the plane estimate's own array, changed in place
-    (nothing reads it after: 8 bytes a point less at the peak), or a copy of the radius."""
+def _raw_distance(g, params, plane):
+    """Raw h, 0 where the test fired at k_min (with the plane estimate: where that estimate agrees,
+    ``plane.first_fire``): the plane estimate's own array, changed in place (nothing reads it
+    after: 8 bytes a point less at the peak), or a copy of the radius."""
     h = g.radius.copy() if g.plane is None else g.plane
-    h[g.fired & (g.k_stop == params.k_min)] = 0.0
+    first = g.fired & (g.k_stop == params.k_min)
+    if g.plane is not None and plane.first_fire > 0.0:
+        first &= (h <= FIRST_FIRE_RADIUS * g.radius) & (h <= plane.first_fire)
+    h[first] = 0.0
     return h
 
 
@@ -1263,7 +1287,7 @@ def distance_field(points, *, neighbors=None, nn_ptr=None, params: Parameters | 
         g = _grow_all(spts, rows, params, timer, progress, est.plane, filter_rows=support_active(params, est.plane),
                       disp=disp, spacing_cut=est.spacing_cut, local_var=var)
         del disp, var
-    h = supported(_raw_distance(g, params), g, params, est.plane)
+    h = supported(_raw_distance(g, params, est.plane), g, params, est.plane)
     spacing = g.nn_sum.value()
     _check_extent(spacing)
     h, radius, k_stop, fired, normal, eig = _unpermute(perm, h, g.radius, g.k_stop, g.fired, g.normal, g.eig)
@@ -1434,7 +1458,7 @@ def detect(points, *, neighbors=None, nn_ptr=None, params: Parameters | None = N
         g = _grow_all(spts, rows, params, timer, progress, est.plane, disp=disp, spacing_cut=est.spacing_cut,
                       local_var=var)
         rows = search = disp = var = None  # the search (Morton codes, cell tables) is not needed past the growth
-        h = _raw_distance(g, params)
+        h = _raw_distance(g, params, est.plane)
         if support_active(params, est.plane):
             with timer.stage("support"):
                 h = supported(h, g, params, est.plane)

@@ -426,7 +426,7 @@ def grow_pass(tile, points, params, g: Globals, h_path, threads=None):
     bad = need & (reach2 >= np.maximum(ext, 0.0) ** 2) & (g.total > spts.shape[0])
     if bad.any():
         return _retry(tile, s_gi, spts, reach2, ext, bad)
-    h = supported(_raw_distance(grown, params), grown, params, g.plane)  # the zero-set support, as in memory
+    h = supported(_raw_distance(grown, params, g.plane), grown, params, g.plane)  # the zero-set support, as in memory
     h_load = np.empty(h.size, dtype=[("h", np.float64), ("scatter", np.bool_)])
     h_load["h"][perm] = h
     h_load["scatter"][perm] = grown.scatter

@@ -141,12 +141,14 @@ def test_robust_is_the_papers_test_without_real_noise_on_curved_parts():
     np.testing.assert_array_equal(robust.k_stop, paper.k_stop)
     np.testing.assert_array_equal(robust.is_feature, paper.is_feature)
     # 'auto' (the default): the same growth; h from the plane estimate where the noise leaves the
-    # plane test its base tolerance (clean: casting reads 0.027 spacings)
+    # plane test its base tolerance (clean: casting reads 0.027 spacings), 0 where the test fired at
+    # k_min and the plane estimate agrees (FIRST_FIRE_UNITS: here all but 121 of 3,353)
     auto = fastfeat.detect(s.points, method="robust")
     assert paper.distance_estimate == "radius"
     assert auto.distance_estimate == "plane"
     np.testing.assert_array_equal(auto.k_stop, paper.k_stop)
-    np.testing.assert_array_equal(auto.distance == 0, paper.distance == 0)
+    zero, paper_zero = auto.distance == 0, paper.distance == 0
+    assert np.all(zero <= paper_zero) and zero.sum() >= 0.95 * paper_zero.sum()
 
 
 def _plane_cloud(n, noise_of_x, seed=0):
@@ -433,3 +435,28 @@ def test_a_rasters_grid_is_sampling_not_rounding():
     res = fastfeat.detect(np.column_stack([xy, z]))
     assert 0.09 < res.noise_sigma / res.spacing < 0.15
     assert res.local_noise and res.denoise_neighbors >= 8
+
+
+def test_a_stray_point_fires_no_feature(monkeypatch):
+    # the paper's h = 0 where the test fires at k_min is also what a stray does: among a surface
+    # point's 8 neighbours it lifts a/c over T, and in open space it fires among the strays around it
+    from fastfeat import pipeline
+
+    v, f = datasets.cube_mesh()
+    s = datasets.sample_mesh(v, f, 20_000, seed=5, outliers=0.03)
+    truth = s.edge_distance <= 2 * s.spacing
+    beside = ~s.outlier & ~truth & s.outlier[KDTree(s.points).query(s.points, k=9)[1][:, 1:]].any(axis=1)
+    res = fastfeat.detect(s.points)
+    monkeypatch.setattr(pipeline, "FIRST_FIRE_UNITS", 0.0)  # the paper's rule
+    every = fastfeat.detect(s.points)
+    assert beside.sum() > 300
+    assert res.is_feature[beside].mean() < 0.7 * every.is_feature[beside].mean()  # 0.26 vs 0.47
+    assert res.is_feature[s.outlier].mean() < 0.3 * every.is_feature[s.outlier].mean()  # 0.04 vs 0.30
+    assert f1_score(res.is_feature, truth) > f1_score(every.is_feature, truth) + 0.03  # 0.924 vs 0.864
+    # at a crease the plane estimate agrees with the firing: nearly every such point keeps h = 0
+    clean = datasets.sample_mesh(v, f, 20_000, seed=5)
+    monkeypatch.undo()
+    zero = fastfeat.detect(clean.points).distance == 0
+    monkeypatch.setattr(pipeline, "FIRST_FIRE_UNITS", 0.0)
+    zero_every = fastfeat.detect(clean.points).distance == 0
+    assert zero_every.sum() > 500 and np.all(zero <= zero_every) and zero.sum() >= 0.95 * zero_every.sum()
