@@ -932,6 +932,8 @@ def _mean_spacing(nn_dist, cut=math.inf):
 # the seeds are a few spacings apart. See docs/robust.md#fillets-curved-faces-a-few-spacings-across-session-17.
 SUPPORT_SEED = 1.0
 SUPPORT_HOPS = 2
+SUPPORT_COMPANY = 1
+SUPPORT_LONE_CAP = 3.0
 
 # The paper's h = 0 where the test fires at the very first k is also what one stray point does: an
 # outlier among a surface point's k_min neighbours lifts a/c over T, and a stray in open space fires
@@ -948,8 +950,6 @@ SUPPORT_HOPS = 2
 # the strays in open space, whose k_min radius is as wide as their distance, stay features.
 FIRST_FIRE_RADIUS = 1.0
 FIRST_FIRE_UNITS = 2.0
-SUPPORT_COMPANY = 1
-SUPPORT_LONE_CAP = 3.0
 
 
 def support_hops(params):
