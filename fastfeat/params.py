@@ -43,7 +43,9 @@ class Parameters:
     # k_min 4..10 score the same on clean Poisson-disk samples (F1 0.94 fandisk, 0.97 cube);
     # 8 keeps the first neighbourhood large enough that sampling noise rarely fires it
     k_min: int = _p(8, "smallest neighbourhood size tested (neighbours, excluding the point); "
-                       "a point whose ratio already exceeds T here is on a feature (h = 0)",
+                       "a point whose ratio already exceeds T here is on a feature (h = 0; with the 'plane' "
+                       "estimate only where it puts a crease within this neighbourhood's radius and 2 "
+                       "spacings: a stray among the neighbours fires the test too)",
                     "Sec. 3, first k")
     k_max: int = _p(64, "largest neighbourhood size; growth stops here anyway", "Sec. 3, 'terminates anyway'")
     k_step: int = _p(1, "test every k_step-th size (the covariance still grows one neighbour at a time)")
