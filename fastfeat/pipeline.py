@@ -443,12 +443,13 @@ def spacing_cut(params, nn_sample):
     return SPACING_CUT * med if params.method == "robust" and med > 0.0 else math.inf
 
 
-def sample_globals(params, nv, nn_sample, rk2_sample, inplane_sample, coords=None):
+def sample_globals(params, nv, nn_sample, rk2_sample, inplane_sample, coords=None, scatter=None):
     """:class:`SampleEstimates` from the sample's :class:`NoiseReading` ``nv`` (see
     :func:`noise_statistic`), :func:`sample_distances` ``nn_sample``, ``rk2_sample``,
-    ``inplane_sample`` and the sampled points' ``coords`` (m, 3: where they lie on a lattice,
+    ``inplane_sample``, the sampled points' ``coords`` (m, 3: where they lie on a lattice,
     the noise is at least its rounding error, and counts as alike where that explains at least
-    half of it, ROUNDING_ALIKE)."""
+    half of it, ROUNDING_ALIKE) and ``scatter`` (m,: the samples typed volumetric scatter, which
+    the threshold's in-plane spacing leaves out)."""
     warn_near_duplicates(near_duplicate_fraction(nn_sample, rk2_sample))
     cut = spacing_cut(params, nn_sample)
     sample_spacing = _mean_spacing(nn_sample, cut)
@@ -475,8 +476,10 @@ def sample_globals(params, nv, nn_sample, rk2_sample, inplane_sample, coords=Non
         left = sigma * shrink
         area_r2 = float(np.median(rk2_sample)) if rk2_sample.size else 0.0
         density = DENSITY_SPACING * math.sqrt(area_r2)
-        th = plane_threshold(small * sample_spacing, sample_spacing,
-                             _mean_spacing(inplane_sample[nn_sample <= cut]), density)
+        # a stray's or a crown's "tangent plane" spacing is not the surface's (10% outliers: +10%)
+        surface = (nn_sample <= cut) if scatter is None else (nn_sample <= cut) & ~scatter
+        th = plane_threshold(small * sample_spacing, sample_spacing, _mean_spacing(inplane_sample[surface]),
+                             density)
         plane = PlaneTolerance(max(PLANE_TOL * sample_spacing, PLANE_Z * left),
                                PLANE_FAR_RADIUS * max(sample_spacing, density),
                                max(PLANE_FAR_RMS * sample_spacing, PLANE_FAR_Z * left), th,
@@ -705,7 +708,8 @@ def _local_straddlers(var, kept, k):
 
 
 def _noise_variance(spts, rows, params):
-    """(:class:`NoiseReading`, the samples' :func:`sample_distances`, their coordinates) from sampled points.
+    """(:class:`NoiseReading`, the samples' :func:`sample_distances`, their coordinates, which of them are
+    volumetric scatter) from sampled points.
 
     The variance is the median over the samples of a/k, k = 24, about the mean
     (and, to judge whether there is noise at all, the same at k = 12).
@@ -721,7 +725,7 @@ def _noise_variance(spts, rows, params):
     idx, d2, cnt = rows(q, noise_width(params))
     values = noise_values(spts, q, idx, d2, cnt, k)
     scatter = scatter_mask(spts, q, idx, d2, cnt, params)
-    return (noise_statistic(values, scatter), *sample_distances(spts, q, idx, d2, cnt, k), spts[q])
+    return (noise_statistic(values, scatter), *sample_distances(spts, q, idx, d2, cnt, k), spts[q], scatter)
 
 
 def sample_distances(spts, q, idx, d2, cnt, k):

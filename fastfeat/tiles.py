@@ -831,7 +831,8 @@ def detect_tiled(source, *, output=None, memory_limit=None, tile_points: int | N
             rounds["noise"] = run_pass(executor, tileset, noise_pass, params, g, on_result=keep_noise)
             nv = noise_statistic(np.concatenate(vals), np.concatenate(scat)) if vals else NoiseReading()
             est = sample_globals(params, nv, *(np.concatenate(a) if a else np.zeros(0) for a in (nn, rk2, inplane)),
-                                 np.concatenate(coords) if coords else None)
+                                 np.concatenate(coords) if coords else None,
+                                 np.concatenate(scat) if scat else None)
             g.denoise_k, g.plane, g.spacing_cut, g.local_noise = (est.denoise_k, est.plane, est.spacing_cut,
                                                                   est.local_noise)
             g.denoise_sigma = noise_sigma = est.noise_sigma

@@ -460,3 +460,14 @@ def test_a_stray_point_fires_no_feature(monkeypatch):
     monkeypatch.setattr(pipeline, "FIRST_FIRE_UNITS", 0.0)
     zero_every = fastfeat.detect(clean.points).distance == 0
     assert zero_every.sum() > 500 and np.all(zero <= zero_every) and zero.sum() >= 0.95 * zero_every.sum()
+
+
+def test_strays_do_not_widen_the_threshold():
+    # the threshold's unit is the in-plane spacing of the noise sample; strays in open space have
+    # one too (their neighbours' "tangent plane"), 10% of them widened it by 10%: left out as scatter
+    v, f = datasets.box_cylinder_mesh()
+    clean = datasets.sample_mesh(v, f, 30_000, seed=2)
+    s = datasets.sample_mesh(v, f, 30_000, seed=2, outliers=0.1)
+    th_clean = fastfeat.detect(clean.points).threshold
+    th = fastfeat.detect(s.points).threshold
+    assert abs(th / th_clean - 1) < 0.04
