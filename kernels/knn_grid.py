@@ -121,6 +121,9 @@ def _bucket_sort(bd, bi, n, top, pts, slot, td, ti, stack):
     (many equal distances: duplicates, a regular grid's shells) the quicksort runs instead.
     """
     scale = n / top
+    if not scale < 1e300:  # a subnormal top: 0 x inf would be a NaN bucket, indexing out of bounds
+        _sort_pairs(bd, bi, n, pts, stack)
+        return
     for b in range(n + 1):
         slot[b] = 0
     for t in range(n):

@@ -1,5 +1,6 @@
 """Degenerate and hostile input: defined behaviour, finite outputs or a clear error, never a crash."""
 import threading
+import warnings
 
 import numpy as np
 import pytest
@@ -90,6 +91,18 @@ def test_random_arrays_give_result_or_clear_error(pts, k_max, dup):
     for a in (r.distance, r.filtered, r.normal, r.eigenvalues):
         assert np.isfinite(a).all()
     assert r.is_feature.dtype == bool
+
+
+def test_subnormal_squared_distances_do_not_crash_the_grid_rows():
+    # squared distances ~1e-320: the grid kNN's bucket sort scaled them by n / d2 = inf, and
+    # 0 x inf made a NaN bucket index out of bounds (a segfault one random array found)
+    base = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0], [0, 0, 1], [1, 0, 1], [0, 1, 1], [1, 1, 1.0]])
+    pts = np.vstack([base, base, base * 2, base * 3, base * 0.5]) * 1e-160
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", fastfeat.NearDuplicateWarning)
+        r = fastfeat.detect(np.vstack([pts, pts]), k_min=3, k_max=5, filter_neighbors=4)
+    for a in (r.distance, r.filtered, r.normal, r.eigenvalues):
+        assert np.isfinite(a).all()
 
 
 def test_tiny_scales_filter_to_finite_values():
