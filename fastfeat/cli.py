@@ -118,11 +118,11 @@ def _detect(args) -> int:
     fields = res.fields() if inverse is None else {k: v[inverse] for k, v in res.fields().items()}
     write_points(args.output, cloud, fields, overwrite=args.overwrite, metadata=result_metadata(res))
     t3 = time.perf_counter()
+    n_features = int(np.count_nonzero(fields["is_feature"]))  # of every point, merged ones included
     summary = {
         "input": args.input, "output": args.output, "points": len(cloud),
         **({"merged_points": len(cloud) - keep.size} if keep is not None else {}),
-        "features": int(np.count_nonzero(fields["is_feature"])),
-        "feature_fraction": round(int(np.count_nonzero(fields["is_feature"])) / max(len(cloud), 1), 4),
+        "features": n_features, "feature_fraction": round(n_features / max(len(cloud), 1), 4),
         "scatter": int(np.count_nonzero(fields["feature_type"] == 2)),
         "mean_spacing": res.spacing, "max_distance": res.max_distance, "threshold": res.threshold,
         "noise_sigma": res.noise_sigma, "denoise_neighbors": res.denoise_neighbors,

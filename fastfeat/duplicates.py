@@ -13,6 +13,7 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
+from pykdtree.kdtree import KDTree
 
 from fastfeat.validate import as_points
 
@@ -76,13 +77,15 @@ def merge_duplicates(points, tolerance: float | None = None) -> tuple[np.ndarray
     pts = as_points(points, min_points=1, finite=False)
     n = pts.shape[0]
     finite = np.flatnonzero(np.isfinite(pts).all(axis=1))
+    fpts = pts[finite]
+    tree = KDTree(fpts) if finite.size else None  # one tree for the default tolerance and the pairs
     if tolerance is None:
-        tolerance = _default_tolerance(pts[finite])
+        tolerance = _default_tolerance(tree, fpts)
     if isinstance(tolerance, bool) or not np.isfinite(tolerance) or tolerance < 0:
         raise ValueError(f"tolerance must be a finite distance >= 0, got {tolerance!r}")
     label = np.arange(n, dtype=np.int64)  # each group's smallest index; NaN / inf points alone
     if finite.size:
-        label[finite] = finite[_group_labels(pts[finite], float(tolerance))]
+        label[finite] = finite[_group_labels(tree, fpts, float(tolerance))]
     # the kept point: the group's lexicographically smallest coordinates (independent of order)
     order = np.lexsort((pts[:, 2], pts[:, 1], pts[:, 0], label))
     first = np.ones(n, bool)
@@ -93,15 +96,14 @@ def merge_duplicates(points, tolerance: float | None = None) -> tuple[np.ndarray
     return keep, group_of_keep[label]
 
 
-def _group_labels(pts, tolerance):
-    """Per point, the smallest index of its group (points within ``tolerance``, chains included)."""
-    from pykdtree.kdtree import KDTree
-
+def _group_labels(tree, pts, tolerance):
+    """Per point, the smallest index of its group (points within ``tolerance``, chains included;
+    ``tree``: the kd-tree of ``pts``)."""
     n = pts.shape[0]
     k = min(_PAIR_K, n)
     # the search's bound is strict and squared: a hair above, so that 0 keeps exact duplicates
     bound = tolerance * (1 + 1e-9) + np.sqrt(np.finfo(np.float64).tiny)
-    dist, idx = KDTree(pts).query(pts, k=k, distance_upper_bound=bound)
+    dist, idx = tree.query(pts, k=k, distance_upper_bound=bound)
     dist, idx = dist.reshape(n, k), idx.reshape(n, k).astype(np.int64)
     rows, cols = np.nonzero((idx < n) & (dist <= tolerance))
     a, b = rows, idx[rows, cols]
@@ -118,12 +120,12 @@ def _group_labels(pts, tolerance):
         label = new
 
 
-def _default_tolerance(pts) -> float:
+def _default_tolerance(tree, pts) -> float:
+    """NEAR_DUPLICATE x the median 24th-neighbour distance of the noise sample's points."""
     from fastfeat.pipeline import NOISE_K, noise_sample
-    from pykdtree.kdtree import KDTree
 
     if pts.shape[0] <= NOISE_K:
         return 0.0
     q = noise_sample(pts)
-    d, _ = KDTree(pts).query(pts[q], k=NOISE_K + 1)
+    d, _ = tree.query(pts[q], k=NOISE_K + 1)
     return NEAR_DUPLICATE * float(np.median(d[:, NOISE_K]))

@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from fastfeat.io import InputError, PointFile, check_output, check_storable
+from fastfeat.io import InputError, PointFile, check_output, check_storable, same_format
 from fastfeat.io.base import atomic_output
 from fastfeat.kernels.balls import in_any_ball
 from fastfeat.knn import neighbors, sorted_search
@@ -122,9 +122,7 @@ def _finite_mask(xyz):
 
 def _new_las(output, src) -> bool:
     """Whether ``output`` is a LAS/LAZ file written with a new header (from a source of another format)."""
-    las = (".las", ".laz")
-    return (os.path.splitext(os.fspath(output))[1].lower() in las
-            and os.path.splitext(src.path or "")[1].lower() not in las)
+    return os.path.splitext(os.fspath(output))[1].lower() in (".las", ".laz") and not same_format(output, src.path)
 
 
 def _check_fields_storable(output, src, rows: int) -> None:

@@ -96,10 +96,15 @@ def check_storable(path, cloud: PointFile) -> None:
         check(os.fspath(path), _in_format_of(path, cloud))
 
 
+def same_format(path, other) -> bool:
+    """Whether ``other`` (a path or None) is a file of ``path``'s format (LAS/LAZ, PLY, text or NPY/NPZ)."""
+    return other is not None and _module(other) is _module(path)
+
+
 def _in_format_of(path, cloud: PointFile) -> PointFile:
     """``cloud`` as ``path``'s format writes it: its format-specific original (header, VLRs, other
     elements) only where that is the same format; from another, a new file of the points and fields."""
-    if cloud.source is not None and (cloud.path is None or _module(cloud.path) is not _module(path)):
+    if cloud.source is not None and not same_format(path, cloud.path):
         return PointFile(cloud.xyz, cloud.fields, cloud.path, None)
     return cloud
 
