@@ -20,11 +20,12 @@ def _spread21(v):
 @njit(cache=True)
 def fine_cell(x, lo, inv):
     """Cell of coordinate ``x`` on the 2**21 grid from ``lo`` with step ``1 / inv`` (clamped)."""
-    g = int((x - lo) * inv)
-    if g < 0:
-        return 0
+    g = (x - lo) * inv
     top = (1 << 21) - 1
-    return top if g > top else g
+    # clamp in floating point: int() of a NaN or an out-of-range float is undefined
+    if not g >= 0.0:
+        return 0
+    return top if g >= top else int(g)
 
 
 @njit(parallel=True, cache=True)

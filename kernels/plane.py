@@ -203,8 +203,8 @@ def _row_distance(pts, query, nbr, d2, count, r, k_plane, k_max, tau, far_radius
     q_dense = 0.0  # the row's density against the typical (0: not read)
     if area_r2 > 0.0 and count[r] >= k_ref and d2[r, k_ref - 1] > 0.0:
         q_dense = area_r2 / d2[r, k_ref - 1]
-        if q_dense >= dense:
-            kp = min(kmax, int(kp * q_dense + 0.5))
+        if q_dense >= dense:  # compared as floats first: q_dense may be inf (a subnormal d2)
+            kp = kmax if kp * q_dense + 0.5 >= kmax else int(kp * q_dense + 0.5)
     for j in range(max(kmax, kp)):
         dx, dy, dz = moved_offset(pts, disp, nbr[r, j], px, py, pz, qdx, qdy, qdz)
         off[j, 0] = dx

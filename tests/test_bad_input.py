@@ -105,6 +105,18 @@ def test_subnormal_squared_distances_do_not_crash_the_grid_rows():
         assert np.isfinite(a).all()
 
 
+def test_grid_cell_of_nonfinite_or_huge_coordinates_is_clamped():
+    # int() of a NaN or an out-of-range float is undefined in compiled code: clamp as floats first
+    from fastfeat.kernels.order import fine_cell
+    top = (1 << 21) - 1
+    assert fine_cell(np.nan, 0.0, 1.0) == 0
+    assert fine_cell(-1e300, 0.0, 1e300) == 0
+    assert fine_cell(1.0, 0.0, np.inf) == top
+    assert fine_cell(1e300, 0.0, 1e300) == top
+    assert fine_cell(0.0, 0.0, np.inf) == 0  # 0 x inf is NaN
+    assert fine_cell(2.5, 0.0, 1.0) == 2
+
+
 def test_tiny_scales_filter_to_finite_values():
     # a spacing of ~1e-160: 1/sigma^2 of the filter would overflow, and 0 * inf give NaN weights
     pts = np.zeros((4, 3))
