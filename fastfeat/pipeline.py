@@ -113,8 +113,9 @@ def _grow_all(spts, rows, params, timer, progress=None, plane=None, reach=False,
     """Grow every point of ``spts`` (processing order).  ``disp``: float32 displacements the
     growth sees the points moved by (denoised, see :func:`denoise_points`; default none); the
     rows, spacing and scatter test stay those of ``spts``, h is measured between moved points.
-    ``spacing_cut``: see :func:`spacing_cut`; ``local_var``: the per-point noise variance the
-    plane estimate's tolerances follow where ``plane.tau_per_sigma`` > 0 (:func:`denoise_points`)."""
+    ``spacing_cut``: see :func:`spacing_cut` (and :func:`spacing_skips_scatter`); ``local_var``: the
+    per-point noise variance the plane estimate's tolerances follow where ``plane.tau_per_sigma`` > 0
+    (:func:`denoise_points`)."""
     n = spts.shape[0]
     nf = params.filter_neighbors
     width = grow_width(params)
@@ -126,6 +127,7 @@ def _grow_all(spts, rows, params, timer, progress=None, plane=None, reach=False,
     # the scatter test runs in the growth's pass (its running sums, or with moved points the unmoved
     # row's); off (0), the flags stay False
     scatter_k = scatter_width(params)
+    skip_scatter = spacing_skips_scatter(params)
     for start in range(0, n, CHUNK):
         q = np.arange(start, min(n, start + CHUNK))
         with timer.stage("neighbors"):
@@ -139,7 +141,7 @@ def _grow_all(spts, rows, params, timer, progress=None, plane=None, reach=False,
                  g.normal[sl], g.eig[sl], scatter_k, float(params.scatter_threshold),
                  g.scatter[sl], disp)
             nn = _nearest_distinct(d2)
-            g.nn_sum.add(nn)
+            g.nn_sum.add(nn, g.scatter[sl] if skip_scatter else None)
             if g.nn_dist is not None:
                 g.nn_dist[sl] = nn
             if filter_rows:
@@ -427,6 +429,14 @@ PLANE_MIN_SPREAD = 0.05
 # but append-bug.laz (2.8%, far strays: its mean spacing halves). A density that varies smoothly,
 # as a terrestrial scan's falls with range, keeps its tail: 6x the median is a stray, not a range.
 SPACING_CUT = 6.0
+# Nor does it count the points typed volumetric scatter (scatter_mask): a stray's or a tree crown's
+# nearest neighbour is not the surface's spacing, and every length in spacings followed it. Seed-0
+# samples with 10% of their points thrown into the bounding box (typed scatter: 6-7% of them), mean
+# spacing 1.22x -> 1.11x the surface's; median default F1 nine models / the 12 held-out parts, clean
+# 0.767 / 0.786 -> 0.771 / 0.810 (means 0.768 / 0.773 -> 0.781 / 0.801), at 0.2 spacings 0.744 /
+# 0.804 -> 0.757 / 0.801 (means 0.767 / 0.799 -> 0.770 / 0.800); 3% outliers within 0.003, clouds
+# without scatter unchanged. Real scans' spacing falls where trees are (ahn3 -4%, 4_6_crop -10%),
+# the flagged fractions move by at most 0.4 points (the threshold's unit already left them out).
 
 
 def _sample_estimates(spts, rows, params):
@@ -443,6 +453,12 @@ def spacing_cut(params, nn_sample):
     return SPACING_CUT * med if params.method == "robust" and med > 0.0 else math.inf
 
 
+def spacing_skips_scatter(params):
+    """Whether the mean spacing leaves out the points typed volumetric scatter: method 'robust'
+    (the paper's method keeps the paper's mean over every point)."""
+    return params.method == "robust"
+
+
 def sample_globals(params, nv, nn_sample, rk2_sample, inplane_sample, coords=None, scatter=None):
     """:class:`SampleEstimates` from the sample's :class:`NoiseReading` ``nv`` (see
     :func:`noise_statistic`), :func:`sample_distances` ``nn_sample``, ``rk2_sample``,
@@ -452,7 +468,7 @@ def sample_globals(params, nv, nn_sample, rk2_sample, inplane_sample, coords=Non
     the threshold's in-plane spacing leaves out)."""
     warn_near_duplicates(near_duplicate_fraction(nn_sample, rk2_sample))
     cut = spacing_cut(params, nn_sample)
-    sample_spacing = _mean_spacing(nn_sample, cut)
+    sample_spacing = _mean_spacing(nn_sample, cut, scatter if spacing_skips_scatter(params) else None)
     sigma = float(np.sqrt(nv.variance))
     # the noise read at 12 neighbours, in spacings (curvature adds almost nothing there)
     # (coincident points have no spacing: the growth's extent check reports them)
@@ -887,26 +903,30 @@ def _eigenvalues_at(spts, q, idx, d2, cnt, k):
 
 
 class SpacingSum:
-    """Mean of the nearest distances at most ``cut`` (see :func:`spacing_cut`), added chunk by
-    chunk. Exactly rounded (== math.fsum), so it depends neither on the point order nor on tiling."""
+    """Mean of the nearest distances at most ``cut`` (see :func:`spacing_cut`), less those of the
+    points flagged ``left_out`` (see :func:`spacing_skips_scatter`) unless that leaves none, added
+    chunk by chunk. Exactly rounded (== math.fsum), so it depends neither on the point order nor on tiling."""
 
     def __init__(self, cut=math.inf):
         self.cut = cut
-        self.total = ExactSum()
-        self.count = 0
+        self.kept = ExactSum()
+        self.rest = ExactSum()  # within the cut but left out
 
-    def add(self, nn_dist):
-        kept = nn_dist[nn_dist <= self.cut] if self.cut < math.inf else nn_dist
-        self.total.add(kept)
-        self.count += kept.size
+    def add(self, nn_dist, left_out=None):
+        within = nn_dist <= self.cut
+        if left_out is not None:
+            self.rest.add(nn_dist[within & left_out])
+            within &= ~left_out
+        self.kept.add(nn_dist[within])
 
     def value(self):
-        return self.total.value() / self.count if self.count else 0.0
+        total = self.kept if self.kept.n else self.rest
+        return total.value() / total.n if total.n else 0.0
 
 
-def _mean_spacing(nn_dist, cut=math.inf):
+def _mean_spacing(nn_dist, cut=math.inf, left_out=None):
     total = SpacingSum(cut)
-    total.add(nn_dist)
+    total.add(nn_dist, left_out)
     return total.value()
 
 

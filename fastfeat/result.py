@@ -31,7 +31,9 @@ class DistanceField:
         Mean distance from each point to its nearest neighbour at a non-zero
         distance (exact duplicates do not count), input units.  Method
         'robust' leaves out isolated points, whose nearest neighbour is more
-        than 6x the median distance away (``pipeline.SPACING_CUT``).
+        than 6x the median distance away (``pipeline.SPACING_CUT``), and those
+        the growth's scatter test types volumetric scatter (strays, tree
+        crowns; ``pipeline.spacing_skips_scatter``) unless every point is.
     """
 
     distance: np.ndarray
@@ -70,7 +72,8 @@ class FeatureResult:
         Parameters used.
     spacing : float
         Mean nearest-neighbour distance, duplicates excluded (input units);
-        method 'robust' leaves out isolated points (see :class:`DistanceField`).
+        method 'robust' leaves out isolated points and volumetric scatter (see
+        :class:`DistanceField`).
     max_distance : float
         max(h), the value used for the −max replacement and relative thresholds.
     threshold : float

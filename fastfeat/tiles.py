@@ -41,7 +41,7 @@ from fastfeat.pipeline import (NOISE_K, NoiseReading, PlaneTolerance, SpacingSum
                                sample_globals, denoise_points, _grow_all, _raw_distance, _Timer,
                                filter_hops, sample_distances, filter_stage, classify, noise_sample, noise_statistic,
                                noise_values, resolve_threshold, noise_width, scatter_mask, scatter_width,
-                               support_hops, supported)
+                               spacing_skips_scatter, support_hops, supported)
 from fastfeat.result import FeatureResult
 from fastfeat.sources import ArraySource, open_source
 from fastfeat.spatial import coordinate_sample
@@ -433,7 +433,8 @@ def grow_pass(tile, points, params, g: Globals, h_path, threads=None):
     c = np.flatnonzero(core)
     return {"gi": s_gi[c], "distance": h[c], "radius": grown.radius[c], "k_stop": grown.k_stop[c],
             "fired": grown.fired[c], "normal": grown.normal[c], "eigenvalues": grown.eig[c],
-            "nn_dist": grown.nn_dist[c], "loaded": int(spts.shape[0])}
+            "nn_dist": grown.nn_dist[c], "nn_left_out": grown.scatter[c] & spacing_skips_scatter(params),
+            "loaded": int(spts.shape[0])}
 
 
 def filter_pass(tile, points, params, g: Globals, h_path, threads=None):
@@ -582,7 +583,7 @@ def run_pass(executor, tileset, fn, *args, on_result):
 _GROW_FIELDS = {"distance": (np.float64, np.nan, ()), "radius": (np.float64, np.nan, ()),
                 "k_stop": (np.int32, -1, ()), "fired": (np.bool_, False, ()),
                 "normal": (np.float64, np.nan, (3,)), "eigenvalues": (np.float64, np.nan, (3,)),
-                "nn_dist": (np.float64, np.nan, ())}
+                "nn_dist": (np.float64, np.nan, ()), "nn_left_out": (np.bool_, False, ())}
 _FILTER_FIELDS = {"filtered": (np.float64, np.nan, ()), "is_feature": (np.bool_, False, ()),
                   "feature_type": (np.uint8, 0, ())}
 
@@ -610,7 +611,8 @@ class ArraySink:
 
     def nn_values(self):
         a = self.arrays["nn_dist"]
-        yield a[np.isfinite(a)]
+        done = np.isfinite(a)
+        yield a[done], self.arrays["nn_left_out"][done]
 
     def chunks(self, size):
         n = self.arrays["distance"].shape[0]
@@ -652,7 +654,7 @@ class BucketSink:
             for f in self._parts(bb):
                 with np.load(os.path.join(self.folder, f)) as z:
                     if "nn_dist" in z:
-                        yield z["nn_dist"]
+                        yield z["nn_dist"], z["nn_left_out"]
 
     def chunks(self, size):
         assert size == self.bucket
@@ -858,8 +860,8 @@ def detect_tiled(source, *, output=None, memory_limit=None, tile_points: int | N
         rounds["grow"] = run_pass(executor, tileset, _grow_task, params, g, h_paths, on_result=keep_grow)
         since("grow", t0)
         nn_sum = SpacingSum(g.spacing_cut)  # the same exactly rounded mean as in memory, streamed
-        for a in sink.nn_values():
-            nn_sum.add(a)
+        for a, left_out in sink.nn_values():
+            nn_sum.add(a, left_out)
         spacing = nn_sum.value()
         if not spacing > 0.0:
             raise ValueError("points: all points coincide (no two distinct positions within any "

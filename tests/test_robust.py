@@ -139,7 +139,10 @@ def test_robust_is_the_papers_test_without_real_noise_on_curved_parts():
     robust = fastfeat.detect(s.points, method="robust", distance_estimate="radius")
     assert robust.noise_sigma < 0.05 * s.spacing and robust.denoise_neighbors == 0
     np.testing.assert_array_equal(robust.k_stop, paper.k_stop)
-    np.testing.assert_array_equal(robust.is_feature, paper.is_feature)
+    # the same up to the spacing: robust's leaves out the few points whose 32 neighbours the
+    # scatter test reads as round (thin parts, corners: 0.15% of the mean), which moves Th by as much
+    assert robust.spacing == pytest.approx(paper.spacing, rel=0.005)
+    assert np.count_nonzero(robust.is_feature != paper.is_feature) <= 1e-3 * len(s.points)
     # 'auto' (the default): the same growth; h from the plane estimate where the noise leaves the
     # plane test its base tolerance (clean: casting reads 0.027 spacings), 0 where the test fired at
     # k_min and the plane estimate agrees (FIRST_FIRE_UNITS: here all but 121 of 3,353)
@@ -317,9 +320,10 @@ def test_isolated_outliers_do_not_swing_the_spacing(fandisk_sample):
     # Th in spacings is then the clean cloud's (F1 0.849 -> 0.875), and the plane estimate does
     # not take a lone outlier just off the plane for the far side of a crease (-> 0.907, best 0.930)
     assert f1_score(robust.is_feature, s.edge_distance <= 2 * s.spacing) >= 0.89
-    # nothing on a clean sample is that far: the same mean as the paper's, to the last bit
+    # nothing on a clean sample is that far: the paper's mean, less a few corner points whose 32
+    # neighbours the growth's scatter test reads as round (fandisk: 1e-5 of the mean)
     clean = fandisk_sample.points
-    assert fastfeat.detect(clean).spacing == fastfeat.detect(clean, method="paper").spacing
+    assert fastfeat.detect(clean).spacing == pytest.approx(fastfeat.detect(clean, method="paper").spacing, rel=1e-4)
 
 
 def test_far_face_fit_spans_density_spacings_on_clumped_samples():
@@ -471,3 +475,28 @@ def test_strays_do_not_widen_the_threshold():
     th_clean = fastfeat.detect(clean.points).threshold
     th = fastfeat.detect(s.points).threshold
     assert abs(th / th_clean - 1) < 0.04
+
+
+def test_volumetric_scatter_does_not_set_the_spacing():
+    # an even grid of spacing 1 beside a dense volumetric clump (a crown, a cloud of strays): the
+    # clump's nearest distances (~0.2) are not the surface's, and 'robust' leaves its points out
+    from fastfeat.tiles import detect_tiled
+    g = np.arange(60.0)
+    grid = np.column_stack([np.repeat(g, 60), np.tile(g, 60), np.zeros(3600)])
+    clump = np.random.default_rng(4).uniform(0, 4, size=(2000, 3)) + [80.0, 30.0, 0.0]
+    pts = np.vstack([grid, clump])
+    paper = fastfeat.detect(pts, method="paper")
+    robust = fastfeat.detect(pts)
+    nn = KDTree(pts).query(pts, k=2)[0][:, 1]
+    assert paper.spacing == pytest.approx(nn.mean(), rel=1e-12) and paper.spacing < 0.8
+    assert (robust.feature_type[3600:] == 2).mean() > 0.9 and not (robust.feature_type[:3600] == 2).any()
+    # the grid's 1, less the clump points the growth's test did not type scatter (18%: the type is
+    # voted over the filter's rows later, 96%)
+    assert 0.9 < robust.spacing <= 1.0
+    assert robust.spacing == detect_tiled(pts, tile_points=1500).result.spacing  # in tiles too
+    # nothing but scatter (a volume, every point typed so): the mean over every point, not none
+    cube = np.random.default_rng(5).uniform(0, 10, size=(3000, 3))
+    r = fastfeat.detect(cube, scatter_threshold=0.01)
+    assert (r.feature_type == 2).all()
+    nn = KDTree(cube).query(cube, k=2)[0][:, 1]
+    assert r.spacing == pytest.approx(nn.mean(), rel=1e-12)

@@ -57,9 +57,14 @@ def test_outliers_and_density_contrast_fetch_balls_and_stay_exact(method):
     assert (ref.feature_type == 2).sum() > 100  # the dense clump is volumetric scatter
     assert_same(ref, run.result)
     assert ref.noise_sigma == run.result.noise_sigma
-    # 'robust' leaves the far points out of the mean spacing (> 6x the median), in tiles too
+    # 'robust' leaves the far points (> 6x the median) and the clump (volumetric scatter) out of the
+    # mean spacing, in tiles too (assert_same); the paper's is the plain mean
     nn = KDTree(pts).query(pts, k=2)[0][:, 1]
-    assert (ref.spacing < nn.mean() * (1 - 1e-3)) == (method == "robust")
+    if method == "paper":
+        assert ref.spacing == pytest.approx(nn.mean(), rel=1e-12)
+    else:
+        surface = (nn <= 6 * np.median(nn)) & (ref.feature_type != 2)
+        assert ref.spacing == pytest.approx(nn[surface].mean(), rel=0.02) and abs(ref.spacing / nn.mean() - 1) > 1e-3
     assert ref.denoise_neighbors == run.result.denoise_neighbors == run.denoise_neighbors
     assert (ref.denoise_neighbors >= 8) == (method == "robust")  # noise 0.3: the growth ran on projected points
     assert ("replan" in run.seconds) == (method == "robust")  # tiles cut again with the denoising reach
