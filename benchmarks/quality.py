@@ -17,7 +17,8 @@ default parameters (baselines: threshold 0.05), F1 at the best threshold, and fo
 true edge distance over points within their own k_max radius of an edge (both
 truncated there, in mean spacings). Then median and pooled F1, the models where the
 default is more than 0.03 below its best threshold, and the median RMSE over models.
-Truth: "within --band mean spacings of a sharp edge (dihedral > 30 deg)".
+Truth: "within --band mean spacings of a sharp edge (dihedral > 30 deg)"; fastfeat's detectors are
+told the band (``feature_band``: the default threshold it chooses for that convention).
 
 ``--quantize Q`` rounds every coordinate to a multiple of Q mean spacings after the noise, as LAS
 files store coordinates (integers times a scale); the truth stays that of the unrounded samples.
@@ -67,7 +68,7 @@ def evaluate(sample, band):
     out = {}
     cap = fastfeat.neighbors(sample.points, 64)[1][:, -1]  # each point's k_max radius
     for name, kw in DETECTORS.items():
-        r = fastfeat.detect(sample.points, **kw)
+        r = fastfeat.detect(sample.points, feature_band=band, **kw)
         f1b, _ = best_threshold(np.where(r.feature_type == 2, np.inf, r.filtered), truth)  # scatter never flagged
         rmse = distance_rmse(np.where(r.distance <= 0, 0, r.distance), sample.edge_distance, cap) / sample.spacing
         out[name] = (mask_scores(r.is_feature, truth), f1b, rmse)

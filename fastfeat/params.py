@@ -127,6 +127,12 @@ class Parameters:
                                                "(None) 3.25 spacings where h is the radius, about 2.15 where it "
                                                "is the plane estimate, lower under noise (result.threshold "
                                                "says; threshold_unit 'spacing' only)", "Sec. 3, Th")
+    # the best threshold against "within b spacings" over b = 1 ... 3 is about Th(2) x (1 + 0.375 (b - 2))
+    # (pipeline.FEATURE_BAND_SLOPE), not b: the filtered h is compressed below 2 spacings and
+    # under noise
+    feature_band: float = _p(2.0, "width of the band around sharp edges (mean spacings) the default Th is "
+                                  "chosen to flag, the truth convention scored against (benchmarks use 1 to 2): "
+                                  "Th = Th(2) x (1 + 0.375 (band - 2)); only with feature_threshold None")
     threshold_unit: str = _p("spacing", "unit of Th: 'spacing' (mean spacings), 'relative' (fraction of max h, "
                                         "as in the paper's figures) or 'absolute' (input units)",
                              "Fig. 3", choices=THRESHOLD_UNITS)
@@ -148,6 +154,10 @@ class Parameters:
             _check_real("filter_sigma_range", self.filter_sigma_range, 0.0, math.inf, low_open=True)
         _check_int("scatter_neighbors", self.scatter_neighbors, 3)
         _check_real("scatter_threshold", self.scatter_threshold, 0.0, 1.0, low_open=True)
+        _check_real("feature_band", self.feature_band, 0.0, math.inf, low_open=True)
+        if self.feature_threshold is not None and self.feature_band != 2.0:
+            raise ValueError(f"feature_band={self.feature_band} chooses the default Th; it cannot apply with "
+                             f"feature_threshold={self.feature_threshold} given (give one of them)")
         if self.feature_threshold is None:
             if self.threshold_unit != "spacing":
                 raise ValueError(f"feature_threshold must be given with threshold_unit={self.threshold_unit!r} "

@@ -529,6 +529,15 @@ def follows_local_noise(params, noise, homogeneous):
 
 # default Th in mean spacings: the best-F1 threshold against "within 2 spacings of a sharp edge"
 TH_RADIUS = 3.25
+# Parameters.feature_band b: the default threshold times 1 + FEATURE_BAND_SLOPE x (b - 2). Scored
+# against "within b spacings", the best threshold over the nine models (seed 0) is that factor times
+# the band-2 default to within 0.05 at 0 / 0.2 / 0.4 / 0.6 spacings of noise: 0.61-0.67 at b = 1,
+# 0.80-0.81 at 1.5, 1.07-1.20 at 2.5, 1.27-1.42 at 3 (clean i.i.d. 0.63 / 0.83 / 1.28 / 1.48; the
+# paper's radius 0.75 / 0.83 / 1.27 / 1.52), not b / 2: the filtered h is compressed near the
+# crease and under noise. Median default F1 at b = 1 / 1.5 / 3, clean: 0.818 / 0.928 / 0.970
+# against the best 0.822 / 0.926 / 0.979 (Th = b spacings: 0.714 / 0.876 / 0.978), at 0.4
+# spacings 0.681 / 0.794 / 0.869 against 0.689 / 0.802 / 0.893 (0.609 / 0.792 / 0.775).
+FEATURE_BAND_SLOPE = 0.375
 # the plane estimate's: 2.15 units of threshold_spacing, lowered by PLANE_TH_PER_NOISE per unit of
 # noise above PLANE_TH_NOISE, down to PLANE_TH_MIN (plane_threshold). Before, 2.15 mean spacings less
 # 1.5x the noise in mean spacings above 0.1: the mean spacing grows with noise along the normal
@@ -1244,7 +1253,8 @@ def resolve_threshold(params: Parameters, spacing: float, max_distance: float, p
     ----------
     params : Parameters
         ``threshold_unit`` 'spacing' multiplies ``feature_threshold`` by the
-        mean spacing, 'relative' by max(h), 'absolute' takes it as is.
+        mean spacing, 'relative' by max(h), 'absolute' takes it as is; the
+        default is scaled for ``feature_band`` (FEATURE_BAND_SLOPE).
     spacing : float
         Mean nearest-neighbour spacing (input units).
     max_distance : float
@@ -1266,6 +1276,7 @@ def resolve_threshold(params: Parameters, spacing: float, max_distance: float, p
     th = params.feature_threshold
     if th is None:
         th = default if default is not None else TH_PLANE if plane else TH_RADIUS
+        th *= 1.0 + FEATURE_BAND_SLOPE * (params.feature_band - 2.0)
     return float(th) * scale
 
 

@@ -55,6 +55,9 @@ def test_threshold_units():
     (dict(replace_zeros="yes"), TypeError, "replace_zeros"),
     (dict(kmax=3), TypeError, "unknown parameter"),
     (dict(threads=0), ValueError, "threads"),
+    (dict(feature_band=0), ValueError, "feature_band must be > 0"),
+    (dict(feature_band=float("inf")), ValueError, "feature_band must be finite"),
+    (dict(feature_band=1.0, feature_threshold=1.2), ValueError, "feature_band=1.0 chooses the default Th"),
 ])
 def test_bad_parameters_are_named(kwargs, exc, words):
     with pytest.raises(exc, match=words):

@@ -500,3 +500,21 @@ def test_volumetric_scatter_does_not_set_the_spacing():
     assert (r.feature_type == 2).all()
     nn = KDTree(cube).query(cube, k=2)[0][:, 1]
     assert r.spacing == pytest.approx(nn.mean(), rel=1e-12)
+
+
+@pytest.mark.parametrize("band", [1.0, 1.5, 3.0])
+def test_feature_band_matches_the_default_threshold_to_the_truth_convention(fandisk_sample, band):
+    # scored against "within b spacings" the best Th is about Th(2) x (1 + 0.375 (b - 2)), not b:
+    # fandisk 40k at b = 1 / 1.5 / 3, the band-2 default 0.655 / 0.849 / 0.792, Th = b spacings
+    # 0.849 / 0.903 / 0.977, feature_band=b 0.854 / 0.931 / 0.971, the best 0.869 / 0.932 / 0.977
+    s = fandisk_sample
+    truth = s.edge_distance <= band * s.spacing
+    default = fastfeat.detect(s.points)
+    matched = fastfeat.detect(s.points, feature_band=band)
+    assert matched.threshold == pytest.approx(default.threshold * (1 + 0.375 * (band - 2)), rel=1e-12)
+    np.testing.assert_array_equal(matched.filtered, default.filtered)  # only Th moves
+    best, _ = best_threshold(np.where(matched.feature_type == 2, np.inf, matched.filtered), truth)
+    f1 = f1_score(matched.is_feature, truth)
+    assert f1 >= best - 0.03
+    assert f1 > f1_score(default.is_feature, truth) + 0.02
+    assert f1 >= f1_score(fastfeat.detect(s.points, feature_threshold=band).is_feature, truth) - 0.01

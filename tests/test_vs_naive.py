@@ -25,7 +25,7 @@ def _naive_kwargs(params):
     p = fastfeat.Parameters(**params).to_dict()
     # the paper's method: h is the radius, the points are not moved
     p["filter_sigma_range"], p["filter_alpha"] = filter_settings(fastfeat.Parameters(**params))
-    drop = {"method", "feature_threshold", "threshold_unit", "distance_estimate", "scatter_neighbors",
+    drop = {"method", "feature_threshold", "feature_band", "threshold_unit", "distance_estimate", "scatter_neighbors",
             "scatter_threshold"}
     return {NAIVE_KEYS.get(k, k): v for k, v in p.items() if k not in drop}
 
