@@ -299,49 +299,55 @@ def _lines(args) -> int:
     return EXIT_OK
 
 
-# `fastfeat info`'s mean spacing estimate: the mean nearest-neighbour distance of a random sample of
-# about this many points, times sqrt(sample / points) -- every point's below it; above, that scaling
-# is right for i.i.d. sampling (scan-like), while an even (Poisson-disk) cloud reads about 0.7x
-INFO_SAMPLE = 200_000
-
-
 def _info(args) -> int:
     """Count, bounds and fields of a point file; LAS/LAZ/PLY/NPY streamed a chunk at a time, so a
-    file larger than memory is read without holding it (the spacing from a random sample)."""
-    from fastfeat.datasets import mean_spacing
+    file larger than memory is read without holding it (the spacing from whole grid cells of about
+    200,000 points: :func:`fastfeat.spacing_estimate.mean_spacing_streamed`)."""
     from fastfeat.detect_output import CHUNK
     from fastfeat.io import read_points
     from fastfeat.io.metadata import read_metadata
     from fastfeat.sources import STREAMED, open_source
+    from fastfeat.spacing_estimate import mean_spacing_streamed
 
     if os.path.splitext(args.input)[1].lower() in STREAMED:
         src = open_source(args.input)
-        n, chunks = src.count, (xyz for _, xyz in src.chunks(CHUNK))
+        n = src.count
+
+        def raw():  # read afresh on every pass
+            return (xyz for _, xyz in src.chunks(CHUNK))
         first = next(src.chunks_with(1, src.field_names), (0, None, {}))[2]
         fields = {k: str(np.asarray(v).dtype) for k, v in first.items()}
     else:
         cloud = read_points(args.input)
-        n, chunks = len(cloud), iter([cloud.xyz])
+        n = len(cloud)
+
+        def raw():
+            return iter([cloud.xyz])
         fields = {k: str(np.asarray(v).dtype) for k, v in cloud.fields.items()}
-    keep = min(1.0, INFO_SAMPLE / n) if n else 0.0
-    rng = np.random.default_rng(0)
-    lo = hi = None
-    sample = []
-    for xyz in chunks:
-        xyz = xyz[np.isfinite(xyz).all(axis=1)]
-        if xyz.shape[0]:
-            lo = xyz.min(axis=0) if lo is None else np.minimum(lo, xyz.min(axis=0))
-            hi = xyz.max(axis=0) if hi is None else np.maximum(hi, xyz.max(axis=0))
-        sample.append(xyz if keep >= 1.0 else xyz[rng.random(xyz.shape[0]) < keep])
+    bounds = []  # (min, max) of every chunk, taken on the first pass
+
+    def finite_chunks():
+        first_pass = not bounds
+        for xyz in raw():
+            xyz = xyz[np.isfinite(xyz).all(axis=1)]
+            if first_pass and xyz.shape[0]:
+                bounds.append((xyz.min(axis=0), xyz.max(axis=0)))
+            yield xyz
+        if first_pass and not bounds:
+            bounds.append(None)
+
+    spacing = mean_spacing_streamed(finite_chunks, n)
+    box = [b for b in bounds if b is not None]
+    lo = np.min([b[0] for b in box], axis=0) if box else None
+    hi = np.max([b[1] for b in box], axis=0) if box else None
     info = {"file": args.input, "points": n,
             "bounds_min": None if lo is None else lo.tolist(), "bounds_max": None if hi is None else hi.tolist(),
             "fields": fields}
     meta = read_metadata(args.input)
     if meta is not None:
         info["detection"] = meta
-    sub = np.unique(np.concatenate(sample), axis=0) if sample else np.zeros((0, 3))
-    if sub.shape[0] >= 2:  # the sample's spacing, scaled to every point's density
-        info["mean_spacing_estimate"] = mean_spacing(sub) * (sum(len(s) for s in sample) / n) ** 0.5
+    if spacing is not None:
+        info["mean_spacing_estimate"] = spacing
     print(json.dumps(info, indent=2))
     return EXIT_OK
 

@@ -141,10 +141,10 @@ def test_lines_command(tmp_path):
 
 
 def test_info_streams_las_ply_npy_chunk_by_chunk(tmp_path, monkeypatch, capsys):
-    from fastfeat import cli, datasets, detect_output, sources
+    from fastfeat import cli, datasets, detect_output, sources, spacing_estimate
 
     v, f = datasets.box_cylinder_mesh()
-    # i.i.d., as scans are more nearly: a random fifth's spacing x sqrt(5) is then the whole one's
+    # i.i.d., as scans are more nearly (the spacing from whole cells: tests/test_spacing_estimate.py)
     pts = datasets.sample_mesh(v, f, 5_000, seed=3, sampling="uniform").points * 100 + [500000, 4000000, 100]
     pts[7] = np.nan  # not a bound
     arr = np.empty(len(pts), dtype=[("x", "f8"), ("y", "f8"), ("z", "f8"), ("intensity", "u2")])
@@ -154,7 +154,7 @@ def test_info_streams_las_ply_npy_chunk_by_chunk(tmp_path, monkeypatch, capsys):
     assert run("detect", tmp_path / "b.npy", "-o", tmp_path / "d.laz").returncode == 0
     assert run("detect", tmp_path / "a.npy", "-o", tmp_path / "d.ply", "--nonfinite", "drop").returncode == 0
     monkeypatch.setattr(detect_output, "CHUNK", 700)
-    monkeypatch.setattr(cli, "INFO_SAMPLE", 1_000)  # a sample of about a fifth
+    monkeypatch.setattr(spacing_estimate, "SAMPLE_POINTS", 1_000)  # cells of about a fifth
 
     def whole(*a, **k):
         raise AssertionError("read whole")
