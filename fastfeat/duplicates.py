@@ -6,7 +6,7 @@ which every length and tolerance of the detection is expressed, becomes their ga
 with 10% of its points doubled 0.001 spacings away scores F1 0.881 instead of 0.971, with half of
 them doubled 0.378. :func:`merge_duplicates` makes each group of such points one point;
 :func:`fastfeat.detect` warns (:class:`NearDuplicateWarning`) where its noise sample sees many
-within 0.002 x the 24th-neighbour distance.
+within 0.015 x the 90th percentile of its nearest distances.
 """
 from __future__ import annotations
 
@@ -21,11 +21,16 @@ from fastfeat.validate import as_points
 # (about 0.07 even spacings) are one
 NEAR_DUPLICATE = 0.02
 # detect warns where more than WARN_FRACTION of its sample has a distinct neighbour within
-# WARN_DISTANCE x that distance (about 0.007 spacings): an i.i.d. surface sample has none, but a
-# line's or a scan line's i.i.d. points are that close by chance far more often than a surface's
-# (a 1-D i.i.d. line: 36% within NEAR_DUPLICATE, 3.5% within WARN_DISTANCE; the scan lines of
-# ../shared/data/scans/simple1_3.las 11% / 1.7%), so the warning asks for ten times closer
-WARN_DISTANCE = 0.002
+# WARN_DISTANCE x the 90th percentile of the sample's nearest distinct distances (about 0.02
+# spacings; a percentile that twins below 85% of the points cannot move). A line's or a scan line's
+# i.i.d. points are that close by chance more often than a surface's: fractions of every point,
+# a 1-D i.i.d. line / simple1_3.las's scan lines / i.i.d. and Poisson-disk fandisk 50k 3.7% / 1.2% /
+# 0.02% / 0% (the other real scans <= 0.6%); fandisk with 10% of its points twinned 0.01 / 0.03
+# spacings away 18% / 4-8%, 70% twinned 0.01 away 67-73%. Until session 22 the unit was 0.002 x the
+# median 24th-neighbour distance (~0.007 spacings), which a line's 24th neighbour stretches: 5.0% of
+# the i.i.d. line, 1.7% of simple1_3, and 10% of fandisk twinned 0.01 away 5.6-12% (F1 0.879,
+# merged 0.970; 0.03 away 0.880 and 0.970, 0.3-1.0% read).
+WARN_DISTANCE = 0.015
 WARN_FRACTION = 0.05
 _PAIR_K = 16  # neighbours searched for a point's near-duplicates
 
@@ -34,21 +39,24 @@ class NearDuplicateWarning(UserWarning):
     """Many points have another within a tiny fraction of the spacing (see :func:`merge_duplicates`)."""
 
 
-def near_duplicate_fraction(nn_distinct, rk2) -> float:
+def near_duplicate_fraction(nn_distinct) -> float:
     """Fraction of sampled points whose nearest distinct neighbour (``nn_distinct``, input units)
-    lies within WARN_DISTANCE x the median 24th-neighbour distance (``rk2``: its squares)."""
-    if not nn_distinct.size or not rk2.size:
+    lies within WARN_DISTANCE x the 90th percentile of those distances (points with none, inf,
+    left out: coincident points are another error's)."""
+    d = nn_distinct[np.isfinite(nn_distinct)]
+    if not d.size:
         return 0.0
-    return float(np.mean(nn_distinct <= WARN_DISTANCE * np.sqrt(np.median(rk2))))
+    unit = WARN_DISTANCE * np.quantile(d, 0.9)
+    return float(np.mean(d <= unit)) if unit > 0.0 else 0.0
 
 
 def warn_near_duplicates(fraction: float) -> None:
     """Warn where a detection's sample holds more than WARN_FRACTION near-duplicates."""
     if fraction > WARN_FRACTION:
         warnings.warn(
-            f"{fraction:.0%} of the sampled points have another point within {WARN_DISTANCE} x the typical "
-            "24th-neighbour distance (near-duplicates, e.g. fused depth maps or tiles merged at different "
-            "scales); the mean spacing, and every length in it, is then their gap. Merge them first: "
+            f"{fraction:.0%} of the sampled points have another point within {WARN_DISTANCE} x the 90th "
+            "percentile of their nearest distances (near-duplicates, e.g. fused depth maps or tiles merged at "
+            "different scales); the mean spacing, and every length in it, is then their gap. Merge them first: "
             "keep, inverse = fastfeat.merge_duplicates(points); res = fastfeat.detect(points[keep]); "
             "res.is_feature[inverse] (command line: fastfeat detect --merge-duplicates)", NearDuplicateWarning, stacklevel=3)
 

@@ -466,7 +466,7 @@ def sample_globals(params, nv, nn_sample, rk2_sample, inplane_sample, coords=Non
     the noise is at least its rounding error, and counts as alike where that explains at least
     half of it, ROUNDING_ALIKE) and ``scatter`` (m,: the samples typed volumetric scatter, which
     the threshold's in-plane spacing leaves out)."""
-    warn_near_duplicates(near_duplicate_fraction(nn_sample, rk2_sample))
+    warn_near_duplicates(near_duplicate_fraction(nn_sample))
     cut = spacing_cut(params, nn_sample)
     sample_spacing = _mean_spacing(nn_sample, cut, scatter if spacing_skips_scatter(params) else None)
     sigma = float(np.sqrt(nv.variance))

@@ -4,9 +4,11 @@ import warnings
 import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
+from pykdtree.kdtree import KDTree
 
 import fastfeat
 from fastfeat import datasets
+from fastfeat.duplicates import near_duplicate_fraction
 from fastfeat.metrics import mask_scores
 import naive
 
@@ -76,3 +78,33 @@ def test_no_warning_for_ordinary_samples(sampling):
     with warnings.catch_warnings():
         warnings.simplefilter("error", fastfeat.NearDuplicateWarning)
         fastfeat.detect(_cube(20_000, sampling).points)
+
+
+@pytest.mark.parametrize("gap, warned", [(0.015, True), (0.3, False)])
+def test_warning_reads_twins_against_the_nearest_distances_percentile(gap, warned):
+    # 10% of the points twinned 0.01-0.03 spacings away break the spacing (fandisk: F1 0.971 ->
+    # 0.88); at 0.015 the old unit (0.002 x the 24th-neighbour distance, ~0.007 spacings) read 2.3%
+    # of this cloud, the 90th percentile's 13.5%
+    s = _cube(20_000)
+    rng = np.random.default_rng(5)
+    twin = rng.random(len(s.points)) < 0.1
+    pts = np.concatenate([s.points, s.points[twin] + rng.normal(0, gap / 3 ** 0.5 * s.spacing, (twin.sum(), 3))])
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        fastfeat.detect(pts)
+    assert any(issubclass(w.category, fastfeat.NearDuplicateWarning) for w in caught) == warned
+
+
+def test_no_warning_for_an_iid_line():
+    # a line's i.i.d. points are close by chance far more often than a surface's (3.7% within the
+    # unit; the old unit, stretched by the line's 24th neighbour, read 5.0%)
+    x = np.sort(np.random.default_rng(1).random(20_000))
+    line = np.column_stack([x, np.sin(3 * x) * 0.01, np.zeros_like(x)])
+    assert near_duplicate_fraction(KDTree(line).query(line, k=2)[0][:, 1]) < 0.05
+
+
+def test_fraction_leaves_out_points_without_a_distinct_neighbour():
+    # coincident points (no distinct neighbour: inf) are the extent check's error, not near-duplicates
+    assert near_duplicate_fraction(np.full(10, np.inf)) == 0.0
+    assert near_duplicate_fraction(np.r_[np.full(10, np.inf), np.ones(10)]) == 0.0
+    assert near_duplicate_fraction(np.r_[np.full(4, 1e-6), np.ones(16)]) == 0.2
