@@ -324,20 +324,17 @@ def _info(args) -> int:
         def raw():
             return iter([cloud.xyz])
         fields = {k: str(np.asarray(v).dtype) for k, v in cloud.fields.items()}
-    bounds = []  # (min, max) of every chunk, taken on the first pass
+    passes, box = [], []  # box: (min, max) of every chunk, taken on the first pass
 
     def finite_chunks():
-        first_pass = not bounds
+        passes.append(len(passes))
         for xyz in raw():
             xyz = xyz[np.isfinite(xyz).all(axis=1)]
-            if first_pass and xyz.shape[0]:
-                bounds.append((xyz.min(axis=0), xyz.max(axis=0)))
+            if len(passes) == 1 and xyz.shape[0]:
+                box.append((xyz.min(axis=0), xyz.max(axis=0)))
             yield xyz
-        if first_pass and not bounds:
-            bounds.append(None)
 
     spacing = mean_spacing_streamed(finite_chunks, n)
-    box = [b for b in bounds if b is not None]
     lo = np.min([b[0] for b in box], axis=0) if box else None
     hi = np.max([b[1] for b in box], axis=0) if box else None
     info = {"file": args.input, "points": n,

@@ -33,8 +33,9 @@ def mean_spacing_streamed(chunks, n: int, sample_points: int | None = None, seed
     n : int
         Number of points in all (an upper bound will do).
     sample_points : int, optional
-        Points held at once (default SAMPLE_POINTS, 200,000). Up to that many the mean is over every point (exact); above, over
-        the interior points of random grid cells of about that many points in all.
+        Points held at once (default SAMPLE_POINTS, 200,000). Up to that many the mean is over
+        every point (exact); above, over the interior points of random grid cells of about that
+        many points in all.
     seed : int, default 0
         Seed of the random choices (the estimate is reproducible).
 
