@@ -513,6 +513,10 @@ def test_feature_band_matches_the_default_threshold_to_the_truth_convention(fand
     matched = fastfeat.detect(s.points, feature_band=band)
     assert matched.threshold == pytest.approx(default.threshold * (1 + 0.375 * (band - 2)), rel=1e-12)
     np.testing.assert_array_equal(matched.filtered, default.filtered)  # only Th moves
+    if band == 1.0:  # and in tiles alike
+        from fastfeat.tiles import detect_tiled
+        tiled = detect_tiled(s.points, tile_points=15_000, feature_band=band).result
+        assert tiled.threshold == matched.threshold and np.array_equal(tiled.is_feature, matched.is_feature)
     best, _ = best_threshold(np.where(matched.feature_type == 2, np.inf, matched.filtered), truth)
     f1 = f1_score(matched.is_feature, truth)
     assert f1 >= best - 0.03
