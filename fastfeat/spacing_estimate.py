@@ -4,6 +4,8 @@ from __future__ import annotations
 import numpy as np
 from pykdtree.kdtree import KDTree
 
+from fastfeat.spatial import coordinate_sample
+
 SAMPLE_POINTS = 200_000  # points the estimate holds at once (every point below it: exact)
 # A random sample's nearest distances, scaled by sqrt(sample / points), are right for i.i.d.
 # sampling but read an even (Poisson-disk) cloud ~0.7x: thinning at random makes any sample i.i.d.
@@ -37,7 +39,9 @@ def mean_spacing_streamed(chunks, n: int, sample_points: int | None = None, seed
         every point (exact); above, over the interior points of random grid cells of about that
         many points in all.
     seed : int, default 0
-        Seed of the random choices (the estimate is reproducible).
+        Seed of the cells' random order. The sample hashes the coordinates
+        (:func:`fastfeat.spatial.coordinate_sample`), so the estimate depends neither on the
+        points' order nor on the chunking.
 
     Returns
     -------
@@ -47,7 +51,7 @@ def mean_spacing_streamed(chunks, n: int, sample_points: int | None = None, seed
     sample_points = SAMPLE_POINTS if sample_points is None else sample_points
     rng = np.random.default_rng(seed)
     keep = min(1.0, sample_points / n) if n else 1.0
-    sample = [xyz if keep >= 1.0 else xyz[rng.random(xyz.shape[0]) < keep] for xyz in chunks()]
+    sample = [xyz[coordinate_sample(xyz, keep)] for xyz in chunks()]  # by coordinates: any order
     sample = np.unique(np.concatenate(sample), axis=0) if sample else np.zeros((0, 3))
     nn = _nearest_distinct(sample)
     if nn.size == 0:

@@ -23,8 +23,9 @@ def test_cells_read_even_and_iid_samples_alike(sampling):
     # up to sample_points, every point: exact
     assert mean_spacing_streamed(_chunks(pts, 7_000), len(pts), sample_points=60_000) == pytest.approx(exact,
                                                                                                        rel=1e-12)
-    # reproducible, and the same whatever the chunking
+    # reproducible, and the same whatever the chunking or the order
     assert est == mean_spacing_streamed(_chunks(pts, 5_000), len(pts), sample_points=12_000)
+    assert est == mean_spacing_streamed(_chunks(pts[::-1], 7_000), len(pts), sample_points=12_000)
 
 
 def test_duplicates_and_tiny_clouds():
