@@ -25,3 +25,21 @@ def test_many_spacings():
     for i in range(0, d.size, 32768):
         s.add(d[i:i + 32768])
     assert s.value() == math.fsum(d.tolist())
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.lists(st.tuples(st.floats(0.0, 1e6), st.booleans()), max_size=200), st.integers(1, 50),
+       st.floats(0.0, 1e6) | st.just(math.inf))
+def test_spacing_sum_leaves_out_flagged_points_unless_all_are(rows, chunk, cut):
+    # the mean spacing: distances within the cut, less the flagged ones (volumetric scatter)
+    # unless that leaves none; the same for any chunking
+    from fastfeat.pipeline import SpacingSum
+    d = np.array([r[0] for r in rows], dtype=np.float64)
+    flag = np.array([r[1] for r in rows], dtype=bool)
+    s = SpacingSum(cut)
+    for i in range(0, len(d), chunk):
+        s.add(d[i:i + chunk], flag[i:i + chunk])
+    kept = [x for x, f in rows if x <= cut and not f]
+    rest = [x for x, f in rows if x <= cut and f]
+    use = kept or rest
+    assert s.value() == (math.fsum(use) / len(use) if use else 0.0)
