@@ -174,8 +174,7 @@ def _use_tiles(args) -> bool:
     if os.path.splitext(args.input)[1].lower() not in STREAMED:
         return False
     limit = tiles.parse_memory(args.memory_limit) if args.memory_limit else tiles.default_memory_limit()
-    need = tiles.BASE_BYTES + tiles.BYTES_PER_POINT * open_source(args.input).count
-    return need > limit
+    return tiles.in_memory_bytes(open_source(args.input).count) > limit
 
 
 def _detect_tiled(args, params) -> int:

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 
 from fastfeat.params import Parameters
-from fastfeat.tiles import BYTES_PER_POINT, BASE_BYTES, detect_tiled
+from fastfeat.tiles import detect_tiled, tile_points_for
 from fastfeat.sources import open_source
 
 
@@ -95,7 +95,7 @@ def detect(client, source, *, output=None, tile_points: int | None = None, scrat
     if tile_points is None:
         per_thread, total_threads = _worker_budget(client)
         spread = max(10_000, math.ceil(src.count / (2 * total_threads)))
-        fit = int((per_thread - BASE_BYTES) / BYTES_PER_POINT / 1.15) if per_thread else spread
+        fit = tile_points_for(per_thread) if per_thread else spread
         tile_points = max(10_000, min(spread, fit))
     run = detect_tiled(src, output=output, tile_points=tile_points, scratch=scratch, params=params,
                        nonfinite=nonfinite, overwrite=overwrite, executor=DaskExecutor(client, threads),

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .kernels.rows import pack_offsets
+from .kernels.rows import dilate_rows, pack_offsets
 
 _FAR = 32767
 
@@ -92,6 +92,24 @@ class CompactRows:
         if hi > lo:
             idx.reshape(-1)[keys[lo:hi] - s * w] = vals[lo:hi]
         return idx, None, self.count[s:e].astype(np.int64)
+
+    @classmethod
+    def filled(cls, rows_fn, n: int, width: int, chunk: int = 32768) -> "CompactRows":
+        """Rows of points ``0..n-1`` from ``rows_fn(q, width) -> (idx, d2, count)``, queried
+        ``chunk`` rows at a time (nothing wider than a chunk is held but the compact store)."""
+        out = cls(n, width)
+        for start in range(0, n, chunk):
+            idx, _, cnt = rows_fn(np.arange(start, min(n, start + chunk)), width)
+            out.put(start, idx, cnt)
+        return out
+
+    def dilate(self, mask: np.ndarray) -> np.ndarray:
+        """``mask`` (bool, one per point) grown by one hop: every point in the row of a point in it."""
+        out = np.array(mask, dtype=np.bool_)
+        keys, vals = self._far_entries()
+        if self.width:
+            dilate_rows(self.delta, self.count, keys, vals, np.ascontiguousarray(mask, np.bool_), out)
+        return out
 
     @property
     def nbytes(self) -> int:

@@ -1,6 +1,6 @@
 """Out-of-core detection: spatial tiles with halos that are verified exact.
 
-The cloud is cut into tiles in the x-y plane (recursive median splits of a
+The cloud is cut into tiles in the x-y plane (recursive splits of a
 point-count histogram, so each tile holds at most ``tile_points``).  Each
 tile is processed with a halo: every point within ``halo`` of the tile's box,
 plus, where that was not enough, every point within a verified radius of the
@@ -43,14 +43,23 @@ from fastfeat.pipeline import (NOISE_K, NoiseReading, PlaneTolerance, SpacingSum
                                noise_values, resolve_threshold, noise_width, scatter_mask, scatter_width,
                                spacing_skips_scatter, support_hops, supported)
 from fastfeat.result import FeatureResult
+from fastfeat.rowstore import CompactRows
 from fastfeat.sources import ArraySource, open_source
 from fastfeat.spatial import coordinate_sample
 from fastfeat.threads import using_threads
 
-# peak working set per point held in a tile: benchmarks/large.py (30M points from LAZ, 8 tiles,
-# 2 GB budget) peaked at 2.2 GB when this was 420, i.e. ~455 bytes a point; 500 leaves headroom
-BYTES_PER_POINT = 500
+# peak working set per point loaded into a tile (core, halo and fetched balls), through the CLI:
+# 462 bytes (benchmarks/large.py's town, 30M LAZ at 2 GB: 9 tiles of 3.7M loaded, 1886 MiB; one
+# run 1595), 380 (10M NPY at 1 GB, 6 tiles of 1.9M: 905 MiB); was ~620 until the closure and the
+# filter pass stopped materializing N-wide rows (session 23).  The spread is the heap's: glibc
+# keeps freed chunk-sized arrays resident
+BYTES_PER_POINT = 480
+HALO_ALLOWANCE = 1.15  # loaded / core points the budget plans for (the town: 1.08-1.21)
 BASE_BYTES = 160 * 2 ** 20
+# in memory: fastfeat.detect 161 bytes a point at 10M, 216 at 1M (per-chunk scratch), 190 at 10M
+# denoised (benchmarks/large.py); `fastfeat detect` on a LAZ file, which holds its fields too,
+# 262 at 3M, 289 at 1M (session 23)
+IN_MEMORY_BYTES_PER_POINT = 300
 HIST_CELLS = 256  # histogram cells along the longer side of the x-y extent (tile planning)
 _REL_SAFETY = 1e-9  # a row counts as exact only when its reach is this far inside what was loaded
 
@@ -95,8 +104,13 @@ def parse_memory(value) -> int:
 
 
 def tile_points_for(memory_limit: int) -> int:
-    """Most core points per tile under ``memory_limit`` bytes."""
-    return max(10_000, int((memory_limit - BASE_BYTES) / BYTES_PER_POINT / 1.15))
+    """Most core points per tile under ``memory_limit`` bytes (at least 10,000)."""
+    return max(10_000, int((memory_limit - BASE_BYTES) / BYTES_PER_POINT / HALO_ALLOWANCE))
+
+
+def in_memory_bytes(points: int) -> int:
+    """Peak bytes :func:`fastfeat.detect` is planned to take for ``points`` points in memory."""
+    return BASE_BYTES + IN_MEMORY_BYTES_PER_POINT * int(points)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -174,7 +188,12 @@ def scan(source, chunk: int, nonfinite: str = "raise") -> Scan:
 
 def plan_tiles(sc: Scan, tile_points: int) -> list:
     """Core boxes ``(x0, x1, y0, y1)`` (half-open, outer sides infinite) of at most
-    ``tile_points`` points each, by median splits of the histogram along the longer side."""
+    ``tile_points`` points each, by splits of the histogram along the longer side.
+
+    A box that needs ``m = ceil(points / tile_points)`` tiles is cut where ``floor(m / 2)``
+    of them fall on one side (the median when m is even), so the plan has about
+    ``points / tile_points`` tiles, not the next power of two (up to twice as many tiles,
+    each half the size the budget allows, and more halo)."""
     boxes = []
     stack = [(0, sc.hist.shape[0], 0, sc.hist.shape[1])]
     while stack:
@@ -186,7 +205,8 @@ def plan_tiles(sc: Scan, tile_points: int) -> list:
             continue
         along_x = (i1 - i0 >= j1 - j0 and i1 - i0 > 1) or j1 - j0 == 1
         marg = sub.sum(axis=1) if along_x else sub.sum(axis=0)
-        cut = int(np.searchsorted(np.cumsum(marg), total / 2.0)) + 1
+        m = -(-total // tile_points)
+        cut = int(np.searchsorted(np.cumsum(marg), total * (m // 2) / m)) + 1
         cut = min(max(cut, 1), marg.size - 1)
         if along_x:
             stack += [(i0, i0 + cut, j0, j1), (i0 + cut, i1, j0, j1)]
@@ -383,10 +403,9 @@ def noise_pass(tile, points, params, g: Globals, threads=None):
 
 
 def _closure(g, core, iterations):
-    need = core.copy()
+    need = core
     for _ in range(iterations):
-        idx, cnt = g.f_rows.rows(np.flatnonzero(need))
-        need[idx[np.arange(idx.shape[1])[None, :] < cnt[:, None]]] = True
+        need = g.f_rows.dilate(need)
     return need
 
 
@@ -451,8 +470,8 @@ def filter_pass(tile, points, params, g: Globals, h_path, threads=None):
         scatter = h_load["scatter"][perm]
         if filter_hops(params):
             nf = params.filter_neighbors
-            idx, d2, cnt = search.rows(np.arange(spts.shape[0], dtype=np.int64), nf)
-            filtered, scatter = filter_stage(spts, vals, (idx, np.minimum(cnt, nf)), params, g.spacing, scatter,
+            rows = CompactRows.filled(search.rows, spts.shape[0], nf)  # ~34 bytes a point, as in memory
+            filtered, scatter = filter_stage(spts, vals, (rows, nf), params, g.spacing, scatter,
                                              plane=g.plane.active, denoised=g.denoise_k > 0)
         else:
             filtered = vals
@@ -568,6 +587,7 @@ def run_pass(executor, tileset, fn, *args, on_result):
                 retry[t.index] = res
             else:
                 on_result(t, res)
+            del res  # not held while the next tile runs
         rounds += 1
         if retry:
             tileset.add_balls(retry)

@@ -131,3 +131,19 @@ def pack_offsets(idx, count, start, width, limit, delta, out_count, far_pos):
                     d = 0
             delta[r, j] = d
     return nfar
+
+
+@njit(cache=True)
+def dilate_rows(delta, count, far_keys, far_vals, need, out):
+    """One hop of compact rows (:func:`pack_offsets`): ``out[j] = True`` for every entry ``j``
+    of every row ``i`` with ``need[i]`` (``out`` starts as the caller's copy of ``need``).
+    ``far_keys`` are the far entries' flat positions ``i * width + j``, ``far_vals`` their
+    indices; their ``delta`` of 0 marks row ``i`` itself, which ``need`` already holds."""
+    width = delta.shape[1]
+    for i in range(delta.shape[0]):
+        if need[i]:
+            for j in range(count[i]):
+                out[i + delta[i, j]] = True
+    for e in range(far_keys.shape[0]):
+        if need[far_keys[e] // width]:
+            out[far_vals[e]] = True

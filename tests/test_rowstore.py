@@ -49,3 +49,38 @@ def test_detect_filters_over_exactly_the_16_nearest():
                                     sigma_range=sigma_range * r.spacing,
                                     n_neighbors=16, iterations=1)
     np.testing.assert_array_equal(r.filtered, ref)
+
+
+@pytest.mark.parametrize("width", [16, 3, 0])
+def test_dilate_marks_every_entry_of_every_marked_row(width):
+    n = 100_003
+    idx, cnt = _rows(n, width, 4)
+    store = CompactRows(n, width)
+    for s in range(0, n, 9000):
+        store.put(s, idx[s:s + 9000], cnt[s:s + 9000])
+    mask = np.random.default_rng(5).random(n) < 0.05
+    want = mask.copy()
+    for i in np.flatnonzero(mask):
+        want[idx[i, :min(cnt[i], width)]] = True
+    got = store.dilate(mask)
+    np.testing.assert_array_equal(got, want)
+    assert got.sum() > mask.sum() or width == 0
+    assert mask.sum() == (np.random.default_rng(5).random(n) < 0.05).sum()  # the input is left as it was
+
+
+def test_filled_equals_rows_put_by_hand():
+    n, width = 70_001, 5
+    idx, cnt = _rows(n, width, 6)
+
+    def rows_fn(q, w):
+        return idx[q, :w], None, np.minimum(cnt[q], w)
+
+    by_hand = CompactRows(n, width)
+    by_hand.put(0, idx, cnt)
+    filled = CompactRows.filled(rows_fn, n, width, chunk=4096)
+    q = np.arange(n)
+    a, _, ca = by_hand(q, width)
+    b, _, cb = filled(q, width)
+    np.testing.assert_array_equal(ca, cb)
+    used = np.arange(width)[None, :] < ca[:, None]
+    np.testing.assert_array_equal(np.where(used, a, -1), np.where(used, b, -1))

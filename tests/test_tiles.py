@@ -322,6 +322,19 @@ def test_plan_respects_tile_size_and_partitions_the_plane():
     assert tile_points_for(parse_memory("2GB")) > 1_000_000
 
 
+@pytest.mark.parametrize("tile_points", [7_000, 13_000, 21_000])
+def test_plan_needs_about_points_over_tile_points_tiles(tile_points):
+    # splits by the tiles each side needs, not at the median: 40k points at 7k a tile make 6-7
+    # tiles, not 8
+    pts = _noisy_with_outliers(40_000, 8)
+    sc = scan(ArraySource(pts), 10_000)
+    boxes = plan_tiles(sc, tile_points)
+    sizes = [int(((pts[:, 0] >= x0) & (pts[:, 0] < x1) & (pts[:, 1] >= y0) & (pts[:, 1] < y1)).sum())
+             for x0, x1, y0, y1 in boxes]
+    assert sum(sizes) == len(pts) and max(sizes) <= tile_points
+    assert len(boxes) <= -(-len(pts) // tile_points) + 1
+
+
 def test_dask_local_cluster_array_and_file_equal_in_memory(tmp_path):
     distributed = pytest.importorskip("distributed")
     import fastfeat.distributed as fdist
