@@ -2,8 +2,8 @@
 
     python benchmarks/quality.py [--points 50000] [--band 2] [--models fandisk,block,...|held-out|filleted]
                                  [--noise 0,0.1,...] [--density-ratio 1]
-                                 [--noise-model normal|isotropic] [--sampling poisson|uniform]
-                                 [--quantize 0]
+                                 [--noise-model normal|isotropic|range] [--sampling poisson|uniform]
+                                 [--noise-distribution gaussian|laplace|student-t] [--quantize 0]
 
 For the CAD models of ../shared/data (fandisk, block, casting, joint, sharp_sphere,
 bumpy-cube, crank, rocker-arm) and two random convex polyhedra (Poisson-disk samples, noise along the normal in
@@ -117,6 +117,8 @@ def main():
                     help="non-uniform density (datasets.sample_mesh): this many times sparser at one end")
     ap.add_argument("--noise-model", default="normal", choices=datasets.NOISE_MODELS,
                     help="noise along the normal or isotropic (datasets.sample_mesh)")
+    ap.add_argument("--noise-distribution", default="gaussian", choices=datasets.NOISE_DISTRIBUTIONS,
+                    help="the noise's distribution, at the same standard deviation (datasets.sample_mesh)")
     ap.add_argument("--sampling", default="poisson", choices=datasets.SAMPLINGS,
                     help="Poisson-disk or i.i.d. uniform samples (datasets.sample_mesh)")
     ap.add_argument("--outliers", type=float, default=0.0,
@@ -139,7 +141,8 @@ def main():
         v, f = mesh
         for noise in noises:
             s = datasets.sample_mesh(v, f, args.points, seed=1, noise=noise, density_ratio=args.density_ratio,
-                                     noise_model=args.noise_model, sampling=args.sampling, outliers=args.outliers)
+                                     noise_model=args.noise_model, sampling=args.sampling, outliers=args.outliers,
+                                     noise_distribution=args.noise_distribution)
             if args.quantize > 0.0:
                 step = args.quantize * s.spacing
                 s.points[:] = np.round(s.points / step) * step

@@ -18,6 +18,7 @@ from pykdtree.kdtree import KDTree
 from fastfeat.kernels.sampling import poisson_thin
 
 NOISE_MODELS = ("normal", "isotropic", "range")
+NOISE_DISTRIBUTIONS = ("gaussian", "laplace", "student-t")
 SAMPLINGS = ("poisson", "uniform")
 
 
@@ -278,7 +279,8 @@ def _poisson_on_mesh(vertices, faces, n, rng, density_ratio=1.0):
 
 def sample_mesh(vertices, faces, n: int, *, angle: float = 30.0, noise: float = 0.0,
                 noise_model: str = "normal", outliers: float = 0.0, sampling: str = "poisson",
-                density_ratio: float = 1.0, viewpoint=None, seed: int = 0) -> Sample:
+                density_ratio: float = 1.0, viewpoint=None, seed: int = 0,
+                noise_distribution: str = "gaussian") -> Sample:
     """Sample about ``n`` points from a triangle mesh, with ground truth.
 
     Parameters
@@ -290,7 +292,7 @@ def sample_mesh(vertices, faces, n: int, *, angle: float = 30.0, noise: float = 
     angle : float, default 30
         Dihedral angle (degrees) above which an edge is sharp.
     noise : float, default 0
-        Gaussian noise standard deviation in mean spacings of the clean sample.
+        Noise standard deviation in mean spacings of the clean sample.
     noise_model : {'normal', 'isotropic', 'range'}, default 'normal'
         Noise along the face normal, in all three directions, or along the ray from
         ``viewpoint`` (a scanner's range noise: its part along the normal follows the
@@ -314,9 +316,15 @@ def sample_mesh(vertices, faces, n: int, *, angle: float = 30.0, noise: float = 
         centre plus its largest extent times (2.0, 1.3, 1.7), a view from above one corner).
     seed : int, default 0
         Random seed (the sample is a pure function of its arguments).
+    noise_distribution : {'gaussian', 'laplace', 'student-t'}, default 'gaussian'
+        The noise's distribution, each with standard deviation ``noise``: heavy-tailed
+        Laplace, or Student's t with 3 degrees of freedom (a scanner's mixed pixels and
+        multipath: a few points far off the surface).
     """
     if noise_model not in NOISE_MODELS:
         raise ValueError(f"noise_model must be one of {NOISE_MODELS}, got {noise_model!r}")
+    if noise_distribution not in NOISE_DISTRIBUTIONS:
+        raise ValueError(f"noise_distribution must be one of {NOISE_DISTRIBUTIONS}, got {noise_distribution!r}")
     if not 0 <= outliers <= 1:
         raise ValueError(f"outliers must be a fraction in [0, 1], got {outliers}")
     if sampling not in SAMPLINGS:
@@ -340,13 +348,13 @@ def sample_mesh(vertices, faces, n: int, *, angle: float = 30.0, noise: float = 
     if noise > 0:
         sigma = noise * spacing
         if noise_model == "normal":
-            pts += nrm * rng.normal(0.0, sigma, n)[:, None]
+            pts += nrm * _noise_draw(rng, noise_distribution, sigma, n)[:, None]
         elif noise_model == "range":
             ray = pts - view
             ray /= np.linalg.norm(ray, axis=1)[:, None]
-            pts += ray * rng.normal(0.0, sigma, n)[:, None]
+            pts += ray * _noise_draw(rng, noise_distribution, sigma, n)[:, None]
         else:
-            pts += rng.normal(0.0, sigma, (n, 3))
+            pts += _noise_draw(rng, noise_distribution, sigma, (n, 3))
     outlier = np.zeros(n, bool)
     if outliers > 0:
         m = int(round(outliers * n))
@@ -357,6 +365,15 @@ def sample_mesh(vertices, faces, n: int, *, angle: float = 30.0, noise: float = 
         # an outlier keeps no clean position: "within r of a sharp edge" is where it now lies
         dist[pick] = distance_to_segments(pts[pick], vertices[edges[:, 0]], vertices[edges[:, 1]])
     return Sample(points=pts, normals=nrm, edge_distance=dist, spacing=spacing, outlier=outlier)
+
+
+def _noise_draw(rng, distribution, sigma, size):
+    """Noise of standard deviation ``sigma`` from ``distribution`` (see :func:`sample_mesh`)."""
+    if distribution == "laplace":
+        return rng.laplace(0.0, sigma / np.sqrt(2.0), size)
+    if distribution == "student-t":
+        return rng.standard_t(3, size) * (sigma / np.sqrt(3.0))  # t(3) has variance 3
+    return rng.normal(0.0, sigma, size)
 
 
 def _viewpoint(vertices, viewpoint):

@@ -191,6 +191,23 @@ def test_range_noise_runs_along_the_rays_from_the_viewpoint():
         ds.sample_mesh(v, f, 500, noise=0.3, noise_model="range", viewpoint=(1.0, np.nan, 2.0))
 
 
+@pytest.mark.parametrize("distribution, kurtosis", [("gaussian", 0.0), ("laplace", 3.0), ("student-t", None)])
+def test_noise_distributions_keep_the_standard_deviation(distribution, kurtosis):
+    v, f = ds.cube_mesh()
+    clean = ds.sample_mesh(v, f, 20_000, seed=5)
+    s = ds.sample_mesh(v, f, 20_000, seed=5, noise=0.3, noise_distribution=distribution)
+    along = np.einsum("ij,ij->i", s.points - clean.points, clean.normals)
+    z = along / (0.3 * clean.spacing)
+    assert np.std(z) == pytest.approx(1.0, rel=0.1 if distribution == "student-t" else 0.03)
+    excess = np.mean(z ** 4) / np.mean(z ** 2) ** 2 - 3.0
+    if kurtosis is None:  # t(3): infinite kurtosis; its tails reach far beyond a Gaussian's
+        assert np.mean(np.abs(z) > 4.0) > 20 * 6.3e-5
+    else:
+        assert excess == pytest.approx(kurtosis, abs=0.4)
+    with pytest.raises(ValueError, match="noise_distribution"):
+        ds.sample_mesh(v, f, 500, noise=0.3, noise_distribution="cauchy")
+
+
 def test_distance_to_segments_is_exact():
     import naive
 
