@@ -657,6 +657,18 @@ def denoise_neighbors(params, sigma):
 # 0.891 -> 0.926; at 0.4 the same within 0.001 (gate 3x: 0.4 median 0.752; 2x: flat parts lose
 # their noise reduction, 0.2 median 0.794; 6x: 0.834, little shifts).
 SHIFT_GATE = 4.0
+# A point farther from its K-plane than DENOISE_LONE sigmas and than every one of its K neighbours
+# is a lone heavy-tailed point (a scanner's mixed pixel, multipath): it moves onto the plane of its
+# neighbours alone, where they fit one (residual variance within SHIFT_GATE sigma^2), instead of the
+# plane it tilted. Gaussian noise is that far rarely (nine models and held out at 0.1-0.6 spacings
+# along the normal within 0.002 in the median); Student-t (3) / Laplace noise of the same sd, nine
+# models (seed 0) at 0.15 / 0.3 / 0.5 spacings: median 0.904 / 0.834 / 0.818 -> 0.915 / 0.869 / 0.839,
+# 0.912 / 0.854 / 0.819 -> 0.920 / 0.869 / 0.826. Its far false positives came from such points
+# (fandisk, t3 at 0.3: 12% of the points beyond 3 sd flagged). Costs: i.i.d. samples at 0.2 -0.006 in
+# the mean, isotropic 0.2 -0.002. At 3 sigmas the heavy tails gained as much but held-out parts
+# lost 0.004; removing the farthest point of every row (not only the point's own) cost the
+# flat-faced parts 0.005-0.013 near creases.
+DENOISE_LONE = 3.5
 SHIFT_TOL = 2.2
 
 
@@ -690,7 +702,7 @@ def denoise_points(spts, rows, k, sigma=0.0, reach=False, local=False):
     for start in range(0, n, CHUNK):
         q = np.arange(start, min(n, start + CHUNK))
         idx, d2, cnt = rows(q, k)
-        project_to_plane(spts, q, idx, cnt, k, out[start:start + q.size], fits)
+        project_to_plane(spts, q, idx, cnt, k, out[start:start + q.size], fits, DENOISE_LONE * sigma, gate)
         if reach:
             reach2[start:start + q.size] = np.where(cnt >= k, d2[:, k - 1], np.inf)
         if shift and local:

@@ -450,10 +450,13 @@ def _two_faces(off, kmax, nx, ny, nz, off0, tau, bj, face, far_radius, far_rms, 
 
 
 @njit(parallel=True, cache=True)
-def project_to_plane(pts, query, nbr, count, k, out, fits):
+def project_to_plane(pts, query, nbr, count, k, out, fits, lone=0.0, plane_var=0.0):
     """How far each query point moves along its normal onto the plane fitted to it and
     its first ``k`` neighbours (about their mean): the noise along the normal shrinks
     by about the square root of ``k + 1``.  The moved point is ``pts[q] + out[r]``.
+    A point farther than ``lone`` from that plane and farther than any of its neighbours
+    moves onto the plane of its neighbours alone, where their residual variance is at most
+    ``plane_var`` (0: never).
 
     Parameters
     ----------
@@ -480,8 +483,22 @@ def project_to_plane(pts, query, nbr, count, k, out, fits):
         q = query[r]
         px, py, pz = point(pts, q)
         kk = min(k, count[r])
-        mx, my, mz, nx, ny, nz, a, b, c = _fit_plane(pts, None, nbr, r, px, py, pz, 0.0, 0.0, 0.0, kk)
+        # moments about p: p's own offset is 0, so the same sums without p are the neighbours' alone
+        s00, s01, s02, s11, s12, s22, sx, sy, sz = add_moments(
+            pts, None, nbr, r, 0, kk, px, py, pz, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        mx, my, mz, a, b, c, nx, ny, nz = _plane_of_sums(s00, s01, s02, s11, s12, s22, sx, sy, sz, kk + 1.0)
         off = mx * nx + my * ny + mz * nz  # the plane's offset from p along the normal
+        dof = kk
+        if lone > 0.0 and kk >= 5 and abs(off) > lone and _farthest(pts, nbr, r, kk, px, py, pz, mx, my, mz,
+                                                                    nx, ny, nz, abs(off)):
+            # p lies off its neighbours' plane by more than the noise's tail: fitted without it
+            # (a heavy-tailed point tilts no plane it projects onto), where they fit one
+            tx, ty, tz, ta, tb, tc, tnx, tny, tnz = _plane_of_sums(s00, s01, s02, s11, s12, s22, sx, sy, sz,
+                                                                   float(kk))
+            if _residual_variance(ta, kk - 1) <= plane_var:
+                mx, my, mz, a, nx, ny, nz = tx, ty, tz, ta, tnx, tny, tnz
+                off = mx * nx + my * ny + mz * nz
+                dof = kk - 1
         out[r, 0] = off * nx
         out[r, 1] = off * ny
         out[r, 2] = off * nz
@@ -492,7 +509,18 @@ def project_to_plane(pts, query, nbr, count, k, out, fits):
             fits[q, 3] = nx
             fits[q, 4] = ny
             fits[q, 5] = nz
-            fits[q, 6] = _residual_variance(a, kk)
+            fits[q, 6] = _residual_variance(a, dof)
+
+
+@njit(cache=True)
+def _farthest(pts, nbr, r, kk, px, py, pz, mx, my, mz, nx, ny, nz, own):
+    """Whether no neighbour of row ``r`` lies farther than ``own`` from the plane (mean and
+    normal relative to p)."""
+    for j in range(kk):
+        dx, dy, dz = offset(pts, nbr[r, j], px, py, pz)
+        if abs((dx - mx) * nx + (dy - my) * ny + (dz - mz) * nz) > own:
+            return False
+    return True
 
 
 @njit(cache=True)

@@ -86,10 +86,13 @@ def distance_field(points, k_min=8, k_max=64, k_step=1, ratio_threshold=0.1, rat
     return h, radius, k_stop, fired
 
 
-def denoise(points, k, sigma=0.0, gate=4.0, tol=2.2, local=False):
+def denoise(points, k, sigma=0.0, gate=4.0, tol=2.2, local=False, lone=3.5):
     """Each point projected onto the plane (eigh, smallest eigenvector) of it and its k
     nearest neighbours about their mean, as (point, float32 displacement): the moved point
-    is their sum (fastfeat keeps the displacement in float32).  With ``sigma`` > 0, a point
+    is their sum (fastfeat keeps the displacement in float32).  With ``sigma`` > 0 and k >= 5,
+    a point more than lone * sigma from that plane and farther from it than each of its
+    neighbours takes instead the plane of its neighbours alone (its residual variance: sum of
+    squares over k - 3), where that variance is at most gate * sigma^2.  With ``sigma`` > 0, a point
     whose plane's residual variance (sum of squares over k - 2) exceeds gate * sigma^2 is
     projected instead onto the plane with the smallest residual variance among its own and its
     k neighbours' planes that it lies within tol * sigma of.  With ``local``, sigma^2 is each
@@ -105,6 +108,12 @@ def denoise(points, k, sigma=0.0, gate=4.0, tol=2.2, local=False):
         mu[i] = nb.mean(axis=0)
         w, v = np.linalg.eigh((nb - mu[i]).T @ (nb - mu[i]))
         normal[i], var[i] = v[:, 0], max(w[0], 0.0) / (k - 2)
+        dist = np.abs((nb - mu[i]) @ normal[i])
+        if sigma > 0 and k >= 5 and dist[0] > lone * sigma and dist[0] >= dist[1:].max():
+            mu_n = p[idx[i]].mean(axis=0)
+            w_n, v_n = np.linalg.eigh((p[idx[i]] - mu_n).T @ (p[idx[i]] - mu_n))
+            if max(w_n[0], 0.0) / (k - 3) <= gate * float(sigma) ** 2:
+                mu[i], normal[i], var[i] = mu_n, v_n[:, 0], max(w_n[0], 0.0) / (k - 3)
     var = var.astype(np.float32).astype(np.float64)  # fastfeat keeps the planes in float32
     pools = np.column_stack([np.arange(len(p)), idx])
     if local:

@@ -56,6 +56,35 @@ def test_denoising_keeps_points_on_their_face_like_naive(k):
     assert off_face(moved[shifted]).mean() < 0.7 * off_face(flat[shifted]).mean()
 
 
+def test_lone_heavy_tailed_points_take_their_neighbours_plane_like_naive(monkeypatch):
+    """A point far off its K-plane, and farther than any neighbour (a mixed pixel), moves onto
+    its neighbours' plane, not onto the plane it tilted; the kernel follows the naive twin."""
+    from fastfeat import pipeline
+    from fastfeat.pipeline import denoise_points
+
+    rng = np.random.default_rng(4)
+    n, k = 4000, 8
+    spacing = 1 / np.sqrt(n)
+    sigma = 0.1 * spacing
+    z = rng.normal(0, sigma, n)
+    lone = rng.choice(n, 40, replace=False)
+    z[lone] = 8 * sigma * rng.choice([-1, 1], lone.size)
+    pts = np.column_stack([rng.random((n, 2)), z])
+    idx, dist = fastfeat.neighbors(pts, k)
+
+    def rows(q, w):
+        return idx[q, :w], dist[q, :w] ** 2, np.full(q.size, w)
+
+    disp, _, _ = denoise_points(pts, rows, k, sigma)
+    _, ref = naive.denoise(pts, k, sigma)
+    assert (np.abs(disp - ref).max(axis=1) <= 1e-5 * spacing).mean() >= 0.999
+    off = np.abs(pts[lone, 2] + disp[lone, 2]) / sigma
+    assert np.median(off) < 1.0 and (off < 2.0).mean() >= 0.9, np.sort(off)
+    monkeypatch.setattr(pipeline, "DENOISE_LONE", 0.0)  # the plane each one tilted
+    disp0, _, _ = denoise_points(pts, rows, k, sigma)
+    assert np.median(np.abs(pts[lone, 2] + disp0[lone, 2]) / sigma) > 1.5
+
+
 # K = 25 per spacing of the noise read, 50 per spacing above 0.4 read (1.0 reads 0.67: K 24, not 17)
 @pytest.mark.parametrize("noise, k", [(0.2, 8), (0.4, 10), (0.6, 15), (0.8, 20), (1.0, 24)])
 def test_denoising_neighbours_follow_the_noise(noise, k):
