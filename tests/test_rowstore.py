@@ -16,13 +16,19 @@ def _rows(n, width, seed):
     return idx, cnt
 
 
+def _filled_store(n, width, seed, chunk):
+    """(CompactRows put chunk by chunk, the rows it was given, their counts)."""
+    idx, cnt = _rows(n, width, seed)
+    store = CompactRows(n, width)
+    for s in range(0, n, chunk):
+        store.put(s, idx[s:s + chunk], cnt[s:s + chunk])
+    return store, idx, cnt
+
+
 @pytest.mark.parametrize("width", [16, 3, 0])
 def test_compact_rows_round_trip_with_far_entries(width):
     n = 100_003
-    idx, cnt = _rows(n, width, 1)
-    store = CompactRows(n, width)
-    for s in range(0, n, 7000):
-        store.put(s, idx[s:s + 7000], cnt[s:s + 7000])
+    store, idx, cnt = _filled_store(n, width, 1, 7000)
     used = np.arange(width)[None, :] < np.minimum(cnt, width)[:, None]
     if width:
         assert (np.abs(idx[:, :width].astype(np.int64) - np.arange(n)[:, None]) > 32767)[used].mean() > 0.1
@@ -54,10 +60,7 @@ def test_detect_filters_over_exactly_the_16_nearest():
 @pytest.mark.parametrize("width", [16, 3, 0])
 def test_dilate_marks_every_entry_of_every_marked_row(width):
     n = 100_003
-    idx, cnt = _rows(n, width, 4)
-    store = CompactRows(n, width)
-    for s in range(0, n, 9000):
-        store.put(s, idx[s:s + 9000], cnt[s:s + 9000])
+    store, idx, cnt = _filled_store(n, width, 4, 9000)
     mask = np.random.default_rng(5).random(n) < 0.05
     want = mask.copy()
     for i in np.flatnonzero(mask):
