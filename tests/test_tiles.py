@@ -385,6 +385,26 @@ def test_cli_tiles_under_a_budget_and_writes_the_same_fields(tmp_path):
 
 
 
+def test_cli_runs_in_memory_exactly_while_the_in_memory_model_fits(tmp_path):
+    # the in-memory-or-tiled decision follows in_memory_bytes (fastfeat.detect's peak), not the
+    # tiles' per-loaded-point model, which is larger
+    import argparse
+
+    from fastfeat import tiles
+    from fastfeat.cli import _use_tiles
+
+    src = tmp_path / "in.laz"
+    _write_las(src, np.random.default_rng(3).random((20_000, 3)) * 100, [0, 0, 0])
+    need = tiles.in_memory_bytes(20_000)
+    assert need < tiles.BASE_BYTES + tiles.BYTES_PER_POINT * 20_000
+
+    def tiled(limit):
+        return _use_tiles(argparse.Namespace(tile_points=None, input=str(src), memory_limit=str(limit)))
+
+    assert not tiled(need) and tiled(need - 1)
+    assert _use_tiles(argparse.Namespace(tile_points=5000, input=str(src), memory_limit=None))
+
+
 @pytest.mark.parametrize("noise", [0.12, 0.3])
 def test_range_noise_read_point_by_point_in_tiles_equals_in_memory(noise):
     # a scanner's range noise reads differently face to face: the denoising's crease test and the
