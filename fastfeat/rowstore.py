@@ -27,10 +27,11 @@ class CompactRows:
 
     Notes
     -----
-    Fill with :meth:`put` in ascending, non-overlapping chunks; read with
-    :meth:`rows` (any rows) or by calling the object like a row function,
+    Fill with :meth:`put` in ascending, non-overlapping chunks (or build with
+    :meth:`filled`); read by calling the object like a row function,
     ``rows_fn(q, width) -> (idx, None, count)`` for an ascending contiguous
-    ``q`` (the form :func:`fastfeat.pipeline._run_filter` takes).
+    ``q`` (the form :func:`fastfeat.pipeline._run_filter` takes), or grow a
+    mask of points by one hop with :meth:`dilate`.
     """
 
     def __init__(self, n: int, width: int):
@@ -62,21 +63,6 @@ class CompactRows:
             self._keys, self._vals = [keys], [vals]
             self._far = (keys, vals)
         return self._far
-
-    def rows(self, which: np.ndarray):
-        """``(idx (m, width), count int64 (m,))`` of the rows ``which`` (distinct, any order)."""
-        which = np.asarray(which, dtype=np.int64)
-        w = self.width
-        idx = self.delta[which].astype(np.int64) + which[:, None]
-        keys, vals = self._far_entries()
-        if keys.size:
-            key_rows = keys // w
-            sel = np.flatnonzero(np.isin(key_rows, which))
-            if sel.size:
-                order = np.argsort(which)
-                where = np.searchsorted(which[order], key_rows[sel])
-                idx[order[where], keys[sel] % w] = vals[sel]
-        return idx.astype(self._dtype), self.count[which].astype(np.int64)
 
     def __call__(self, q: np.ndarray, width: int):
         if width != self.width:

@@ -491,7 +491,7 @@ def project_to_plane(pts, query, nbr, count, k, out, fits, lone=0.0, plane_var=0
         dof = kk
         if lone > 0.0 and kk >= 5 and abs(off) > lone and _farthest(pts, nbr, r, kk, px, py, pz, mx, my, mz,
                                                                     nx, ny, nz, abs(off)):
-            # p lies off its neighbours' plane by more than the noise's tail: fitted without it
+            # p lies off its own plane by more than the noise's tail, and farthest: refitted without it
             # (a heavy-tailed point tilts no plane it projects onto), where they fit one
             tx, ty, tz, ta, tb, tc, tnx, tny, tnz = _plane_of_sums(s00, s01, s02, s11, s12, s22, sx, sy, sz,
                                                                    float(kk))

@@ -37,9 +37,6 @@ def test_compact_rows_round_trip_with_far_entries(width):
         got, _, c = store(q, width)
         np.testing.assert_array_equal(c, np.minimum(cnt[q], width))
         np.testing.assert_array_equal(np.where(used[q], got, -1), np.where(used[q], idx[q, :width], -1))
-    which = np.random.default_rng(2).permutation(n)[:5000]
-    got, c = store.rows(which)
-    np.testing.assert_array_equal(np.where(used[which], got, -1), np.where(used[which], idx[which, :width], -1))
     assert store.nbytes <= n * (2 * width + 1) + 16 * (used & (np.abs(idx[:, :width] - np.arange(n)[:, None]) > 32767)).sum()
     with pytest.raises(ValueError, match="wide"):
         store(np.arange(10), width + 1)
