@@ -18,7 +18,7 @@ from pykdtree.kdtree import KDTree
 from fastfeat.kernels.sampling import poisson_thin
 
 NOISE_MODELS = ("normal", "isotropic", "range")
-NOISE_DISTRIBUTIONS = ("gaussian", "laplace", "student-t")
+NOISE_DISTRIBUTIONS = ("gaussian", "laplace", "student-t", "uniform")
 SAMPLINGS = ("poisson", "uniform")
 
 
@@ -316,10 +316,11 @@ def sample_mesh(vertices, faces, n: int, *, angle: float = 30.0, noise: float = 
         centre plus its largest extent times (2.0, 1.3, 1.7), a view from above one corner).
     seed : int, default 0
         Random seed (the sample is a pure function of its arguments).
-    noise_distribution : {'gaussian', 'laplace', 'student-t'}, default 'gaussian'
+    noise_distribution : {'gaussian', 'laplace', 'student-t', 'uniform'}, default 'gaussian'
         The noise's distribution, each with standard deviation ``noise``: heavy-tailed
-        Laplace, or Student's t with 3 degrees of freedom (a scanner's mixed pixels and
-        multipath: a few points far off the surface).
+        Laplace, Student's t with 3 degrees of freedom (a scanner's mixed pixels and
+        multipath: a few points far off the surface), or bounded uniform (within
+        sqrt(3) standard deviations: coordinates rounded or dithered to a grid).
     """
     if noise_model not in NOISE_MODELS:
         raise ValueError(f"noise_model must be one of {NOISE_MODELS}, got {noise_model!r}")
@@ -373,6 +374,8 @@ def _noise_draw(rng, distribution, sigma, size):
         return rng.laplace(0.0, sigma / np.sqrt(2.0), size)
     if distribution == "student-t":
         return rng.standard_t(3, size) * (sigma / np.sqrt(3.0))  # t(3) has variance 3
+    if distribution == "uniform":
+        return rng.uniform(-np.sqrt(3.0) * sigma, np.sqrt(3.0) * sigma, size)
     return rng.normal(0.0, sigma, size)
 
 

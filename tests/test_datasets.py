@@ -191,7 +191,8 @@ def test_range_noise_runs_along_the_rays_from_the_viewpoint():
         ds.sample_mesh(v, f, 500, noise=0.3, noise_model="range", viewpoint=(1.0, np.nan, 2.0))
 
 
-@pytest.mark.parametrize("distribution, kurtosis", [("gaussian", 0.0), ("laplace", 3.0), ("student-t", None)])
+@pytest.mark.parametrize("distribution, kurtosis", [("gaussian", 0.0), ("laplace", 3.0), ("student-t", None),
+                                                    ("uniform", -1.2)])
 def test_noise_distributions_keep_the_standard_deviation(distribution, kurtosis):
     v, f = ds.cube_mesh()
     clean = ds.sample_mesh(v, f, 20_000, seed=5)
@@ -204,6 +205,8 @@ def test_noise_distributions_keep_the_standard_deviation(distribution, kurtosis)
         assert np.mean(np.abs(z) > 4.0) > 20 * 6.3e-5
     else:
         assert excess == pytest.approx(kurtosis, abs=0.4)
+    if distribution == "uniform":  # bounded: nothing beyond sqrt(3) standard deviations
+        assert np.abs(z).max() <= np.sqrt(3.0) + 1e-9
     with pytest.raises(ValueError, match="noise_distribution"):
         ds.sample_mesh(v, f, 500, noise=0.3, noise_distribution="cauchy")
 
