@@ -62,6 +62,7 @@ class NeighborSearch:
         self._cells = {}
         self.fallback_rows = 0  # rows answered by the kd-tree
         self.level_rows = 0  # rows answered by the grid one level finer or coarser
+        self._cached = None  # (width, idx, d2, count) of every point, see cache_rows
 
     @property
     def tree(self):
@@ -69,13 +70,22 @@ class NeighborSearch:
             self._tree = KDTree(self.points, leafsize=self.leafsize)
         return self._tree
 
+    def cache_rows(self, width: int) -> None:
+        """Query every point's row ``width`` wide once and keep it (12 bytes a neighbour); a row
+        at most that wide is then its prefix, the same as queried (rows are sorted by the total
+        order ``(d2, x, y, z)``).  For clouds small enough to hold them (:func:`fits_row_cache`):
+        one query serves the noise sample, the denoising and the growth."""
+        idx, d2, count = self.rows(np.arange(self.n), width)
+        self._cached = (width, idx, d2, count)
+
     def keep_only(self, widths) -> None:
         """Build the cell tables for row widths ``widths`` and drop the Morton codes
-        (8 bytes per point); rows of any other width then come from the kd-tree."""
+        (8 bytes per point); rows of any other width then come from the kd-tree (or the cached
+        rows, :meth:`cache_rows`)."""
         if self.order is None:
             return
         for w in widths:
-            if w + 1 <= self.n:
+            if w + 1 <= self.n and not (self._cached is not None and w <= self._cached[0]):
                 self._cell_index(w)
         self.order = dataclasses.replace(self.order, codes=None)
 
@@ -93,6 +103,10 @@ class NeighborSearch:
 
         Returns ``(idx int32 (m, width), d2 float64 (m, width), count int64 (m,))``.
         """
+        if self._cached is not None and width <= self._cached[0]:
+            _, idx, d2, count = self._cached
+            return (np.ascontiguousarray(idx[query, :width]), np.ascontiguousarray(d2[query, :width]),
+                    np.minimum(count[query], width))
         if (self.order is None or query.shape[0] == 0 or width + 1 > self.n
                 or (self.order.codes is None and width not in self._cells)):
             return self._tree_rows(query, width)
@@ -161,6 +175,14 @@ class NeighborSearch:
             todo = todo[o_open]
             kq = min(self.n, 2 * kq)
         return idx, d2, count
+
+
+ROW_CACHE_BYTES = 64 << 20  # largest cached row table (cache_rows): 87,000 points at 64 neighbours
+
+
+def fits_row_cache(n: int, width: int) -> bool:
+    """Whether ``n`` rows ``width`` wide fit ROW_CACHE_BYTES (int32 index + float64 d2 a neighbour)."""
+    return n * width * 12 <= ROW_CACHE_BYTES
 
 
 def sorted_search(pts: np.ndarray, width: int | None = None):

@@ -23,7 +23,7 @@ from fastfeat.kernels.plane import inplane_nearest, plane_distance, project_to_p
 from fastfeat.kernels.quadric import quadric_variance
 from fastfeat.kernels.support import marked_neighbours, neighbour_max
 from fastfeat.kernels.vote import majority
-from fastfeat.knn import sorted_search, table_rows
+from fastfeat.knn import fits_row_cache, sorted_search, table_rows
 from fastfeat.params import Parameters
 from fastfeat.spatial import coordinate_sample
 from fastfeat.result import DistanceField, FeatureResult
@@ -90,6 +90,16 @@ def _prepare(points, params, neighbors, nn_ptr):
         raise ValueError(f"neighbors: {short.size} row(s) have fewer than k_min={params.k_min} neighbours "
                          f"besides the point itself (first: row {short[0]} has {cnt[short[0]]})")
     return spts, None, rows, None
+
+
+def _cache_rows(search, params):
+    """Where the cloud is small enough (:func:`fastfeat.knn.fits_row_cache`), query every
+    point's growth row now: the noise sample's and the denoising's rows are its prefixes, so
+    one query serves the three (on clouds of 10-40k points the noise sample is a quarter to
+    three quarters of the cloud, and those queries were a third of method 'robust''s extra
+    time).  The rows are the same either way."""
+    if search is not None and fits_row_cache(search.n, grow_width(params)):
+        search.cache_rows(grow_width(params))
 
 
 def _denoised(spts, rows, search, params, est, timer):
@@ -1330,6 +1340,7 @@ def distance_field(points, *, neighbors=None, nn_ptr=None, params: Parameters | 
     points, keep = _finite_rows(points, nonfinite, neighbors)
     with using_threads(threads):
         spts, perm, rows, search = _prepare(points, params, neighbors, nn_ptr)
+        _cache_rows(search, params)
         est = _sample_estimates(spts, rows, params)
         timer = _Timer()
         disp, var = _denoised(spts, rows, search, params, est, timer)
@@ -1501,6 +1512,8 @@ def detect(points, *, neighbors=None, nn_ptr=None, params: Parameters | None = N
     with using_threads(threads):
         with timer.stage("order"):
             spts, perm, rows, search = _prepare(points, params, neighbors, nn_ptr)
+        with timer.stage("neighbors"):
+            _cache_rows(search, params)
         with timer.stage("noise"):
             est = _sample_estimates(spts, rows, params)
         disp, var = _denoised(spts, rows, search, params, est, timer)

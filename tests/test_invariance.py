@@ -63,3 +63,21 @@ def test_input_not_modified(cloud):
     c = cloud.copy()
     fastfeat.detect(c)
     np.testing.assert_array_equal(c, cloud)
+
+
+def test_row_cache_changes_nothing(monkeypatch):
+    # a small cloud's rows are queried once and served as prefixes (fastfeat.knn.cache_rows):
+    # the noise sample, the denoising (here each point's own noise: half the cube is rougher)
+    # and the growth see the rows the chunked queries give
+    from fastfeat import datasets, knn
+
+    v, f = datasets.cube_mesh()
+    s = datasets.sample_mesh(v, f, 8000, seed=3, noise=0.2)
+    rough = s.points[:, 0] > 0.5
+    pts = s.points + s.normals * (rough * np.random.default_rng(3).normal(0, 0.4 * s.spacing, len(s.points)))[:, None]
+    cached = fastfeat.detect(pts)
+    assert cached.denoise_neighbors > 0 and cached.local_noise
+    monkeypatch.setattr(knn, "ROW_CACHE_BYTES", 0)
+    queried = fastfeat.detect(pts)
+    for name in ("distance", "filtered", "is_feature", "feature_type", "k_stop", "normal"):
+        np.testing.assert_array_equal(getattr(cached, name), getattr(queried, name))

@@ -48,6 +48,27 @@ def test_grid_rows_equal_tree_rows(name, width):
         assert fast.level_rows > 0 and fast.fallback_rows > 0
 
 
+@pytest.mark.parametrize("name", ["surface", "mixed", "grid", "duplicates", "stacked"])
+def test_cached_rows_are_the_queried_rows(name):
+    # a cached row table serves narrower rows as prefixes: the same as a query of that width
+    pts = _clouds()[name]
+    order = morton_sort(pts)
+    spts = np.ascontiguousarray(pts[order.perm])
+    cached = NeighborSearch(spts, order)
+    cached.cache_rows(64)
+    q = np.flatnonzero(np.arange(len(spts)) % 3 == 1)  # a sample, like the noise estimate's
+    for width in (8, 16, 29, 64):
+        ref = NeighborSearch(spts, order).rows(q, width)
+        got = list(cached.rows(q, width))
+        if name == "stacked":  # which copies of a point fill a row is not specified: they are identical
+            got[0], ref = spts[got[0]], (spts[ref[0]],) + ref[1:]
+        for a, b in zip(got, ref):
+            assert a.flags.c_contiguous and a.dtype == b.dtype
+            np.testing.assert_array_equal(a, b)
+    wider = cached.rows(q[:5], 65)  # wider than the cache: a query
+    np.testing.assert_array_equal(wider[0], NeighborSearch(spts).rows(q[:5], 65)[0])
+
+
 @pytest.mark.parametrize("level", [18, 19, 20, 21])
 def test_grid_rows_exact_at_fine_levels_where_codes_pass_2_to_53(level):
     # cell codes at level >= 18 exceed 2**53: looking them up must stay in integers
