@@ -15,15 +15,20 @@ def pooled_quantile(var, q, nbr, r, n, frac, scratch):
     fits straddle a crease (their residual is the crease's, not noise).  ``scratch``: at
     least ``n`` floats.
     """
+    keep = int(frac * (n - 1)) + 1  # that value is the largest of the pool's ``keep`` smallest
     scratch[0] = var[q]
+    m = 1
     for j in range(n - 1):
         x = var[nbr[r, j]]
-        i = j + 1
+        if m == keep and not x < scratch[m - 1]:
+            continue  # not among the smallest: most of a median's or a quartile's pool
+        i = m if m < keep else m - 1  # full: the largest kept value drops out
         while i > 0 and scratch[i - 1] > x:  # insertion sort: the pool is a few dozen values
             scratch[i] = scratch[i - 1]
             i -= 1
         scratch[i] = x
-    return scratch[int(frac * (n - 1))]
+        m = min(m + 1, keep)
+    return scratch[keep - 1]
 
 
 @njit(parallel=True, cache=True)
