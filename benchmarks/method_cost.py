@@ -3,6 +3,7 @@
     python benchmarks/method_cost.py [--points 1000000] [--noise 0,0.2,0.4,0.6] [--repeat 3]
                                      [--mesh ../shared/data/fandisk.off] [--threads 2]
                                      [--sampling uniform|poisson] [--noise-model normal|isotropic|range]
+    python benchmarks/method_cost.py --scans [--repeat 7]
 
 Samples the mesh (uniformly by default, i.i.d.: fast to make at a million points; ``--sampling
 poisson`` for the quality benchmarks' Poisson-disk samples, e.g. the issue's fandisk at 100,000
@@ -11,18 +12,27 @@ rays, which reads differently face to face), in mean spacings, warms both method
 ``detect()`` with each method alternately, ``--repeat`` times, and prints the medians, their
 ratio and robust's stages (median seconds). One process, one cloud per noise level: the ratio
 within a row is what to compare on a shared machine.
+
+``--scans`` times the real scans of ../shared/data/scans instead (every LAS/LAZ file of at least
+10,000 points, las/laz copies once, non-finite points dropped): small clouds, where fixed costs
+such as the noise sample weigh most.
 """
 from __future__ import annotations
 
 import argparse
+import glob
 import os
 import statistics
 import time
 
+import numpy as np
+
 import fastfeat
 from fastfeat import datasets
 
-MESH = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "shared", "data", "fandisk.off")
+DATA = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "shared", "data")
+MESH = os.path.join(DATA, "fandisk.off")
+MIN_SCAN_POINTS = 10_000
 METHODS = ("paper", "robust")
 
 
@@ -40,6 +50,30 @@ def time_methods(points, repeat, threads):
     return out
 
 
+def _report(label, points, repeat, threads):
+    """Warm both methods up on a cut of ``points``, time them and print one table row."""
+    for m in METHODS:  # compile (or load) every kernel either method runs on this cloud
+        fastfeat.detect(points[:20_000], method=m, threads=threads)
+    res = time_methods(points, repeat, threads)
+    paper, robust = (statistics.median(res[m][0]) for m in METHODS)
+    stages = ", ".join(f"{k} {statistics.median(v):.2f}" for k, v in res["robust"][1].items())
+    print(f"| {label} | {paper:.2f} | {robust:.2f} | {robust / paper:.2f} | {stages} |", flush=True)
+
+
+def scans():
+    """(name, finite xyz) of the real scans (:data:`MIN_SCAN_POINTS` or more; las/laz copies once)."""
+    from fastfeat.io import read_points
+
+    seen = set()
+    for path in sorted(glob.glob(os.path.join(DATA, "scans", "*.la[sz]"))):
+        xyz = read_points(path).xyz
+        xyz = xyz[np.isfinite(xyz).all(axis=1)]
+        key = (len(xyz), float(xyz[:, 0].sum()))
+        if len(xyz) >= MIN_SCAN_POINTS and key not in seen:
+            seen.add(key)
+            yield os.path.basename(path), xyz
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--points", type=int, default=1_000_000)
@@ -49,7 +83,19 @@ def main():
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--sampling", choices=("uniform", "poisson"), default="uniform")
     ap.add_argument("--noise-model", choices=datasets.NOISE_MODELS, default="normal")
+    ap.add_argument("--scans", action="store_true", help="time the real scans of ../shared/data/scans instead")
     args = ap.parse_args()
+    if args.scans:
+        print(f"real scans, {args.threads} threads, median of {args.repeat}")
+        print("| scan (points) | paper s | robust s | robust / paper | robust's stages (s) |")
+        print("|---|---:|---:|---:|---|")
+        found = False
+        for name, xyz in scans():
+            found = True
+            _report(f"{name} ({len(xyz):,})", xyz, args.repeat, args.threads)
+        if not found:
+            print(f"skipped: no scans in {os.path.join(DATA, 'scans')}")
+        return
     if not os.path.exists(args.mesh):
         raise SystemExit(f"mesh not found: {args.mesh} (../shared/data beside the checkout)")
     v, f = datasets.load_mesh(args.mesh)
@@ -61,12 +107,7 @@ def main():
     for noise in (float(x) for x in args.noise.split(",") if x):
         s = datasets.sample_mesh(v, f, args.points, seed=1, noise=noise, sampling=args.sampling,
                                  noise_model=args.noise_model)
-        for m in METHODS:  # compile (or load) every kernel either method runs on this cloud
-            fastfeat.detect(s.points[:20_000], method=m, threads=args.threads)
-        res = time_methods(s.points, args.repeat, args.threads)
-        paper, robust = (statistics.median(res[m][0]) for m in METHODS)
-        stages = ", ".join(f"{k} {statistics.median(v):.2f}" for k, v in res["robust"][1].items())
-        print(f"| {noise:g} | {paper:.2f} | {robust:.2f} | {robust / paper:.2f} | {stages} |", flush=True)
+        _report(f"{noise:g}", s.points, args.repeat, args.threads)
 
 
 if __name__ == "__main__":
