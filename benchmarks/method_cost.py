@@ -20,7 +20,6 @@ such as the noise sample weigh most.
 from __future__ import annotations
 
 import argparse
-import glob
 import os
 import statistics
 import time
@@ -29,9 +28,9 @@ import numpy as np
 
 import fastfeat
 from fastfeat import datasets
+from real_scans import SCANS, scans  # the same scans, each cloud once
 
-DATA = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "shared", "data")
-MESH = os.path.join(DATA, "fandisk.off")
+MESH = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "shared", "data", "fandisk.off")
 MIN_SCAN_POINTS = 10_000
 METHODS = ("paper", "robust")
 
@@ -60,20 +59,6 @@ def _report(label, points, repeat, threads):
     print(f"| {label} | {paper:.2f} | {robust:.2f} | {robust / paper:.2f} | {stages} |", flush=True)
 
 
-def scans():
-    """(name, finite xyz) of the real scans (:data:`MIN_SCAN_POINTS` or more; las/laz copies once)."""
-    from fastfeat.io import read_points
-
-    seen = set()
-    for path in sorted(glob.glob(os.path.join(DATA, "scans", "*.la[sz]"))):
-        xyz = read_points(path).xyz
-        xyz = xyz[np.isfinite(xyz).all(axis=1)]
-        key = (len(xyz), float(xyz[:, 0].sum()))
-        if len(xyz) >= MIN_SCAN_POINTS and key not in seen:
-            seen.add(key)
-            yield os.path.basename(path), xyz
-
-
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--points", type=int, default=1_000_000)
@@ -90,11 +75,12 @@ def main():
         print("| scan (points) | paper s | robust s | robust / paper | robust's stages (s) |")
         print("|---|---:|---:|---:|---|")
         found = False
-        for name, xyz in scans():
+        for path, cloud in scans(MIN_SCAN_POINTS):
             found = True
-            _report(f"{name} ({len(xyz):,})", xyz, args.repeat, args.threads)
+            xyz = cloud.xyz[np.isfinite(cloud.xyz).all(axis=1)]
+            _report(f"{os.path.basename(path)} ({len(xyz):,})", xyz, args.repeat, args.threads)
         if not found:
-            print(f"skipped: no scans in {os.path.join(DATA, 'scans')}")
+            print(f"skipped: no scans of {MIN_SCAN_POINTS:,} points or more in {SCANS}")
         return
     if not os.path.exists(args.mesh):
         raise SystemExit(f"mesh not found: {args.mesh} (../shared/data beside the checkout)")

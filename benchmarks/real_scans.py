@@ -18,25 +18,30 @@ import numpy as np
 SCANS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "shared", "data", "scans")
 
 
+def scans(min_points):
+    """``(path, PointFile)`` of every LAS/LAZ file of SCANS with at least ``min_points`` points,
+    each cloud once (las/laz copies of the same points are skipped)."""
+    from fastfeat.io import read_points
+
+    seen = set()
+    for path in sorted(glob.glob(os.path.join(SCANS, "*.la[sz]"))):
+        c = read_points(path)
+        key = (len(c), float(c.xyz[:, 0].sum()))
+        if len(c) >= min_points and key not in seen:
+            seen.add(key)
+            yield path, c
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--methods", default="paper,robust")
     ap.add_argument("--min-points", type=int, default=10_000)
     args = ap.parse_args()
     import fastfeat
-    from fastfeat.io import read_points
 
-    files = sorted(glob.glob(os.path.join(SCANS, "*.la[sz]")))
-    if not files:
-        print(f"skipped: no scans in {SCANS}")
-        return
-    seen = set()
-    for path in files:
-        c = read_points(path)
-        key = (len(c), float(c.xyz[:, 0].sum()))
-        if len(c) < args.min_points or key in seen:  # same points in another container (las/laz copies)
-            continue
-        seen.add(key)
+    found = False
+    for path, c in scans(args.min_points):
+        found = True
         cls = np.asarray(c.fields.get("classification", np.zeros(len(c), np.uint8)))
         for method in args.methods.split(","):
             r = fastfeat.detect(c.xyz, method=method, nonfinite="drop")
@@ -47,6 +52,8 @@ def main():
             print(f"{os.path.basename(path):28s} {len(c):8,d} pts  {method:6s} spacing {r.spacing:.3g}  "
                   f"noise {r.noise_sigma / r.spacing:.2f} sp  h {r.distance_estimate}  flagged {r.is_feature.mean():.1%} "
                   f"(+{scatter.mean():.0%} scatter)  | {per}", flush=True)
+    if not found:
+        print(f"skipped: no scans of {args.min_points:,} points or more in {SCANS}")
 
 
 if __name__ == "__main__":
