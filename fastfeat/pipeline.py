@@ -93,12 +93,13 @@ def _prepare(points, params, neighbors, nn_ptr):
 
 
 def _cache_rows(search, params):
-    """Where the cloud is small enough (:func:`fastfeat.knn.fits_row_cache`), query every
-    point's growth row now: the noise sample's and the denoising's rows are its prefixes, so
-    one query serves the three (on clouds of 10-40k points the noise sample is a quarter to
-    three quarters of the cloud, and those queries were a third of method 'robust''s extra
-    time).  The rows are the same either way."""
-    if search is not None and fits_row_cache(search.n, grow_width(params)):
+    """Where the noise sample is read (:func:`reads_noise_sample`) and the cloud is small enough
+    (:func:`fastfeat.knn.fits_row_cache`), query every point's growth row now: the noise sample's
+    and the denoising's rows are its prefixes, so one query serves the three (on clouds of 10-40k
+    points the noise sample is a quarter to three quarters of the cloud, and those queries were a
+    third of method 'robust''s extra time).  The rows are the same either way; the paper's
+    method, whose growth is the only query, keeps its chunked queries."""
+    if search is not None and reads_noise_sample(params) and fits_row_cache(search.n, grow_width(params)):
         search.cache_rows(grow_width(params))
 
 
@@ -449,9 +450,14 @@ SPACING_CUT = 6.0
 # the flagged fractions move by at most 0.4 points (the threshold's unit already left them out).
 
 
+def reads_noise_sample(params):
+    """Whether the noise sample is read: method 'robust', or the 'plane' estimate's tolerances."""
+    return params.method == "robust" or params.distance_estimate == "plane"
+
+
 def _sample_estimates(spts, rows, params):
     """:class:`SampleEstimates` from the noise sample (defaults for the paper's method)."""
-    if params.method != "robust" and params.distance_estimate != "plane":
+    if not reads_noise_sample(params):
         return SampleEstimates()  # the paper's method: nothing to estimate
     return sample_globals(params, *_noise_variance(spts, rows, params))
 

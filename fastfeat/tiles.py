@@ -40,8 +40,8 @@ from fastfeat.params import Parameters
 from fastfeat.pipeline import (NOISE_K, NoiseReading, PlaneTolerance, SpacingSum, grow_width,
                                sample_globals, denoise_points, _grow_all, _raw_distance, _Timer,
                                filter_hops, sample_distances, filter_stage, classify, noise_sample, noise_statistic,
-                               noise_values, resolve_threshold, noise_width, scatter_mask, scatter_width,
-                               spacing_skips_scatter, support_hops, supported)
+                               noise_values, reads_noise_sample, resolve_threshold, noise_width, scatter_mask,
+                               scatter_width, spacing_skips_scatter, support_hops, supported)
 from fastfeat.result import FeatureResult
 from fastfeat.rowstore import CompactRows
 from fastfeat.sources import ArraySource, open_source
@@ -838,7 +838,7 @@ def detect_tiled(source, *, output=None, memory_limit=None, tile_points: int | N
                     progress(stage, done[0], n_tiles)
             return tick
 
-        if params.method == "robust" or params.distance_estimate == "plane":
+        if reads_noise_sample(params):
             t0 = (time.perf_counter(), time.process_time())
             vals, scat, nn, rk2, inplane, coords = [], [], [], [], [], []
             tick = ticker("noise")
