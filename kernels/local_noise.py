@@ -15,20 +15,22 @@ def pooled_quantile(var, q, nbr, r, n, frac, scratch):
     fits straddle a crease (their residual is the crease's, not noise).  ``scratch``: at
     least ``n`` floats.
     """
-    keep = int(frac * (n - 1)) + 1  # that value is the largest of the pool's ``keep`` smallest
+    rank = int(frac * (n - 1))
     scratch[0] = var[q]
-    m = 1
     for j in range(n - 1):
-        x = var[nbr[r, j]]
-        if m == keep and not x < scratch[m - 1]:
-            continue  # not among the smallest: most of a median's or a quartile's pool
-        i = m if m < keep else m - 1  # full: the largest kept value drops out
-        while i > 0 and scratch[i - 1] > x:  # insertion sort: the pool is a few dozen values
-            scratch[i] = scratch[i - 1]
-            i -= 1
-        scratch[i] = x
-        m = min(m + 1, keep)
-    return scratch[keep - 1]
+        scratch[j + 1] = var[nbr[r, j]]
+    # the value with at most ``rank`` values below it and more than ``rank`` at or below it, found
+    # by counting: branch-free inner loops, faster than a selection on pools of a few dozen
+    for i in range(n):
+        x = scratch[i]
+        below = 0
+        at_or_below = 0
+        for j in range(n):
+            below += scratch[j] < x
+            at_or_below += scratch[j] <= x
+        if below <= rank < at_or_below:
+            return x
+    return scratch[0]  # not reached on finite values
 
 
 @njit(parallel=True, cache=True)
