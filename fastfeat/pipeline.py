@@ -222,6 +222,12 @@ def _check_extent(spacing):
 
 NOISE_K = 24  # neighbourhood size of the noise estimate
 NOISE_SAMPLES = 8192  # expected number of points sampled for it (32768 before: the same F1 to 0.001, 4x the time)
+# ... but at most this share of a smaller cloud, and at least NOISE_SAMPLES_MIN points: on a 10-15k
+# point scan 8,192 samples were 57-77% of it and the noise stage a third of robust's extra time
+# (sample_c.las); nine models at 10k and 20k points, noise 0 / 0.2 / 0.4, read the same median F1
+# to 0.001 with a quarter
+NOISE_SAMPLE_SHARE = 0.25
+NOISE_SAMPLES_MIN = 2048
 
 
 # 'robust' denoises from this much noise (in mean spacings, read at 12 neighbours) where it reads
@@ -796,7 +802,8 @@ def sample_distances(spts, q, idx, d2, cnt, k):
 def noise_sample(points, total=None):
     """Indices of the points the noise estimate uses (``total``: the whole cloud's size)."""
     n = points.shape[0] if total is None else total
-    return np.flatnonzero(coordinate_sample(points, NOISE_SAMPLES / max(n, 1))).astype(np.int64)
+    expected = max(NOISE_SAMPLES_MIN, min(NOISE_SAMPLES, NOISE_SAMPLE_SHARE * n))
+    return np.flatnonzero(coordinate_sample(points, expected / max(n, 1))).astype(np.int64)
 
 
 def noise_values(spts, q, idx, d2, cnt, k):

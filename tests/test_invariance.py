@@ -23,16 +23,38 @@ def _same(a, b, scale=1.0):
     np.testing.assert_allclose(a.filtered, b.filtered * scale, rtol=1e-9, atol=1e-12 * abs(scale))
 
 
-def test_scale_invariant(cloud, base):
-    _same(fastfeat.detect(cloud * 1000.0), base, 1000.0)
-    _same(fastfeat.detect(cloud * 1e-3), base, 1e-3)
+@pytest.fixture(scope="module")
+def small(cloud):
+    # every point of a cloud this small is in the noise sample (pipeline.NOISE_SAMPLES_MIN); above,
+    # the sample is picked by a hash of the coordinates' bits, which scaling and offsets change
+    from fastfeat.pipeline import NOISE_SAMPLES_MIN
+
+    pts = cloud[:NOISE_SAMPLES_MIN]
+    return pts, fastfeat.detect(pts, threads=2)
 
 
-def test_utm_translation(cloud, base):
-    res = fastfeat.detect(cloud + np.array([500000.0, 4000000.0, 100.0]))
+def test_scale_invariant(small):
+    pts, base = small
+    _same(fastfeat.detect(pts * 1000.0), base, 1000.0)
+    _same(fastfeat.detect(pts * 1e-3), base, 1e-3)
+
+
+def test_utm_translation(small):
+    pts, base = small
+    res = fastfeat.detect(pts + np.array([500000.0, 4000000.0, 100.0]))
     np.testing.assert_array_equal(res.k_stop, base.k_stop)
     np.testing.assert_array_equal(res.is_feature, base.is_feature)
     np.testing.assert_allclose(res.distance, base.distance, rtol=1e-9)
+
+
+@pytest.mark.parametrize("scale, shift", [(1000.0, 0.0), (1e-3, 0.0), (1.0, 1.0)])
+def test_scale_and_offset_change_only_the_noise_sample(cloud, base, scale, shift):
+    # a larger cloud reads a sample of its points, the same in any order or tiling, not under a
+    # change of units or origin: the readings agree statistically, not to the bit
+    res = fastfeat.detect(cloud * scale + shift * np.array([500000.0, 4000000.0, 100.0]))
+    assert np.mean(res.is_feature != base.is_feature) < 0.005
+    assert res.spacing == pytest.approx(base.spacing * scale, rel=0.01)
+    assert res.threshold == pytest.approx(base.threshold * scale, rel=0.02)
 
 
 def test_permutation(cloud, base):
