@@ -14,8 +14,8 @@ ratio and robust's stages (median seconds). One process, one cloud per noise lev
 within a row is what to compare on a shared machine.
 
 ``--scans`` times the real scans of ../shared/data/scans instead (every LAS/LAZ file of at least
-10,000 points, las/laz copies once, non-finite points dropped): small clouds, where fixed costs
-such as the noise sample weigh most.
+2,000 points, las/laz copies once, non-finite points dropped; the ~1,000-point files are laspy's
+format samples): small clouds, where fixed costs such as the noise sample weigh most.
 """
 from __future__ import annotations
 
@@ -31,7 +31,7 @@ from fastfeat import datasets
 from real_scans import SCANS, scans  # the same scans, each cloud once
 
 MESH = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "shared", "data", "fandisk.off")
-MIN_SCAN_POINTS = 10_000
+MIN_SCAN_POINTS = 2_000
 METHODS = ("paper", "robust")
 
 
@@ -55,7 +55,7 @@ def _report(label, points, repeat, threads):
         fastfeat.detect(points[:20_000], method=m, threads=threads)
     res = time_methods(points, repeat, threads)
     paper, robust = (statistics.median(res[m][0]) for m in METHODS)
-    stages = ", ".join(f"{k} {statistics.median(v):.2f}" for k, v in res["robust"][1].items())
+    stages = ", ".join(f"{k} {statistics.median(v):.3f}" for k, v in res["robust"][1].items())
     print(f"| {label} | {paper:.2f} | {robust:.2f} | {robust / paper:.2f} | {stages} |", flush=True)
 
 
