@@ -304,14 +304,12 @@ def _has_company(off, kmax, j, off0, tau, company2):
     normal in column 4) within sqrt(``company2``) of neighbour ``j`` is off p's plane too
     (offset off0 from p, tolerance tau)."""
     for c in range(kmax):
-        if c == j:
+        if c == j or not abs(off[c, 4] - off0) > tau:  # the cheaper test first: most are on the plane
             continue
         ex = off[c, 0] - off[j, 0]
         ey = off[c, 1] - off[j, 1]
         ez = off[c, 2] - off[j, 2]
-        if ex * ex + ey * ey + ez * ez > company2:
-            continue
-        if abs(off[c, 4] - off0) > tau:
+        if ex * ex + ey * ey + ez * ez <= company2:
             return True
     return False
 
