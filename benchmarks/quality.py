@@ -2,7 +2,8 @@
 
     python benchmarks/quality.py [--points 50000] [--band 2] [--models fandisk,block,...|held-out|filleted]
                                  [--noise 0,0.1,...] [--density-ratio 1]
-                                 [--noise-model normal|isotropic|range] [--sampling poisson|uniform]
+                                 [--noise-model normal|isotropic|range|wavy] [--wavelength 20]
+                                 [--sampling poisson|uniform]
                                  [--noise-distribution gaussian|laplace|student-t] [--quantize 0]
 
 For the CAD models of ../shared/data (fandisk, block, casting, joint, sharp_sphere,
@@ -116,7 +117,10 @@ def main():
     ap.add_argument("--density-ratio", type=float, default=1.0,
                     help="non-uniform density (datasets.sample_mesh): this many times sparser at one end")
     ap.add_argument("--noise-model", default="normal", choices=datasets.NOISE_MODELS,
-                    help="noise along the normal or isotropic (datasets.sample_mesh)")
+                    help="noise along the normal, isotropic, along a scanner's rays or a smooth field along "
+                         "the normal ('wavy', correlated over --wavelength; datasets.sample_mesh)")
+    ap.add_argument("--wavelength", type=float, default=20.0,
+                    help="the 'wavy' noise's wavelength in mean spacings")
     ap.add_argument("--noise-distribution", default="gaussian", choices=datasets.NOISE_DISTRIBUTIONS,
                     help="the noise's distribution, at the same standard deviation (datasets.sample_mesh)")
     ap.add_argument("--sampling", default="poisson", choices=datasets.SAMPLINGS,
@@ -142,7 +146,7 @@ def main():
         for noise in noises:
             s = datasets.sample_mesh(v, f, args.points, seed=1, noise=noise, density_ratio=args.density_ratio,
                                      noise_model=args.noise_model, sampling=args.sampling, outliers=args.outliers,
-                                     noise_distribution=args.noise_distribution)
+                                     noise_distribution=args.noise_distribution, wavelength=args.wavelength)
             if args.quantize > 0.0:
                 step = args.quantize * s.spacing
                 s.points[:] = np.round(s.points / step) * step

@@ -17,7 +17,8 @@ from pykdtree.kdtree import KDTree
 
 from fastfeat.kernels.sampling import poisson_thin
 
-NOISE_MODELS = ("normal", "isotropic", "range")
+NOISE_MODELS = ("normal", "isotropic", "range", "wavy")
+WAVY_WAVES = 12  # plane waves summed into the 'wavy' noise field
 NOISE_DISTRIBUTIONS = ("gaussian", "laplace", "student-t", "uniform")
 SAMPLINGS = ("poisson", "uniform")
 
@@ -280,7 +281,7 @@ def _poisson_on_mesh(vertices, faces, n, rng, density_ratio=1.0):
 def sample_mesh(vertices, faces, n: int, *, angle: float = 30.0, noise: float = 0.0,
                 noise_model: str = "normal", outliers: float = 0.0, sampling: str = "poisson",
                 density_ratio: float = 1.0, viewpoint=None, seed: int = 0,
-                noise_distribution: str = "gaussian") -> Sample:
+                noise_distribution: str = "gaussian", wavelength: float = 20.0) -> Sample:
     """Sample about ``n`` points from a triangle mesh, with ground truth.
 
     Parameters
@@ -293,10 +294,13 @@ def sample_mesh(vertices, faces, n: int, *, angle: float = 30.0, noise: float = 
         Dihedral angle (degrees) above which an edge is sharp.
     noise : float, default 0
         Noise standard deviation in mean spacings of the clean sample.
-    noise_model : {'normal', 'isotropic', 'range'}, default 'normal'
-        Noise along the face normal, in all three directions, or along the ray from
+    noise_model : {'normal', 'isotropic', 'range', 'wavy'}, default 'normal'
+        Noise along the face normal, in all three directions, along the ray from
         ``viewpoint`` (a scanner's range noise: its part along the normal follows the
-        incidence angle, so it differs from face to face; no occlusion is modelled).
+        incidence angle, so it differs from face to face; no occlusion is modelled), or a
+        smooth field along the normal, correlated over ``wavelength`` (the waviness that a
+        misregistration or a drifting calibration leaves: a sum of WAVY_WAVES plane waves
+        in random directions and phases, scaled to RMS ``noise``).
     outliers : float, default 0
         Fraction of samples displaced uniformly within the bounding box (their distance to
         the nearest sharp edge is then measured from there: ``Sample.outlier`` marks them).
@@ -320,12 +324,20 @@ def sample_mesh(vertices, faces, n: int, *, angle: float = 30.0, noise: float = 
         The noise's distribution, each with standard deviation ``noise``: heavy-tailed
         Laplace, Student's t with 3 degrees of freedom (a scanner's mixed pixels and
         multipath: a few points far off the surface), or bounded uniform (within
-        sqrt(3) standard deviations: coordinates rounded or dithered to a grid).
+        sqrt(3) standard deviations: coordinates rounded or dithered to a grid). Only
+        'gaussian' with ``noise_model='wavy'``.
+    wavelength : float, default 20
+        The 'wavy' field's wavelength, in mean spacings of the clean sample.
     """
     if noise_model not in NOISE_MODELS:
         raise ValueError(f"noise_model must be one of {NOISE_MODELS}, got {noise_model!r}")
     if noise_distribution not in NOISE_DISTRIBUTIONS:
         raise ValueError(f"noise_distribution must be one of {NOISE_DISTRIBUTIONS}, got {noise_distribution!r}")
+    if noise_model == "wavy" and noise_distribution != "gaussian":
+        raise ValueError(f"noise_distribution applies to independent noise; noise_model 'wavy' is a "
+                         f"smooth field (got noise_distribution={noise_distribution!r})")
+    if not (np.isfinite(wavelength) and wavelength > 0):
+        raise ValueError(f"wavelength must be a positive number of mean spacings, got {wavelength}")
     if not 0 <= outliers <= 1:
         raise ValueError(f"outliers must be a fraction in [0, 1], got {outliers}")
     if sampling not in SAMPLINGS:
@@ -354,6 +366,8 @@ def sample_mesh(vertices, faces, n: int, *, angle: float = 30.0, noise: float = 
             ray = pts - view
             ray /= np.linalg.norm(ray, axis=1)[:, None]
             pts += ray * _noise_draw(rng, noise_distribution, sigma, n)[:, None]
+        elif noise_model == "wavy":
+            pts += nrm * _wavy_field(rng, clean, wavelength * spacing, sigma)[:, None]
         else:
             pts += _noise_draw(rng, noise_distribution, sigma, (n, 3))
     outlier = np.zeros(n, bool)
@@ -377,6 +391,15 @@ def _noise_draw(rng, distribution, sigma, size):
     if distribution == "uniform":
         return rng.uniform(-np.sqrt(3.0) * sigma, np.sqrt(3.0) * sigma, size)
     return rng.normal(0.0, sigma, size)
+
+
+def _wavy_field(rng, pts, wavelength, rms):
+    """A smooth random field over ``pts``: WAVY_WAVES plane waves of ``wavelength`` (input
+    units) in uniformly random directions and phases, scaled to RMS ``rms`` over the points."""
+    k = rng.normal(size=(WAVY_WAVES, 3))
+    k *= 2.0 * np.pi / (wavelength * np.linalg.norm(k, axis=1))[:, None]
+    field = np.cos(pts @ k.T + rng.uniform(0.0, 2.0 * np.pi, WAVY_WAVES)).sum(axis=1)
+    return field * (rms / np.sqrt(np.mean(field ** 2)))
 
 
 def _viewpoint(vertices, viewpoint):

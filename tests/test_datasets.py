@@ -235,3 +235,23 @@ def test_outliers_are_scored_where_they_lie():
     np.testing.assert_allclose(s.edge_distance[s.outlier],
                                naive.segment_distance(s.points[s.outlier], v[edges[:, 0]], v[edges[:, 1]]), atol=1e-12)
     assert np.mean(s.edge_distance[s.outlier] <= 2 * s.spacing) < 0.1  # few lie that near an edge
+
+
+def test_wavy_noise_is_a_smooth_field_along_the_normal():
+    v, f = ds.cube_mesh()
+    clean = ds.sample_mesh(v, f, 20_000, seed=5)
+    s = ds.sample_mesh(v, f, 20_000, seed=5, noise=0.3, noise_model="wavy", wavelength=10.0)
+    move = s.points - clean.points
+    along = np.einsum("ij,ij->i", move, clean.normals)
+    np.testing.assert_allclose(move, along[:, None] * clean.normals, atol=1e-12)  # only along the normal
+    assert np.sqrt(np.mean(along ** 2)) == pytest.approx(0.3 * clean.spacing, rel=1e-9)
+    # neighbours a spacing apart move nearly alike (i.i.d. noise: not at all)
+    idx, dist = fastfeat.neighbors(clean.points, 1)
+    assert np.corrcoef(along, along[idx[:, 0]])[0, 1] > 0.9
+    iid = ds.sample_mesh(v, f, 20_000, seed=5, noise=0.3)
+    a_iid = np.einsum("ij,ij->i", iid.points - clean.points, clean.normals)
+    assert abs(np.corrcoef(a_iid, a_iid[idx[:, 0]])[0, 1]) < 0.05
+    with pytest.raises(ValueError, match="noise_distribution"):
+        ds.sample_mesh(v, f, 500, noise=0.3, noise_model="wavy", noise_distribution="laplace")
+    with pytest.raises(ValueError, match="wavelength"):
+        ds.sample_mesh(v, f, 500, noise=0.3, noise_model="wavy", wavelength=0.0)
