@@ -800,7 +800,10 @@ def sample_distances(spts, q, idx, d2, cnt, k):
 
 
 def noise_sample(points, total=None):
-    """Indices of the points the noise estimate uses (``total``: the whole cloud's size)."""
+    """Indices of the points the noise estimate uses (``total``: the whole cloud's size): about
+    NOISE_SAMPLES of them, at most NOISE_SAMPLE_SHARE of the cloud, at least NOISE_SAMPLES_MIN
+    (every point of a smaller cloud), picked by a hash of their coordinates
+    (:func:`fastfeat.spatial.coordinate_sample`: the same in any order and any tiling)."""
     n = points.shape[0] if total is None else total
     expected = max(NOISE_SAMPLES_MIN, min(NOISE_SAMPLES, NOISE_SAMPLE_SHARE * n))
     return np.flatnonzero(coordinate_sample(points, expected / max(n, 1))).astype(np.int64)

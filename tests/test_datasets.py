@@ -246,7 +246,7 @@ def test_wavy_noise_is_a_smooth_field_along_the_normal():
     np.testing.assert_allclose(move, along[:, None] * clean.normals, atol=1e-12)  # only along the normal
     assert np.sqrt(np.mean(along ** 2)) == pytest.approx(0.3 * clean.spacing, rel=1e-9)
     # neighbours a spacing apart move nearly alike (i.i.d. noise: not at all)
-    idx, dist = fastfeat.neighbors(clean.points, 1)
+    idx, _ = fastfeat.neighbors(clean.points, 1)
     assert np.corrcoef(along, along[idx[:, 0]])[0, 1] > 0.9
     iid = ds.sample_mesh(v, f, 20_000, seed=5, noise=0.3)
     a_iid = np.einsum("ij,ij->i", iid.points - clean.points, clean.normals)
