@@ -3,7 +3,7 @@
     python benchmarks/quality.py [--points 50000] [--band 2] [--models fandisk,block,...|held-out|filleted]
                                  [--noise 0,0.1,...] [--density-ratio 1]
                                  [--noise-model normal|isotropic|range|wavy] [--wavelength 20]
-                                 [--sampling poisson|uniform]
+                                 [--sampling poisson|uniform|scanlines] [--line-ratio 3]
                                  [--noise-distribution gaussian|laplace|student-t] [--quantize 0]
 
 For the CAD models of ../shared/data (fandisk, block, casting, joint, sharp_sphere,
@@ -124,7 +124,9 @@ def main():
     ap.add_argument("--noise-distribution", default="gaussian", choices=datasets.NOISE_DISTRIBUTIONS,
                     help="the noise's distribution, at the same standard deviation (datasets.sample_mesh)")
     ap.add_argument("--sampling", default="poisson", choices=datasets.SAMPLINGS,
-                    help="Poisson-disk or i.i.d. uniform samples (datasets.sample_mesh)")
+                    help="Poisson-disk, i.i.d. uniform or scan-line samples (datasets.sample_mesh)")
+    ap.add_argument("--line-ratio", type=float, default=None,
+                    help="with --sampling scanlines: line spacing over along-line spacing (default 3)")
     ap.add_argument("--outliers", type=float, default=0.0,
                     help="fraction of points thrown uniformly into the bounding box (datasets.sample_mesh; "
                          "scored where they land)")
@@ -146,7 +148,8 @@ def main():
         for noise in noises:
             s = datasets.sample_mesh(v, f, args.points, seed=1, noise=noise, density_ratio=args.density_ratio,
                                      noise_model=args.noise_model, sampling=args.sampling, outliers=args.outliers,
-                                     noise_distribution=args.noise_distribution, wavelength=args.wavelength)
+                                     noise_distribution=args.noise_distribution, wavelength=args.wavelength,
+                                     line_ratio=args.line_ratio)
             if args.quantize > 0.0:
                 step = args.quantize * s.spacing
                 s.points[:] = np.round(s.points / step) * step

@@ -20,7 +20,8 @@ from fastfeat.kernels.sampling import poisson_thin
 NOISE_MODELS = ("normal", "isotropic", "range", "wavy")
 WAVY_WAVES = 12  # plane waves summed into the 'wavy' noise field
 NOISE_DISTRIBUTIONS = ("gaussian", "laplace", "student-t", "uniform")
-SAMPLINGS = ("poisson", "uniform")
+SAMPLINGS = ("poisson", "uniform", "scanlines")
+SCANLINE_RATIO = 3.0  # default line spacing / along-line spacing of sampling="scanlines"
 
 
 @dataclass(frozen=True)
@@ -278,10 +279,61 @@ def _poisson_on_mesh(vertices, faces, n, rng, density_ratio=1.0):
     return pts[keep], nrm[keep]
 
 
+def _scanlines_on_mesh(vertices, faces, n, rng, line_ratio):
+    """About ``n`` samples on parallel scan lines: the mesh cut by planes normal to a random
+    direction ``line_ratio`` along-line spacings apart (random phase), each cut sampled
+    Poisson-disk along its length (a 1-D dart throwing on a 6x oversample)."""
+    u = rng.normal(size=3)
+    u /= np.linalg.norm(u)
+    normals, area = face_normals(vertices, faces)
+    # planes meet a face in lines |u_t| / line spacing apart, u_t the face's share of u
+    cut_area = float(np.sum(area * np.sqrt(np.clip(1.0 - (normals @ u) ** 2, 0.0, 1.0))))
+    along = math.sqrt(cut_area / (line_ratio * n))
+    level = (vertices @ u - rng.random() * line_ratio * along) / (line_ratio * along)
+    lv = level[faces]
+    first = np.ceil(lv.min(axis=1)).astype(np.int64)
+    count = np.maximum(np.floor(lv.max(axis=1)).astype(np.int64) - first + 1, 0)
+    tri = np.repeat(np.arange(len(faces)), count)
+    k = (np.repeat(first, count) + np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
+         ).astype(np.float64)
+    ends = []
+    crossed = np.zeros(len(tri), np.int64)
+    for a, b in ((0, 1), (1, 2), (2, 0)):
+        ha, hb = lv[tri, a], lv[tri, b]
+        hit = (np.minimum(ha, hb) <= k) & (k < np.maximum(ha, hb))  # half-open: each crossing once
+        with np.errstate(invalid="ignore", divide="ignore"):
+            t = np.where(hit, (k - ha) / (hb - ha), np.nan)
+        va, vb = vertices[faces[tri, a]], vertices[faces[tri, b]]
+        ends.append((va + t[:, None] * (vb - va), hit))
+        crossed += hit
+    # a plane through a face crosses two of its edges (a vertex exactly on it: a.s. never)
+    two = crossed == 2
+    pts = np.stack([e[0] for e in ends], axis=1)[two]
+    hits = np.stack([e[1] for e in ends], axis=1)[two]
+    seg = pts[hits].reshape(-1, 2, 3)
+    tri = tri[two]
+    length = np.linalg.norm(seg[:, 1] - seg[:, 0], axis=1)
+    total = float(length.sum())
+    m = int(math.ceil(6 * total / along))
+    pick = rng.choice(len(seg), size=m, p=length / total)
+    t = rng.random(m)[:, None]
+    over = seg[pick, 0] + t * (seg[pick, 1] - seg[pick, 0])
+    # 1-D dart throwing on a 6x oversample fills ~0.68 of a line with gaps of r: r for ~1.1 n
+    r = 0.68 * total / (1.1 * n)
+    d2, nb = KDTree(over).query(over, k=24, sqr_dists=True, distance_upper_bound=r)
+    nb = nb.astype(np.int64)
+    nb[~np.isfinite(d2)] = -1
+    keep = np.flatnonzero(poisson_thin(rng.permutation(m), nb, d2, r * r))
+    if keep.size > n:
+        keep = np.sort(rng.choice(keep, n, replace=False))
+    return over[keep], normals[tri[pick[keep]]]
+
+
 def sample_mesh(vertices, faces, n: int, *, angle: float = 30.0, noise: float = 0.0,
                 noise_model: str = "normal", outliers: float = 0.0, sampling: str = "poisson",
                 density_ratio: float = 1.0, viewpoint=None, seed: int = 0,
-                noise_distribution: str = "gaussian", wavelength: float = 20.0) -> Sample:
+                noise_distribution: str = "gaussian", wavelength: float = 20.0,
+                line_ratio: float = None) -> Sample:
     """Sample about ``n`` points from a triangle mesh, with ground truth.
 
     Parameters
@@ -304,12 +356,17 @@ def sample_mesh(vertices, faces, n: int, *, angle: float = 30.0, noise: float = 
     outliers : float, default 0
         Fraction of samples displaced uniformly within the bounding box (their distance to
         the nearest sharp edge is then measured from there: ``Sample.outlier`` marks them).
-    sampling : {'poisson', 'uniform'}, default 'poisson'
+    sampling : {'poisson', 'uniform', 'scanlines'}, default 'poisson'
         'poisson': blue-noise (Poisson-disk) samples with the even spacing of
         scanners and remeshed models (exactly ``n`` points, or slightly fewer
         if the packing saturates); 'uniform': ``n`` i.i.d. samples uniform by
         area, whose clumps make the mean nearest-neighbour distance about half
-        the typical spacing.
+        the typical spacing; 'scanlines': about ``n`` samples on parallel scan
+        lines (the mesh cut by planes normal to a direction drawn from ``seed``,
+        ``line_ratio`` times the along-line spacing apart, Poisson-disk along each
+        line), the anisotropic sampling of a line scanner or an airborne sweep.
+        Faces nearly normal to the direction get few lines or none, as walls do
+        under a flight line.
     density_ratio : float, default 1
         Non-uniform density: the samples per unit area fall log-linearly along
         the bounding box's longest axis, from the low end to ``density_ratio``
@@ -328,6 +385,10 @@ def sample_mesh(vertices, faces, n: int, *, angle: float = 30.0, noise: float = 
         'gaussian' with ``noise_model='wavy'``.
     wavelength : float, default 20
         The 'wavy' field's wavelength, in mean spacings of the clean sample.
+    line_ratio : float, optional
+        With ``sampling='scanlines'``: line spacing over along-line spacing, >= 1
+        (default SCANLINE_RATIO, 3).  The mean spacing (and so ``noise``) is then
+        about the along-line spacing.
     """
     if noise_model not in NOISE_MODELS:
         raise ValueError(f"noise_model must be one of {NOISE_MODELS}, got {noise_model!r}")
@@ -345,12 +406,24 @@ def sample_mesh(vertices, faces, n: int, *, angle: float = 30.0, noise: float = 
     if not (np.isfinite(density_ratio) and density_ratio >= 1):
         raise ValueError(f"density_ratio must be a finite number >= 1, got {density_ratio}")
     density_ratio = float(density_ratio)
+    if sampling == "scanlines":
+        line_ratio = SCANLINE_RATIO if line_ratio is None else line_ratio
+        if not (np.isfinite(line_ratio) and line_ratio >= 1):
+            raise ValueError(f"line_ratio must be a finite number >= 1 (line spacing over along-line "
+                             f"spacing), got {line_ratio}")
+        if density_ratio != 1.0:
+            raise ValueError(f"density_ratio applies to area samples, not sampling='scanlines' "
+                             f"(got density_ratio={density_ratio})")
+    elif line_ratio is not None:
+        raise ValueError(f"line_ratio applies only to sampling='scanlines' (got sampling={sampling!r})")
     vertices = np.asarray(vertices, dtype=np.float64)
     faces = np.asarray(faces, dtype=np.int64)
     view = _viewpoint(vertices, viewpoint) if noise_model == "range" else None
     rng = np.random.default_rng(seed)
     if sampling == "uniform":
         clean, nrm, _ = _uniform_with_density(vertices, faces, n, rng, density_ratio)
+    elif sampling == "scanlines":
+        clean, nrm = _scanlines_on_mesh(vertices, faces, n, rng, float(line_ratio))
     else:
         clean, nrm = _poisson_on_mesh(vertices, faces, n, rng, density_ratio)
     n = len(clean)

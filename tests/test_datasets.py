@@ -86,6 +86,69 @@ def test_density_ratio_thins_the_sample_along_the_longest_axis(sampling):
             ds.sample_mesh(v, f, 1000, density_ratio=bad)
 
 
+def _lines_across(points, direction, gap):
+    """Positions across ``direction`` (in the z = 0 plane) and a line label per point: a new
+    line wherever sorted positions jump by more than ``gap``."""
+    across = np.cross([0.0, 0.0, 1.0], direction)
+    pos = points @ across
+    order = np.argsort(pos)
+    label = np.empty(len(pos), np.int64)
+    label[order] = np.cumsum(np.r_[0, np.diff(pos[order]) > gap])
+    return pos, label
+
+
+@pytest.mark.parametrize("ratio", [1.5, 3.0, 5.0])
+def test_scanlines_lie_on_evenly_spaced_parallel_lines(ratio):
+    # a flat square: its samples lie on straight parallel lines at least `ratio` along-line
+    # spacings apart (ratio / |u_t| for a direction u at an angle to the plane), evenly spaced
+    v = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], float)
+    f = np.array([[0, 1, 2], [0, 2, 3]])
+    s = ds.sample_mesh(v, f, 5_000, sampling="scanlines", line_ratio=ratio, seed=3)
+    assert 4_500 <= len(s.points) <= 5_000
+    np.testing.assert_array_equal(s.normals, np.tile([0.0, 0.0, 1.0], (len(s.points), 1)))
+    # most nearest neighbours lie along the lines: their offsets' mean doubled angle
+    i = KDTree(s.points).query(s.points, k=2)[1][:, 1]
+    off = s.points[i] - s.points
+    theta = 0.5 * np.angle(np.exp(2j * np.arctan2(off[:, 1], off[:, 0])).mean())
+    gap = 0.5 * ratio * s.spacing
+    _, label = _lines_across(s.points, np.array([np.cos(theta), np.sin(theta), 0.0]), gap)
+    # refined: the principal axis of the points' scatter within their lines
+    within = s.points - np.array([s.points[label == k].mean(axis=0) for k in range(label.max() + 1)])[label]
+    direction = np.linalg.eigh(within.T @ within)[1][:, 2]
+    pos, label = _lines_across(s.points, direction, gap)
+    centre = np.array([pos[label == k].mean() for k in range(label.max() + 1)])
+    assert np.abs(pos - centre[label]).max() < 1e-9  # straight lines
+    np.testing.assert_allclose(np.diff(centre), np.diff(centre).mean(), rtol=1e-6)  # evenly spaced
+    assert np.diff(centre).min() >= 0.95 * ratio * s.spacing
+    # nearly all points' nearest neighbour is on their own line
+    assert np.mean(label[i] == label) > 0.97
+    same = ds.sample_mesh(v, f, 5_000, sampling="scanlines", line_ratio=ratio, seed=3)
+    np.testing.assert_array_equal(s.points, same.points)
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(sampling="scanlines", line_ratio=0.5), "line_ratio"),
+    (dict(sampling="scanlines", line_ratio=np.nan), "line_ratio"),
+    (dict(sampling="poisson", line_ratio=3.0), "line_ratio applies only"),
+    (dict(sampling="scanlines", density_ratio=4.0), "density_ratio"),
+])
+def test_scanline_arguments_are_checked(kwargs, message):
+    v, f = ds.cube_mesh()
+    with pytest.raises(ValueError, match=message):
+        ds.sample_mesh(v, f, 1000, **kwargs)
+
+
+def test_scanline_sample_scores_against_the_truth():
+    # a cube cut into scan lines 1.5 along-line spacings apart carries the exact truth, and
+    # fastfeat finds its edges (F1 0.91-0.95 over seeds 1-3; 0.81-0.85 at 2, README: scan lines)
+    v, f = ds.cube_mesh()
+    s = ds.sample_mesh(v, f, 20_000, sampling="scanlines", line_ratio=1.5, seed=1)
+    edges = ds.sharp_edges(v, f)
+    np.testing.assert_array_equal(s.edge_distance, ds.distance_to_segments(s.points, v[edges[:, 0]], v[edges[:, 1]]))
+    truth = s.edge_distance <= 2.0 * s.spacing
+    assert mask_scores(fastfeat.detect(s.points).is_feature, truth)["f1"] > 0.85
+
+
 def _closed_and_outward(v, f):
     edges = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
     _, counts = np.unique(edges, axis=0, return_counts=True)
