@@ -103,7 +103,10 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, 
         Where the middle eigenvalue of the tangent-plane fit is at most this
         fraction of the largest (near-collinear neighbours, as along the scan
         lines of a sparse airborne strip), there is no plane to leave: the
-        result is the ``k_max``-th neighbour's distance.
+        result is the ``k_max``-th neighbour's distance.  A far face (crease line,
+        two faces, steep face) whose points spread no more than that is no fit
+        either: the off-plane points beyond a crease that one scan line crosses lie
+        along it, and every plane through that line fits them.
     out : (m,) float64
     disp : (N, 3) float32 array, optional
         Per-point displacement (the denoising projection): the estimate sees
@@ -257,13 +260,13 @@ def _row_distance(pts, query, nbr, d2, count, r, k_plane, k_max, tau, far_radius
     h = np.sqrt(best)
     nearest = best < cap2  # h is an off-plane neighbour's distance
     if bj >= 0 and far_radius > 0.0:
-        face = _far_face(off, kmax, off0, tau, bj, far_radius)
+        face = _far_face(off, kmax, off0, tau, bj, far_radius, min_spread)
         line, angle, flat = _crease_line(face, nx, ny, nz, off0, far_rms, sin_min)
         if line < h:
             h = line
             nearest = False
         if two_faces > 0.0 and flat:  # a crease the denoising rounded off, between two planar faces?
-            two = _two_faces(off, kmax, nx, ny, nz, off0, tau, bj, face, far_radius, far_rms, sin_min, rise,
+            two = _two_faces(off, kmax, nx, ny, nz, off0, tau, bj, face, far_radius, far_rms, sin_min, min_spread, rise,
                              company2, max(two_faces * tau, two_faces_floor))
             if two < h:
                 h = two
@@ -271,7 +274,7 @@ def _row_distance(pts, query, nbr, d2, count, r, k_plane, k_max, tau, far_radius
         if angle_gain > 0.0 and angle > ANGLE_FADE:
             h = max(0.0, h + angle_gain * _angle_move(angle))
     if bs >= 0 and far_radius > 0.0:  # a crease's steep far face, or a sheet?
-        line = _crease_line(_far_face(off, kmax, off0, tau, bs, far_radius, True), nx, ny, nz, off0, far_rms,
+        line = _crease_line(_far_face(off, kmax, off0, tau, bs, far_radius, min_spread, True), nx, ny, nz, off0, far_rms,
                             STEEP_FACE_SIN)[0]
         if line < h:
             h = line
@@ -324,12 +327,13 @@ def _dist2(d2, r, j, disp, dx, dy, dz):
 
 
 @njit(cache=True)
-def _far_face(off, kmax, off0, tau, bj, far_radius, steep=False):
+def _far_face(off, kmax, off0, tau, bj, far_radius, min_spread, steep=False):
     """Plane of the off-plane, not-another-sheet neighbours (with ``steep``, those more than 45
     degrees off the plane too) within ``far_radius`` of neighbour ``bj`` (``off``: the
     neighbours' offsets from p, squared distances and offsets along p's normal; ``off0``: the
     tangent plane's offset from p): their count, their mean's offset from p, the residual sum of
-    squares and the unit normal (count < 5: no fit)."""
+    squares and the unit normal (count < 5: no fit; count 0 too where the middle eigenvalue of
+    their scatter is at most ``min_spread`` times the largest: points along a line fix no plane)."""
     fr2 = far_radius * far_radius
     # moments of the far face about q = neighbour bj (small offsets)
     s00 = s01 = s02 = s11 = s12 = s22 = sx = sy = sz = 0.0
@@ -349,6 +353,8 @@ def _far_face(off, kmax, off0, tau, bj, far_radius, steep=False):
     if cnt < 5:
         return cnt, 0.0, 0.0, 0.0, np.inf, 0.0, 0.0, 1.0
     mx, my, mz, a, b, cc, fx, fy, fz = _plane_of_sums(s00, s01, s02, s11, s12, s22, sx, sy, sz, float(cnt))
+    if not b > min_spread * cc:  # along a line (one scan line beyond a crease): any plane through it fits
+        return 0, 0.0, 0.0, 0.0, np.inf, 0.0, 0.0, 1.0
     return cnt, off[bj, 0] + mx, off[bj, 1] + my, off[bj, 2] + mz, a, fx, fy, fz
 
 
@@ -388,7 +394,8 @@ def _crease_line(face, nx, ny, nz, off0, far_rms, sin_min):
 
 
 @njit(cache=True)
-def _two_faces(off, kmax, nx, ny, nz, off0, tau, bj, face, far_radius, far_rms, sin_min, rise, company2, gap_tol):
+def _two_faces(off, kmax, nx, ny, nz, off0, tau, bj, face, far_radius, far_rms, sin_min, min_spread, rise, company2,
+               gap_tol):
     """In-plane distance from p to the line where two planar far faces meet, ``face`` beyond the
     nearest off-plane neighbour ``bj`` (:func:`_far_face`, a plane) and one beyond the nearest
     off-plane neighbour on the other side of p (the same side of the tangent plane), where they
@@ -426,7 +433,7 @@ def _two_faces(off, kmax, nx, ny, nz, off0, tau, bj, face, far_radius, far_rms, 
     if b2 < 0:
         return np.inf
     n1, c1x, c1y, c1z, a1, f1x, f1y, f1z = face
-    n2, c2x, c2y, c2z, a2, f2x, f2y, f2z = _far_face(off, kmax, off0, tau, b2, far_radius)
+    n2, c2x, c2y, c2z, a2, f2x, f2y, f2z = _far_face(off, kmax, off0, tau, b2, far_radius, min_spread)
     if not _planar(n2, a2, far_rms):
         return np.inf
     c = f1x * f2x + f1y * f2y + f1z * f2z

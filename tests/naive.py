@@ -205,7 +205,8 @@ def plane_distance(points, k_plane, k_max, tau, far_radius=0.0, far_rms=0.0, sin
     plane) also has such a far face, meeting the first at more than asin(sin_min), and the point
     of their intersection line nearest the point lies within two_faces x tau (at least
     two_faces_floor) of it along the normal: the smaller of h and the in-plane distance to that
-    point (before the angle correction).  Where q is such a sheet, the off-plane neighbours within
+    point (before the angle correction).  A far face whose middle eigenvalue is at most min_spread
+    times its largest (points along one scan line) is no fit for any of these.  Where q is such a sheet, the off-plane neighbours within
     far_radius of q (steep ones too, 5 or more) may fit a plane (RMS <= far_rms) at more than 45
     degrees to the tangent plane: then the smaller of h and the in-plane distance to the planes'
     intersection line (a crease's far face seen from close to it; no angle correction).  ``tau``
@@ -270,7 +271,7 @@ def _plane_distance_parts(points, k_plane, k_max, tau, far_radius, far_rms, sin_
         j = np.flatnonzero(seen)[np.argmin(inplane[seen])] if seen.any() else -1
         if far_radius > 0 and nearest and sheet[j]:  # a crease's steep far face, or another sheet?
             far = q[off & (((q - q[j]) ** 2).sum(axis=1) < far_radius ** 2)]
-            if len(far) >= 5:
+            if len(far) >= 5 and _spread(far, min_spread):
                 m = far.mean(axis=0)
                 w2, v2 = np.linalg.eigh((far - m).T @ (far - m))
                 f = v2[:, 0]
@@ -283,7 +284,7 @@ def _plane_distance_parts(points, k_plane, k_max, tau, far_radius, far_rms, sin_
             yield h, nearest, q_dense
             continue
         far = q[off & ~sheet & (((q - q[j]) ** 2).sum(axis=1) < far_radius ** 2)] if j >= 0 else q[:0]
-        if far_radius <= 0 or not nearest or len(far) < 5:
+        if far_radius <= 0 or not nearest or len(far) < 5 or not _spread(far, min_spread):
             yield h, nearest, q_dense
             continue
         m = far.mean(axis=0)
@@ -303,7 +304,8 @@ def _plane_distance_parts(points, k_plane, k_max, tau, far_radius, far_rms, sin_
                 j2 = np.flatnonzero(other)[np.argmin(flat2[other])]
                 faces = [q[off & ~sheet & (((q - q[jj]) ** 2).sum(axis=1) < far_radius ** 2)] for jj in (j, j2)]
                 fits = [np.linalg.eigh((fc - fc.mean(axis=0)).T @ (fc - fc.mean(axis=0))) for fc in faces]
-                if all(len(fc) >= 5 and w[0] <= far_rms ** 2 * len(fc) for fc, (w, _) in zip(faces, fits)):
+                if all(len(fc) >= 5 and w[0] <= far_rms ** 2 * len(fc) and w[1] > min_spread * w[2]
+                       for fc, (w, _) in zip(faces, fits)):
                     f1, f2 = fits[0][1][:, 0], fits[1][1][:, 0]
                     if np.linalg.norm(np.cross(f1, f2)) > sin_min:
                         # the point of the planes' intersection line nearest p (offsets from p)
@@ -319,6 +321,13 @@ def _plane_distance_parts(points, k_plane, k_max, tau, far_radius, far_rms, sin_
             move = min(angle, 90.0) - 65.0 if angle >= 25.0 else (25.0 - 65.0) * (angle - 10.0) / 15.0
             h = max(0.0, h + angle_gain * np.radians(move))
         yield h, nearest, q_dense
+
+
+def _spread(points, min_spread):
+    """Whether ``points`` spread in two directions: the middle eigenvalue of their scatter over
+    ``min_spread`` times the largest (points along a line fix no plane)."""
+    w = np.linalg.eigvalsh((points - points.mean(axis=0)).T @ (points - points.mean(axis=0)))
+    return w[1] > min_spread * w[2]
 
 
 def quadric_variance(points, k):

@@ -211,6 +211,31 @@ def test_plane_distance_reads_a_steep_far_face_as_a_crease_and_a_parallel_one_as
         assert out[q] == pytest.approx(want, abs=0.01)
 
 
+def test_plane_distance_fits_no_far_face_to_one_scan_line():
+    # scan lines 3 along-line spacings apart: beyond a crease the off-plane neighbours within the
+    # far-fit radius often lie on one line, and every plane through a line fits it exactly, so the
+    # crease line drawn from such a fit landed anywhere (h < 1 spacing at 97 points of a cube more
+    # than 4 spacings from any edge) and the kernel and the reference disagreed on it
+    from fastfeat.kernels.plane import plane_distance
+
+    v, f = datasets.cube_mesh()
+    for n, k in ((20_000, 64), (1_500, 30)):
+        s = datasets.sample_mesh(v, f, n, sampling="scanlines", line_ratio=3.0, seed=1)
+        sp = s.spacing
+        idx, dist = fastfeat.neighbors(s.points, k)
+        far = s.edge_distance > 4 * sp
+        lows = {}
+        for spread in (0.05, 0.0):  # 0: fit any far face, as before
+            out = np.empty(n)
+            args = (0.2 * sp, 4.2 * sp, 0.03 * sp, 0.5, spread)
+            plane_distance(s.points, np.arange(n), idx.astype(np.int32), dist ** 2, np.full(n, k), 8, k, *args,
+                           out)
+            lows[spread] = np.count_nonzero(out[far] < sp)
+            if n < 5_000 and spread:
+                assert np.allclose(out, naive.plane_distance(s.points, 8, k, *args), rtol=1e-7, atol=1e-12)
+        assert lows[0.05] == 0 and lows[0.0] >= (50 if n > 5_000 else 2)
+
+
 def _plane_rows(name, k=30):
     """A small cloud, its k-neighbour distances, mean spacing and the plane_distance row arguments."""
     pts = CLOUDS[name]
