@@ -435,14 +435,15 @@ PLANE_ANGLE_NOISE = 0.1
 _SIN_MIN = math.sin(math.radians(PLANE_MIN_ANGLE))
 # a k_min neighbourhood with b/c <= 0.05 is a line, not a surface: no CAD sample has one (the 1st
 # percentile is 0.26); 22% of fullwave.laz (UAV scan lines) and 8% of append-bug.laz do. Nor do
-# far faces that spread less fix a plane (session 26): on scan-line samples (datasets 'scanlines')
-# the off-plane points beyond a crease often lie on one line, and the crease line drawn from any
-# plane through it landed anywhere. Nine models, scan lines 1.5 / 2 / 3 spacings apart, clean and
-# at 0.2: means +0.012 / +0.014 / +0.018 / +0.015 / +0.004 / +0.011 (casting +0.10-0.11 at 1.5-2,
-# fandisk +0.016-0.035 at 3; the convex polyhedra -0.028 / -0.076 at 3 clean), far fewer false lows
-# beside flat faces; Poisson-disk samples (nine, held out, filleted) within 0.001; i.i.d. medians
-# -0.004 / -0.001 clean / 0.2 (lines there that a random plane read about right); real scans
-# flag up to 0.9 points less, on ground and vegetation (append-bug 5.8% -> 4.9%, buildings unchanged)
+# far faces that spread less and no more than LINE_WIDTH tolerances across fix a plane (session 26):
+# on scan-line samples (datasets 'scanlines') the off-plane points beyond a crease often lie on one
+# line, and the crease line drawn from any plane through it landed anywhere (a cube on lines 3
+# spacings apart: 97 points more than 4 spacings from any edge read h < 1 spacing, now 0). Nine
+# models, lines 1.5 / 2 / 3 spacings apart, clean and at 0.2: means +0.012 / +0.013 / +0.017 /
+# +0.009 / +0.002 / +0.004 (casting +0.07-0.11 at 1.5-2, joint +0.04 at 2-3; the convex polyhedra
+# -0.025 / -0.069 at 3 clean, where planes through one line had read about right); Poisson-disk
+# and i.i.d. samples (nine, held out, filleted) unchanged; real scans flag 0-0.5 points less, on
+# ground and vegetation (append-bug 5.8% -> 5.5%, MixedConifer 13.9% -> 13.4%, buildings unchanged)
 PLANE_MIN_SPREAD = 0.05
 
 

@@ -23,6 +23,11 @@ ANGLE_REF = math.radians(65.0)
 STEEP_FACE_SIN = math.sin(math.radians(45.0))
 TRIM_PASSES = 2  # refits of the tangent plane without its far neighbours (plane_distance's trim) ...
 TRIM_KEEP = 5  # ... each keeping at least this many of them
+# a far face along a line (middle eigenvalue at most min_spread times the largest) fixes its plane
+# only where its RMS across the line exceeds this many off-plane tolerances: 31 of the 20,000 points
+# of a clean Poisson-disk cube fit 5 far-face points 0.6-0.8 tau across (the exact crease), while a
+# scan line's points spread across by their noise alone (at most tau / 3.5)
+LINE_WIDTH = 0.5
 
 
 @njit(cache=True)
@@ -104,9 +109,10 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, 
         fraction of the largest (near-collinear neighbours, as along the scan
         lines of a sparse airborne strip), there is no plane to leave: the
         result is the ``k_max``-th neighbour's distance.  A far face (crease line,
-        two faces, steep face) whose points spread no more than that is no fit
-        either: the off-plane points beyond a crease that one scan line crosses lie
-        along it, and every plane through that line fits them.
+        two faces, steep face) whose points spread no more than that, and no more
+        than LINE_WIDTH x ``tau`` across, is no fit either: the off-plane points
+        beyond a crease that one scan line crosses lie along it, and every plane
+        through that line fits them.
     out : (m,) float64
     disp : (N, 3) float32 array, optional
         Per-point displacement (the denoising projection): the estimate sees
@@ -333,7 +339,8 @@ def _far_face(off, kmax, off0, tau, bj, far_radius, min_spread, steep=False):
     neighbours' offsets from p, squared distances and offsets along p's normal; ``off0``: the
     tangent plane's offset from p): their count, their mean's offset from p, the residual sum of
     squares and the unit normal (count < 5: no fit; count 0 too where the middle eigenvalue of
-    their scatter is at most ``min_spread`` times the largest: points along a line fix no plane)."""
+    their scatter is at most ``min_spread`` times the largest and their RMS across their line at
+    most LINE_WIDTH x ``tau``: points along a line fix no plane)."""
     fr2 = far_radius * far_radius
     # moments of the far face about q = neighbour bj (small offsets)
     s00 = s01 = s02 = s11 = s12 = s22 = sx = sy = sz = 0.0
@@ -353,7 +360,9 @@ def _far_face(off, kmax, off0, tau, bj, far_radius, min_spread, steep=False):
     if cnt < 5:
         return cnt, 0.0, 0.0, 0.0, np.inf, 0.0, 0.0, 1.0
     mx, my, mz, a, b, cc, fx, fy, fz = _plane_of_sums(s00, s01, s02, s11, s12, s22, sx, sy, sz, float(cnt))
-    if not b > min_spread * cc:  # along a line (one scan line beyond a crease): any plane through it fits
+    # along a line (one scan line beyond a crease), which any plane through it fits; a thin strip
+    # that spreads across by more than the noise (a few Poisson-disk points) still fixes its plane
+    if not (b > min_spread * cc or b > cnt * (LINE_WIDTH * tau) ** 2):
         return 0, 0.0, 0.0, 0.0, np.inf, 0.0, 0.0, 1.0
     return cnt, off[bj, 0] + mx, off[bj, 1] + my, off[bj, 2] + mz, a, fx, fy, fz
 

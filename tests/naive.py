@@ -206,7 +206,8 @@ def plane_distance(points, k_plane, k_max, tau, far_radius=0.0, far_rms=0.0, sin
     of their intersection line nearest the point lies within two_faces x tau (at least
     two_faces_floor) of it along the normal: the smaller of h and the in-plane distance to that
     point (before the angle correction).  A far face whose middle eigenvalue is at most min_spread
-    times its largest (points along one scan line) is no fit for any of these.  Where q is such a sheet, the off-plane neighbours within
+    times its largest and whose RMS across its line is at most tau / 2 (points along one scan
+    line) is no fit for any of these.  Where q is such a sheet, the off-plane neighbours within
     far_radius of q (steep ones too, 5 or more) may fit a plane (RMS <= far_rms) at more than 45
     degrees to the tangent plane: then the smaller of h and the in-plane distance to the planes'
     intersection line (a crease's far face seen from close to it; no angle correction).  ``tau``
@@ -271,7 +272,7 @@ def _plane_distance_parts(points, k_plane, k_max, tau, far_radius, far_rms, sin_
         j = np.flatnonzero(seen)[np.argmin(inplane[seen])] if seen.any() else -1
         if far_radius > 0 and nearest and sheet[j]:  # a crease's steep far face, or another sheet?
             far = q[off & (((q - q[j]) ** 2).sum(axis=1) < far_radius ** 2)]
-            if len(far) >= 5 and _spread(far, min_spread):
+            if len(far) >= 5 and _spread(far, min_spread, tau):
                 m = far.mean(axis=0)
                 w2, v2 = np.linalg.eigh((far - m).T @ (far - m))
                 f = v2[:, 0]
@@ -284,7 +285,7 @@ def _plane_distance_parts(points, k_plane, k_max, tau, far_radius, far_rms, sin_
             yield h, nearest, q_dense
             continue
         far = q[off & ~sheet & (((q - q[j]) ** 2).sum(axis=1) < far_radius ** 2)] if j >= 0 else q[:0]
-        if far_radius <= 0 or not nearest or len(far) < 5 or not _spread(far, min_spread):
+        if far_radius <= 0 or not nearest or len(far) < 5 or not _spread(far, min_spread, tau):
             yield h, nearest, q_dense
             continue
         m = far.mean(axis=0)
@@ -304,7 +305,7 @@ def _plane_distance_parts(points, k_plane, k_max, tau, far_radius, far_rms, sin_
                 j2 = np.flatnonzero(other)[np.argmin(flat2[other])]
                 faces = [q[off & ~sheet & (((q - q[jj]) ** 2).sum(axis=1) < far_radius ** 2)] for jj in (j, j2)]
                 fits = [np.linalg.eigh((fc - fc.mean(axis=0)).T @ (fc - fc.mean(axis=0))) for fc in faces]
-                if all(len(fc) >= 5 and w[0] <= far_rms ** 2 * len(fc) and w[1] > min_spread * w[2]
+                if all(len(fc) >= 5 and w[0] <= far_rms ** 2 * len(fc) and _spread(fc, min_spread, tau)
                        for fc, (w, _) in zip(faces, fits)):
                     f1, f2 = fits[0][1][:, 0], fits[1][1][:, 0]
                     if np.linalg.norm(np.cross(f1, f2)) > sin_min:
@@ -323,11 +324,12 @@ def _plane_distance_parts(points, k_plane, k_max, tau, far_radius, far_rms, sin_
         yield h, nearest, q_dense
 
 
-def _spread(points, min_spread):
+def _spread(points, min_spread, tau):
     """Whether ``points`` spread in two directions: the middle eigenvalue of their scatter over
-    ``min_spread`` times the largest (points along a line fix no plane)."""
+    ``min_spread`` times the largest, or their RMS across their line over tau / 2 (points along
+    a line fix no plane)."""
     w = np.linalg.eigvalsh((points - points.mean(axis=0)).T @ (points - points.mean(axis=0)))
-    return w[1] > min_spread * w[2]
+    return w[1] > min_spread * w[2] or w[1] > len(points) * (0.5 * tau) ** 2
 
 
 def quadric_variance(points, k):
