@@ -16,6 +16,7 @@ from fastfeat.pipeline import (FEATURE_TYPES, bilateral_filter, detect, distance
                                resolve_threshold, surface_variation)
 from fastfeat.knn import neighbors
 from fastfeat.duplicates import NearDuplicateWarning, merge_duplicates
+from fastfeat.thinning import ScanLineWarning, scan_line_gap, thin
 from fastfeat.lines import FeatureLines, feature_lines, write_lines
 from fastfeat.params import Parameters
 from fastfeat.result import DistanceField, FeatureResult
@@ -27,7 +28,8 @@ __version__ = "0.1.0"
 
 __all__ = [
     "detect", "distance_field", "bilateral_filter", "extract_features", "resolve_threshold",
-    "neighbors", "merge_duplicates", "NearDuplicateWarning", "surface_variation", "feature_lines", "write_lines", "FeatureLines", "Parameters",
+    "neighbors", "merge_duplicates", "NearDuplicateWarning", "thin", "scan_line_gap", "ScanLineWarning",
+    "surface_variation", "feature_lines", "write_lines", "FeatureLines", "Parameters",
     "FeatureResult", "DistanceField", "FEATURE_TYPES",
     "__version__",
 ]

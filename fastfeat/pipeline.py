@@ -14,6 +14,7 @@ from typing import NamedTuple
 import numpy as np
 
 from fastfeat.duplicates import near_duplicate_fraction, warn_near_duplicates
+from fastfeat.thinning import warn_scan_lines
 from fastfeat.exactsum import ExactSum
 from fastfeat.kernels.bilateral import bilateral
 from fastfeat.kernels.grow import grow
@@ -498,6 +499,8 @@ def sample_globals(params, nv, nn_sample, rk2_sample, inplane_sample, coords=Non
     half of it, ROUNDING_ALIKE) and ``scatter`` (m,: the samples typed volumetric scatter, which
     the threshold's in-plane spacing leaves out)."""
     warn_near_duplicates(near_duplicate_fraction(nn_sample))
+    if uses_plane(params):
+        warn_scan_lines(nv.line_share, params.k_min)
     cut = spacing_cut(params, nn_sample)
     sample_spacing = _mean_spacing(nn_sample, cut, scatter if spacing_skips_scatter(params) else None)
     sigma = float(np.sqrt(nv.variance))
@@ -793,7 +796,7 @@ def _noise_variance(spts, rows, params):
     q = noise_sample(spts)
     k = min(NOISE_K, params.k_max)
     idx, d2, cnt = rows(q, noise_width(params))
-    values = noise_values(spts, q, idx, d2, cnt, k)
+    values = noise_values(spts, q, idx, d2, cnt, k, params.k_min)
     scatter = scatter_mask(spts, q, idx, d2, cnt, params)
     return (noise_statistic(values, scatter), *sample_distances(spts, q, idx, d2, cnt, k), spts[q], scatter)
 
@@ -818,17 +821,21 @@ def noise_sample(points, total=None):
     return np.flatnonzero(coordinate_sample(points, expected / max(n, 1))).astype(np.int64)
 
 
-def noise_values(spts, q, idx, d2, cnt, k):
-    """Per sampled point, as an (m, 3) array: the noise variance read at size ``k`` and at
+def noise_values(spts, q, idx, d2, cnt, k, k_min):
+    """Per sampled point, as an (m, 4) array: the noise variance read at size ``k`` and at
     NOISE_K_SMALL from the residual of the quadric fitted to the point and its neighbours, in the
     units of a plane fit's a/k (:func:`fastfeat.kernels.quadric.quadric_variance`: the curvature
-    of a coarsely sampled curved face is not read as noise, QUADRIC_NOISE), and the plane's a/k at
-    NOISE_K_SMALL (about the mean, clipped at 0), whose spread tells whether the samples read alike."""
+    of a coarsely sampled curved face is not read as noise, QUADRIC_NOISE), the plane's a/k at
+    NOISE_K_SMALL (about the mean, clipped at 0), whose spread tells whether the samples read alike,
+    and 1 where the ``k_min`` nearest neighbours lie along a line (0 < c, b <= PLANE_MIN_SPREAD c
+    about their mean: no tangent plane for the plane estimate), else 0."""
     ks = min(NOISE_K_SMALL, k)
-    out = np.empty((3, q.size))
+    out = np.empty((4, q.size))
     for row, kk in zip(out, (k, ks)):
         quadric_variance(spts, q, idx, cnt, kk, row)
     out[2] = np.maximum(_eigenvalues_at(spts, q, idx, d2, cnt, ks)[:, 0], 0.0) / ks
+    ev = _eigenvalues_at(spts, q, idx, d2, cnt, min(k_min, idx.shape[1]))
+    out[3] = (ev[:, 2] > 0.0) & ~(ev[:, 1] > PLANE_MIN_SPREAD * ev[:, 2])  # (all at one spot: no line)
     return out.T
 
 
@@ -837,6 +844,7 @@ class NoiseReading(NamedTuple):
     variance: float = 0.0  # noise variance per neighbour at NOISE_K (input units squared)
     variance_small: float = 0.0  # the same at NOISE_K_SMALL
     homogeneous: bool = False  # whether the samples read alike, as Gaussian sensor noise does
+    line_share: float = 0.0  # the share whose k_min neighbours lie along a line (scan lines far apart)
 
 
 # Gaussian noise on a smooth surface reads alike at every sample: at 12 neighbours the 10th percentile
@@ -910,7 +918,7 @@ def noise_statistic(values, scatter=None):
     # quantiles of the variances: squared ratios of those of the noise
     q10, q25, q50 = np.quantile(values[:, 2], [0.1, 0.25, 0.5])
     homogeneous = bool(q50 > 0.0 and q10 >= HOMOGENEOUS_Q10 ** 2 * q25 and q25 >= HOMOGENEOUS_Q25 ** 2 * q50)
-    return NoiseReading(float(med[0]), float(med[1]), homogeneous)
+    return NoiseReading(float(med[0]), float(med[1]), homogeneous, float(values[:, 3].mean()))
 
 
 def scatter_width(params):

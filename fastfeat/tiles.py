@@ -398,7 +398,8 @@ def noise_pass(tile, points, params, g: Globals, threads=None):
         bad = (reach2 >= np.maximum(ext, 0.0) ** 2) & (g.total > spts.shape[0])
         if bad.any():
             return _retry(tile, s_gi[q], spts[q], reach2, ext, bad)
-        return (noise_values(spts, q, idx, d2, cnt, k), scatter_mask(spts, q, idx, d2, cnt, params),
+        return (noise_values(spts, q, idx, d2, cnt, k, params.k_min),
+                scatter_mask(spts, q, idx, d2, cnt, params),
                 *sample_distances(spts, q, idx, d2, cnt, k), spts[q])
 
 

@@ -518,3 +518,14 @@ def segment_distance(points, a, b):
     seg = (b - a)[None, :, :]
     t = np.clip(np.sum((p - a[None]) * seg, axis=2) / np.maximum(np.sum(seg * seg, axis=2), 1e-300), 0.0, 1.0)
     return np.linalg.norm(p - (a[None] + t[..., None] * seg), axis=2).min(axis=1)
+
+
+def greedy_thin(points, order, radius):
+    """Points in ``order`` kept unless a kept point lies within ``radius`` (all pairs)."""
+    keep = np.zeros(len(points), bool)
+    kept = []
+    for i in order:
+        if not kept or np.min(((points[kept] - points[i]) ** 2).sum(axis=1)) >= radius ** 2:
+            kept.append(i)
+            keep[i] = True
+    return keep

@@ -29,7 +29,8 @@ def test_planar_and_collinear_clouds_are_finite_and_featureless():
     r = fastfeat.detect(plane)
     assert not r.is_feature.any()  # an exactly planar cloud has no features, border included
     line = np.column_stack([rng.random(400), np.zeros(400), np.zeros(400)])
-    r = fastfeat.detect(line)
+    with pytest.warns(fastfeat.ScanLineWarning, match="100% of the sampled points' 8 nearest"):
+        r = fastfeat.detect(line)
     for a in (r.distance, r.filtered, r.normal, r.eigenvalues):
         assert np.isfinite(a).all()
 
@@ -78,6 +79,7 @@ values = st.one_of(st.floats(allow_nan=True, allow_infinity=True, width=64),
                    st.sampled_from([0.0, 1.0, 1e-300, 1e300, -1e12]))
 
 
+@pytest.mark.filterwarnings("ignore::fastfeat.thinning.ScanLineWarning")  # random lines of points
 @settings(suppress_health_check=[HealthCheck.too_slow], deadline=None)
 @given(arrays(np.float64, st.tuples(st.integers(0, 90), st.just(3)), elements=values),
        st.integers(3, 12), st.booleans())
@@ -93,6 +95,7 @@ def test_random_arrays_give_result_or_clear_error(pts, k_max, dup):
     assert r.is_feature.dtype == bool
 
 
+@pytest.mark.filterwarnings("ignore::fastfeat.thinning.ScanLineWarning")  # cube corners: edges of 3 neighbours
 def test_subnormal_squared_distances_do_not_crash_the_grid_rows():
     # squared distances ~1e-320: the grid kNN's bucket sort scaled them by n / d2 = inf, and
     # 0 x inf made a NaN bucket index out of bounds (a segfault one random array found)
@@ -117,6 +120,7 @@ def test_grid_cell_of_nonfinite_or_huge_coordinates_is_clamped():
     assert fine_cell(2.5, 0.0, 1.0) == 2
 
 
+@pytest.mark.filterwarnings("ignore::fastfeat.thinning.ScanLineWarning")  # 4 points: a line
 def test_tiny_scales_filter_to_finite_values():
     # a spacing of ~1e-160: 1/sigma^2 of the filter would overflow, and 0 * inf give NaN weights
     pts = np.zeros((4, 3))
@@ -125,6 +129,7 @@ def test_tiny_scales_filter_to_finite_values():
     assert np.isfinite(r.filtered).all() and np.isfinite(r.distance).all()
 
 
+@pytest.mark.filterwarnings("ignore::fastfeat.thinning.ScanLineWarning")  # the points lie along a line
 def test_span_that_would_overflow_is_refused():
     pts = np.zeros((20, 3))
     pts[:, 2] = np.arange(20)
