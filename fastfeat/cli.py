@@ -95,11 +95,15 @@ def _detect(args) -> int:
 
     params = _params_from(args)
     merge = _merge_distance(args.merge_duplicates)
+    thin = _thin_radius(args.thin)
+    if merge is not False and thin is not False:
+        raise _Usage("--merge-duplicates and --thin: give one (thinning keeps one point of near-duplicates too)")
     _refuse_existing_output(args)
     if _use_tiles(args):
-        if merge is not False:
-            raise _Usage("--merge-duplicates runs in memory only; this file would be tiled (raise --memory-limit "
-                         "or merge the points beforehand with fastfeat.merge_duplicates)")
+        for flag, given in (("--merge-duplicates", merge), ("--thin", thin)):
+            if given is not False:
+                raise _Usage(f"{flag} runs in memory only; this file would be tiled (raise --memory-limit "
+                             "or reduce the points beforehand with fastfeat.merge_duplicates / fastfeat.thin)")
         return _detect_tiled(args, params)
     t0 = time.perf_counter()
     cloud = read_points(args.input)
@@ -108,6 +112,8 @@ def _detect(args) -> int:
     keep = inverse = None
     if merge is not False:
         keep, inverse = fastfeat.merge_duplicates(cloud.xyz, merge)
+    elif thin is not False:
+        keep, inverse = _thinned(cloud.xyz, thin)
     progress = _Progress(not args.quiet)
     try:
         res = fastfeat.detect(cloud.xyz if keep is None else cloud.xyz[keep], params=params, threads=args.threads,
@@ -121,7 +127,8 @@ def _detect(args) -> int:
     n_features = int(np.count_nonzero(fields["is_feature"]))  # of every point, merged ones included
     summary = {
         "input": args.input, "output": args.output, "points": len(cloud),
-        **({"merged_points": len(cloud) - keep.size} if keep is not None else {}),
+        **({("merged_points" if merge is not False else "thinned_points"): len(cloud) - keep.size}
+           if keep is not None else {}),
         "features": n_features, "feature_fraction": round(n_features / max(len(cloud), 1), 4),
         "scatter": int(np.count_nonzero(fields["feature_type"] == 2)),
         "mean_spacing": res.spacing, "max_distance": res.max_distance, "threshold": res.threshold,
@@ -149,6 +156,39 @@ def _merge_distance(value):
     if not (math.isfinite(tol) and tol >= 0):
         raise _Usage(f"--merge-duplicates: expected a distance >= 0 in input units, got {value!r}")
     return tol
+
+
+def _thin_radius(value):
+    """--thin as thin()'s radius: False when not given, None for 'auto'."""
+    if value is None:
+        return False
+    if value == "auto":
+        return None
+    try:
+        radius = float(value)
+    except ValueError:
+        radius = math.nan
+    if not (math.isfinite(radius) and radius > 0):
+        raise _Usage(f"--thin: expected a distance > 0 in input units, got {value!r}")
+    return radius
+
+
+def _thinned(xyz, radius):
+    """(keep, inverse) for --thin: fastfeat.thin of the finite points (non-finite ones kept, for
+    --nonfinite to handle), and for every point the position in ``keep`` of its nearest kept point."""
+    import fastfeat
+    from pykdtree.kdtree import KDTree
+
+    finite = np.isfinite(xyz).all(axis=1)
+    fin = np.flatnonzero(finite)
+    kept = fin[fastfeat.thin(xyz[fin], radius)]
+    keep = np.sort(np.concatenate([kept, np.flatnonzero(~finite)]))
+    inverse = np.arange(len(xyz))
+    if fin.size:
+        nearest = KDTree(np.ascontiguousarray(xyz[kept], dtype=np.float64)).query(
+            np.ascontiguousarray(xyz[fin], dtype=np.float64), k=1)[1]
+        inverse[fin] = kept[nearest.astype(np.int64)]
+    return keep, np.searchsorted(keep, inverse)
 
 
 def _report(args, summary, how):
@@ -426,6 +466,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="detect on one point of each group of points at most DISTANCE apart (input units; "
                         "default 0.02 x the median 24th-neighbour distance) and give every point its group's "
                         "result: for near-duplicates (in memory only)")
+    d.add_argument("--thin", nargs="?", const="auto", default=None, metavar="RADIUS",
+                   help="detect on an even subsample, no two points closer than RADIUS (input units; default "
+                        "0.8 x the gap between scan lines, fastfeat.scan_line_gap), and give every point its "
+                        "nearest kept point's result: for scan lines far apart (in memory only)")
     _add_param_flags(d)
     d.set_defaults(func=_detect)
     ln = sub.add_parser("lines", help="feature lines (polylines along the creases) as OBJ or PLY")

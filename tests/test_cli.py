@@ -302,6 +302,37 @@ def test_unreadable_file(tmp_path):
     assert p.returncode == 2 and "permission" in p.stderr
 
 
+def test_detect_thins_scan_lines_far_apart_when_asked(tmp_path):
+    from fastfeat import datasets
+    from fastfeat.metrics import mask_scores
+
+    s = datasets.sample_mesh(*datasets.cube_mesh(), 20_000, sampling="scanlines", line_ratio=6.0, seed=1)
+    pts = s.points.copy()
+    pts[7] = np.nan
+    np.save(tmp_path / "lines.npy", pts)
+    p = run("detect", tmp_path / "lines.npy", "-o", tmp_path / "plain.npy", "--quiet", "--nonfinite", "drop")
+    assert p.returncode == 0 and "ScanLineWarning" in p.stderr and "--thin" in p.stderr
+    p = run("detect", tmp_path / "lines.npy", "-o", tmp_path / "thin.npy", "--thin", "--nonfinite", "drop",
+            "--summary", tmp_path / "s.json")
+    assert p.returncode == 0 and "ScanLineWarning" not in p.stderr, p.stderr
+    summary = json.loads((tmp_path / "s.json").read_text())
+    keep = fastfeat.thin(np.delete(s.points, 7, axis=0))
+    assert summary["thinned_points"] == len(pts) - 1 - keep.size and summary["points"] == len(pts)
+    got = read_points(tmp_path / "thin.npy").fields["is_feature"]
+    assert got.size == len(pts) and not got[7]  # the dropped point keeps its own (empty) result
+    # every point takes its nearest kept point's flag: the edges at the lines' resolution
+    band = 2.0 * summary["mean_spacing"]
+    ok = np.arange(len(pts)) != 7
+    assert mask_scores(got[ok], s.edge_distance[ok] <= band)["f1"] > 0.85
+    plain = read_points(tmp_path / "plain.npy").fields["is_feature"]
+    assert mask_scores(plain[ok], s.edge_distance[ok] <= band)["f1"] < 0.3
+    for extra, message in ((["--thin=0"], "expected a distance > 0"),
+                           (["--thin", "--merge-duplicates"], "give one"),
+                           (["--thin", "--tile-points", "5000"], "--thin runs in memory only")):
+        p = run("detect", tmp_path / "lines.npy", "-o", tmp_path / "t.npy", *extra)
+        assert p.returncode == 2 and message in p.stderr, p.stderr
+
+
 def test_detect_merges_near_duplicates_when_asked(tmp_path):
     from fastfeat import datasets
 
