@@ -94,8 +94,8 @@ def _detect(args) -> int:
     from fastfeat.io.metadata import result_metadata
 
     params = _params_from(args)
-    merge = _merge_distance(args.merge_duplicates)
-    thin = _thin_radius(args.thin)
+    merge = _optional_distance("--merge-duplicates", args.merge_duplicates, zero_ok=True)
+    thin = _optional_distance("--thin", args.thin, zero_ok=False)
     if merge is not False and thin is not False:
         raise _Usage("--merge-duplicates and --thin: give one (thinning keeps one point of near-duplicates too)")
     _refuse_existing_output(args)
@@ -143,34 +143,20 @@ def _detect(args) -> int:
     return EXIT_OK
 
 
-def _merge_distance(value):
-    """--merge-duplicates as merge_duplicates' tolerance: False when not given, None for 'auto'."""
+def _optional_distance(flag, value, zero_ok):
+    """An optional-distance flag (``--merge-duplicates`` tolerance, ``--thin`` radius): False when
+    not given, None for 'auto' (the flag alone), else the distance (>= 0 where ``zero_ok``, else > 0)."""
     if value is None:
         return False
     if value == "auto":
         return None
     try:
-        tol = float(value)
+        dist = float(value)
     except ValueError:
-        tol = math.nan
-    if not (math.isfinite(tol) and tol >= 0):
-        raise _Usage(f"--merge-duplicates: expected a distance >= 0 in input units, got {value!r}")
-    return tol
-
-
-def _thin_radius(value):
-    """--thin as thin()'s radius: False when not given, None for 'auto'."""
-    if value is None:
-        return False
-    if value == "auto":
-        return None
-    try:
-        radius = float(value)
-    except ValueError:
-        radius = math.nan
-    if not (math.isfinite(radius) and radius > 0):
-        raise _Usage(f"--thin: expected a distance > 0 in input units, got {value!r}")
-    return radius
+        dist = math.nan
+    if not (math.isfinite(dist) and (dist >= 0 if zero_ok else dist > 0)):
+        raise _Usage(f"{flag}: expected a distance {'>=' if zero_ok else '>'} 0 in input units, got {value!r}")
+    return dist
 
 
 def _thinned(xyz, radius):

@@ -20,7 +20,7 @@ from fastfeat.kernels.bilateral import bilateral
 from fastfeat.kernels.grow import grow
 from fastfeat.kernels.local_noise import pooled_quantiles
 from fastfeat.kernels.order import scatter_back
-from fastfeat.kernels.plane import inplane_nearest, plane_distance, project_to_plane, shift_projection
+from fastfeat.kernels.plane import along_line, inplane_nearest, plane_distance, project_to_plane, shift_projection
 from fastfeat.kernels.quadric import quadric_variance
 from fastfeat.kernels.support import marked_neighbours, neighbour_max
 from fastfeat.kernels.vote import majority
@@ -827,15 +827,16 @@ def noise_values(spts, q, idx, d2, cnt, k, k_min):
     units of a plane fit's a/k (:func:`fastfeat.kernels.quadric.quadric_variance`: the curvature
     of a coarsely sampled curved face is not read as noise, QUADRIC_NOISE), the plane's a/k at
     NOISE_K_SMALL (about the mean, clipped at 0), whose spread tells whether the samples read alike,
-    and 1 where the ``k_min`` nearest neighbours lie along a line (0 < c, b <= PLANE_MIN_SPREAD c
-    about their mean: no tangent plane for the plane estimate), else 0."""
+    and 1 where the point and its ``k_min`` nearest neighbours lie along a line (no tangent plane for
+    the plane estimate: :func:`fastfeat.kernels.plane.along_line`), else 0."""
     ks = min(NOISE_K_SMALL, k)
     out = np.empty((4, q.size))
     for row, kk in zip(out, (k, ks)):
         quadric_variance(spts, q, idx, cnt, kk, row)
     out[2] = np.maximum(_eigenvalues_at(spts, q, idx, d2, cnt, ks)[:, 0], 0.0) / ks
-    ev = _eigenvalues_at(spts, q, idx, d2, cnt, min(k_min, idx.shape[1]))
-    out[3] = (ev[:, 2] > 0.0) & ~(ev[:, 1] > PLANE_MIN_SPREAD * ev[:, 2])  # (all at one spot: no line)
+    line = np.empty(q.size, np.bool_)
+    along_line(spts, q, idx, cnt, min(k_min, idx.shape[1]), PLANE_MIN_SPREAD, line)
+    out[3] = line
     return out.T
 
 

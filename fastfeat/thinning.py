@@ -20,8 +20,8 @@ from fastfeat.kernels.sampling import row_hashes, thin_in_cells
 from fastfeat.spatial import coordinate_sample
 
 # ScanLineWarning above this share of sampled k_min neighbourhoods along a line (b <= 0.05 c): scan
-# lines 3 / 4 / 6 along-line spacings apart read 17% / 64% / 95%; the real scans of ../shared/data/scans
-# at most 23% (epsg_4326.las; fullwave.laz 22%, append-bug.laz 8%, the others under 2%)
+# lines 3 / 4 / 6 along-line spacings apart read 18% / 64% / 95%; the real scans of ../shared/data/scans
+# at most 24% (epsg_4326.las; fullwave.laz 23%, append-bug.laz 9%, the others under 2%)
 WARN_SHARE = 0.3
 # thin()'s default radius, in scan-line gaps: fandisk 100k on lines 3 / 4 / 6 spacings apart, thinned
 # at 0.8 gaps, scores F1 0.966 / 0.960 / 0.954 against its own 2-spacing band (0.5 gaps: 0.92-0.93)

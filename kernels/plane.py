@@ -612,3 +612,27 @@ def inplane_nearest(pts, query, nbr, d2, count, k, out):
                 z = dx * nx + dy * ny + dz * nz
                 best = min(best, max(dx * dx + dy * dy + dz * dz - z * z, 0.0))
         out[r] = math.sqrt(best) if best < np.inf else 0.0
+
+
+@njit(parallel=True, cache=True)
+def along_line(pts, query, nbr, count, k, min_spread, out):
+    """Whether each query point and its first ``k`` neighbours lie along a line: the plane
+    estimate's first tangent-plane fit (about their mean) has a middle eigenvalue at most
+    ``min_spread`` times a non-zero largest one (:func:`plane_distance` finds no plane there).
+
+    Parameters
+    ----------
+    pts : (N, 3) float array
+    query : (m,) int array
+    nbr : (m, W) int array
+        Sorted neighbour rows (self excluded).
+    count : (m,) int array
+        Valid neighbours per row (at most ``k`` are used).
+    k : int
+    min_spread : float
+    out : (m,) bool array
+    """
+    for r in prange(query.shape[0]):
+        px, py, pz = point(pts, query[r])
+        a, b, c = _fit_plane(pts, None, nbr, r, px, py, pz, 0.0, 0.0, 0.0, min(k, count[r]))[6:]
+        out[r] = c > 0.0 and not b > min_spread * c

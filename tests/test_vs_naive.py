@@ -236,6 +236,24 @@ def test_plane_distance_fits_no_far_face_to_one_scan_line():
         assert lows[0.05] == 0 and lows[0.0] >= (50 if n > 5_000 else 2)
 
 
+@pytest.mark.parametrize("ratio", [1.0, 4.0, 6.0])
+def test_along_line_matches_eigvalsh(ratio):
+    from fastfeat.kernels.plane import along_line
+
+    v, f = datasets.cube_mesh()
+    pts = datasets.sample_mesh(v, f, 3_000, sampling="scanlines", line_ratio=ratio, seed=2).points
+    idx, _ = naive.knn(pts, 8)
+    out = np.empty(len(pts), bool)
+    along_line(pts, np.arange(len(pts)), idx, np.full(len(pts), 8), 8, 0.05, out)
+    fit = np.concatenate([pts[:, None], pts[idx]], axis=1)  # each point and its 8 neighbours
+    fit = fit - fit.mean(axis=1, keepdims=True)
+    w = np.linalg.eigvalsh(np.einsum("mki,mkj->mij", fit, fit))
+    want = (w[:, 2] > 0) & ~(w[:, 1] > 0.05 * w[:, 2])
+    near = np.abs(w[:, 1] - 0.05 * w[:, 2]) < 1e-9 * w[:, 2]  # rounding decides right at the bound
+    np.testing.assert_array_equal(out[~near], want[~near])
+    assert (ratio > 3) == (out.mean() > 0.3)
+
+
 def _plane_rows(name, k=30):
     """A small cloud, its k-neighbour distances, mean spacing and the plane_distance row arguments."""
     pts = CLOUDS[name]
