@@ -280,8 +280,8 @@ def _row_distance(pts, query, nbr, d2, count, r, k_plane, k_max, tau, far_radius
         if angle_gain > 0.0 and angle > ANGLE_FADE:
             h = max(0.0, h + angle_gain * _angle_move(angle))
     if bs >= 0 and far_radius > 0.0:  # a crease's steep far face, or a sheet?
-        line = _crease_line(_far_face(off, kmax, off0, tau, bs, far_radius, min_spread, True), nx, ny, nz, off0, far_rms,
-                            STEEP_FACE_SIN)[0]
+        steep = _far_face(off, kmax, off0, tau, bs, far_radius, min_spread, True)
+        line = _crease_line(steep, nx, ny, nz, off0, far_rms, STEEP_FACE_SIN)[0]
         if line < h:
             h = line
             nearest = False
