@@ -3,6 +3,8 @@ import warnings
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from pykdtree.kdtree import KDTree
 
 import fastfeat
@@ -94,3 +96,17 @@ def test_scan_lines_far_apart_warn_and_thinning_finds_the_features():
 def test_thin_names_the_bad_argument(points, radius, message):
     with pytest.raises(ValueError, match=message):
         fastfeat.thin(points, radius)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(3, 120), st.integers(0, 2 ** 32 - 1), st.sampled_from([0.25, 0.5, 1.0, 1.5, 0.3]),
+       st.booleans())
+def test_thinning_kernel_edge_cases_match_the_reference(n, seed, radius, lattice):
+    # points on a lattice of the radius' fractions sit on cell borders and exactly a radius apart
+    rng = np.random.default_rng(seed)
+    pts = rng.integers(0, 8, (n, 3)) * 0.25 if lattice else rng.random((n, 3)) * 3
+    pts = np.vstack([pts, pts[: n // 4]])  # exact duplicates
+    order = rng.permutation(len(pts))
+    cells = np.floor((pts - pts.min(axis=0)) / radius).astype(np.int64)
+    np.testing.assert_array_equal(thin_in_cells(pts, order, cells, radius ** 2),
+                                  naive.greedy_thin(pts, order, radius))
