@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from pykdtree.kdtree import KDTree
 
-from fastfeat.kernels.sampling import poisson_thin
+from fastfeat.kernels.sampling import poisson_thin, thin_in_cells
 
 NOISE_MODELS = ("normal", "isotropic", "range", "wavy")
 WAVY_WAVES = 12  # plane waves summed into the 'wavy' noise field
@@ -320,10 +320,8 @@ def _scanlines_on_mesh(vertices, faces, n, rng, line_ratio):
     over = seg[pick, 0] + t * (seg[pick, 1] - seg[pick, 0])
     # 1-D dart throwing on a 6x oversample fills ~0.68 of a line with gaps of r: r for ~1.1 n
     r = 0.68 * total / (1.1 * n)
-    d2, nb = KDTree(over).query(over, k=24, sqr_dists=True, distance_upper_bound=r)
-    nb = nb.astype(np.int64)
-    nb[~np.isfinite(d2)] = -1
-    keep = np.flatnonzero(poisson_thin(rng.permutation(m), nb, d2, r * r))
+    cells = np.floor((over - over.min(axis=0)) / r).astype(np.int64)
+    keep = np.flatnonzero(thin_in_cells(over, rng.permutation(m), cells, r * r))
     if keep.size > n:
         keep = np.sort(rng.choice(keep, n, replace=False))
     return over[keep], normals[tri[pick[keep]]]

@@ -14,7 +14,6 @@ from typing import NamedTuple
 import numpy as np
 
 from fastfeat.duplicates import near_duplicate_fraction, warn_near_duplicates
-from fastfeat.thinning import warn_scan_lines
 from fastfeat.exactsum import ExactSum
 from fastfeat.kernels.bilateral import bilateral
 from fastfeat.kernels.grow import grow
@@ -29,6 +28,7 @@ from fastfeat.params import Parameters
 from fastfeat.spatial import coordinate_sample
 from fastfeat.result import DistanceField, FeatureResult
 from fastfeat.rowstore import CompactRows
+from fastfeat.thinning import warn_scan_lines
 from fastfeat.threads import using_threads
 from fastfeat.validate import as_neighbor_table, as_points, as_values
 

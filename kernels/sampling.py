@@ -82,39 +82,37 @@ def thin_in_cells(pts, order, cell, r2):
     nz = cell[:, 2].max() + 3
     key = ((cell[:, 0] + 1) * ny + cell[:, 1] + 1) * nz + cell[:, 2] + 1  # +1: neighbours stay >= 0
     ukey = np.unique(key)
-    kept = np.full((ukey.shape[0], THIN_CELL_KEEP), -1, np.int64)
+    kept = np.full((ukey.shape[0], THIN_CELL_KEEP), -1, np.int64)  # per cell, its kept points
     slot = np.searchsorted(ukey, key)
     for t in range(n):
         i = order[t]
-        free = True
-        for dx in range(-1, 2):
-            for dy in range(-1, 2):
-                for dz in range(-1, 2):
-                    kk = key[i] + (dx * ny + dy) * nz + dz
-                    c = np.searchsorted(ukey, kk)
-                    if c >= ukey.shape[0] or ukey[c] != kk:
-                        continue
-                    for m in range(THIN_CELL_KEEP):
-                        j = kept[c, m]
-                        if j < 0:
-                            break
-                        ex = pts[j, 0] - pts[i, 0]
-                        ey = pts[j, 1] - pts[i, 1]
-                        ez = pts[j, 2] - pts[i, 2]
-                        if ex * ex + ey * ey + ez * ez < r2:
-                            free = False
-                            break
-                    if not free:
-                        break
-                if not free:
-                    break
-            if not free:
+        if _near_kept(pts, i, key[i], ukey, kept, ny, nz, r2):
+            continue
+        keep[i] = True
+        for m in range(THIN_CELL_KEEP):
+            if kept[slot[i], m] < 0:
+                kept[slot[i], m] = i
                 break
-        if free:
-            keep[i] = True
-            c = slot[i]
-            for m in range(THIN_CELL_KEEP):
-                if kept[c, m] < 0:
-                    kept[c, m] = i
-                    break
     return keep
+
+
+@njit(cache=True)
+def _near_kept(pts, i, key, ukey, kept, ny, nz, r2):
+    """Whether a kept point of the 27 cells around cell ``key`` lies within sqrt(``r2``) of point ``i``."""
+    for dx in range(-1, 2):
+        for dy in range(-1, 2):
+            for dz in range(-1, 2):
+                kk = key + (dx * ny + dy) * nz + dz
+                c = np.searchsorted(ukey, kk)
+                if c >= ukey.shape[0] or ukey[c] != kk:
+                    continue
+                for m in range(THIN_CELL_KEEP):
+                    j = kept[c, m]
+                    if j < 0:
+                        break
+                    ex = pts[j, 0] - pts[i, 0]
+                    ey = pts[j, 1] - pts[i, 1]
+                    ez = pts[j, 2] - pts[i, 2]
+                    if ex * ex + ey * ey + ez * ez < r2:
+                        return True
+    return False
