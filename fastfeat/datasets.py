@@ -41,6 +41,11 @@ class Sample:
         Mean nearest-neighbour distance of the clean samples.
     outlier : (N,) bool
         The samples moved into the bounding box (``outliers``).
+    edge_angle : (N,) float64
+        Dihedral angle, degrees, of the sharp edge nearest each sample (the one
+        ``edge_distance`` measures to; :func:`edge_angles`): how gentle the crease a
+        sample lies by is, to score detection per crease angle.  nan where that edge
+        is an open boundary or non-manifold, or where the mesh has no sharp edge.
     """
 
     points: np.ndarray
@@ -48,6 +53,7 @@ class Sample:
     edge_distance: np.ndarray
     spacing: float
     outlier: np.ndarray = None
+    edge_angle: np.ndarray = None
 
 
 def load_mesh(path) -> tuple[np.ndarray, np.ndarray]:
@@ -137,6 +143,34 @@ def face_normals(vertices, faces):
     return n, 0.5 * norm
 
 
+def _edge_cosines(vertices, faces):
+    """Every edge of a triangle mesh once, as (E, 2) sorted vertex index pairs, with the cosine of
+    the angle between its two faces' normals (orientation-corrected; nan where the edge does not
+    have exactly two faces: an open boundary or a non-manifold edge) and whether one of those
+    faces is degenerate (zero area: no normal)."""
+    normals, area = face_normals(vertices, faces)
+    f = np.repeat(np.arange(len(faces)), 3)
+    u = faces.reshape(-1)
+    w = faces[:, [1, 2, 0]].reshape(-1)
+    lo, hi = np.minimum(u, w), np.maximum(u, w)
+    forward = u < w
+    key = lo * (len(vertices) + 1) + hi
+    order = np.argsort(key, kind="stable")
+    key, f, forward, lo, hi = key[order], f[order], forward[order], lo[order], hi[order]
+    starts = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
+    counts = np.diff(np.r_[starts, key.size])
+    two = starts[counts == 2]
+    f1, f2 = f[two], f[two + 1]
+    cos = np.full(len(starts), np.nan)
+    # consistently oriented faces traverse a shared edge in opposite directions
+    same_dir = forward[two] == forward[two + 1]
+    c = np.einsum("ij,ij->i", normals[f1], normals[f2])
+    cos[counts == 2] = np.where(same_dir, -c, c)
+    degenerate = np.zeros(len(starts), bool)
+    degenerate[counts == 2] = (area[f1] == 0) | (area[f2] == 0)
+    return np.column_stack([lo[starts], hi[starts]]), cos, degenerate
+
+
 def sharp_edges(vertices, faces, angle: float = 30.0) -> np.ndarray:
     """Sharp edges of a triangle mesh as (E, 2) vertex index pairs.
 
@@ -149,40 +183,69 @@ def sharp_edges(vertices, faces, angle: float = 30.0) -> np.ndarray:
         this many degrees (orientation-corrected).  Open boundary and
         non-manifold edges are always sharp.
     """
-    normals, area = face_normals(vertices, faces)
-    f = np.repeat(np.arange(len(faces)), 3)
-    u = faces.reshape(-1)
-    w = faces[:, [1, 2, 0]].reshape(-1)
-    lo, hi = np.minimum(u, w), np.maximum(u, w)
-    forward = u < w
-    key = lo * (len(vertices) + 1) + hi
-    order = np.argsort(key, kind="stable")
-    key, f, forward, lo, hi = key[order], f[order], forward[order], lo[order], hi[order]
-    starts = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
-    counts = np.diff(np.r_[starts, key.size])
-    sharp = counts != 2
-    two = starts[counts == 2]
-    f1, f2 = f[two], f[two + 1]
-    cos = np.einsum("ij,ij->i", normals[f1], normals[f2])
-    # consistently oriented faces traverse a shared edge in opposite directions
-    same_dir = forward[two] == forward[two + 1]
-    cos = np.where(same_dir, -cos, cos)
-    degenerate = (area[f1] == 0) | (area[f2] == 0)
-    sharp_two = (cos < math.cos(math.radians(angle))) & ~degenerate
-    sharp[counts == 2] = sharp_two
-    return np.column_stack([lo[starts[sharp]], hi[starts[sharp]]])
+    pairs, cos, degenerate = _edge_cosines(vertices, faces)
+    with np.errstate(invalid="ignore"):
+        sharp = np.isnan(cos) | ((cos < math.cos(math.radians(angle))) & ~degenerate)
+    return pairs[sharp]
 
 
-def distance_to_segments(points, a, b) -> np.ndarray:
+def edge_angles(vertices, faces, edges) -> np.ndarray:
+    """Dihedral angle of each of ``edges`` (as from :func:`sharp_edges`): the angle between its
+    two faces' normals, in degrees (0: flat, 90: a right-angled crease, near 180: a knife edge),
+    nan for an open boundary or non-manifold edge, 0 where a face is degenerate.
+
+    Parameters
+    ----------
+    vertices : (V, 3) float array
+    faces : (F, 3) int array
+    edges : (E, 2) int array
+        Vertex index pairs of edges of the mesh, in either order.
+
+    Returns
+    -------
+    (E,) float64, degrees.
+    """
+    pairs, cos, degenerate = _edge_cosines(vertices, faces)
+    angle = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+    angle[degenerate] = 0.0
+    edges = np.sort(np.asarray(edges, dtype=np.int64).reshape(-1, 2), axis=1)
+    n = len(vertices) + 1
+    key = pairs[:, 0] * n + pairs[:, 1]  # sorted: _edge_cosines lists edges by this key
+    want = edges[:, 0] * n + edges[:, 1]
+    at = np.searchsorted(key, want)
+    if len(want) and (at.max() >= len(key) or np.any(key[at] != want)):
+        missing = edges[np.flatnonzero((at >= len(key)) | (key[np.minimum(at, len(key) - 1)] != want))[0]]
+        raise ValueError(f"edges: ({missing[0]}, {missing[1]}) is not an edge of the mesh")
+    return angle[at]
+
+
+def distance_to_segments(points, a, b, return_index: bool = False):
     """Exact Euclidean distance of each point to the nearest segment ``a[i] -> b[i]``.
 
     Candidates come from a kd-tree over points spaced along the segments; the
     answer is certified (candidates widen until no unseen segment can be
     nearer), so it is exact, not approximate.
+
+    Parameters
+    ----------
+    points : (N, 3) float array
+    a, b : (S, 3) float arrays
+        The segments' ends.
+    return_index : bool, default False
+        Also return, for each point, the index of its nearest segment (-1 where
+        there is none; a tie goes to one of the nearest).
+
+    Returns
+    -------
+    distance : (N,) float64
+        Input units; infinity where there is no segment.
+    index : (N,) int64
+        Only with ``return_index``.
     """
     points = np.asarray(points, dtype=np.float64)
     if len(a) == 0:
-        return np.full(len(points), np.inf)
+        far = np.full(len(points), np.inf)
+        return (far, np.full(len(points), -1, np.int64)) if return_index else far
     seg = b - a
     length = np.linalg.norm(seg, axis=1)
     step = max(float(np.median(length[length > 0])) / 8 if np.any(length > 0) else 1.0, 1e-12)
@@ -193,6 +256,7 @@ def distance_to_segments(points, a, b) -> np.ndarray:
     half = 0.5 * float((length / per).max())
     tree = KDTree(samples)
     out = np.empty(len(points))
+    nearest = np.empty(len(points), np.int64)
     todo = np.arange(len(points))
     k = min(16, len(samples))
     while todo.size:
@@ -204,12 +268,15 @@ def distance_to_segments(points, a, b) -> np.ndarray:
         den = np.einsum("ijk,ijk->ij", sv, sv)
         with np.errstate(invalid="ignore", divide="ignore"):
             tt = np.clip(np.where(den > 0, np.einsum("ijk,ijk->ij", x - s0, sv) / den, 0.0), 0, 1)
-        d = np.linalg.norm(x - (s0 + tt[..., None] * sv), axis=2).min(axis=1)
+        dc = np.linalg.norm(x - (s0 + tt[..., None] * sv), axis=2)
+        best = dc.argmin(axis=1)
+        d = dc[np.arange(todo.size), best]
         ok = (dist[:, -1] > d + half) | (k >= len(samples))
         out[todo[ok]] = d[ok]
+        nearest[todo[ok]] = cand[np.arange(todo.size), best][ok]
         todo = todo[~ok]
         k = min(2 * k, len(samples))
-    return out
+    return (out, nearest) if return_index else out
 
 
 def mean_spacing(points) -> float:
@@ -426,7 +493,8 @@ def sample_mesh(vertices, faces, n: int, *, angle: float = 30.0, noise: float = 
         clean, nrm = _poisson_on_mesh(vertices, faces, n, rng, density_ratio)
     n = len(clean)
     edges = sharp_edges(vertices, faces, angle)
-    dist = distance_to_segments(clean, vertices[edges[:, 0]], vertices[edges[:, 1]])
+    ends = vertices[edges[:, 0]], vertices[edges[:, 1]]
+    dist, nearest = distance_to_segments(clean, *ends, return_index=True)
     spacing = mean_spacing(clean)
     pts = clean.copy()
     if noise > 0:
@@ -449,8 +517,10 @@ def sample_mesh(vertices, faces, n: int, *, angle: float = 30.0, noise: float = 
         pts[pick] = lo + rng.random((m, 3)) * (hi - lo)
         outlier[pick] = True
         # an outlier keeps no clean position: "within r of a sharp edge" is where it now lies
-        dist[pick] = distance_to_segments(pts[pick], vertices[edges[:, 0]], vertices[edges[:, 1]])
-    return Sample(points=pts, normals=nrm, edge_distance=dist, spacing=spacing, outlier=outlier)
+        dist[pick], nearest[pick] = distance_to_segments(pts[pick], *ends, return_index=True)
+    angles = np.r_[edge_angles(vertices, faces, edges), np.nan]  # index -1: no sharp edge
+    return Sample(points=pts, normals=nrm, edge_distance=dist, spacing=spacing, outlier=outlier,
+                  edge_angle=angles[nearest])
 
 
 def _noise_draw(rng, distribution, sigma, size):

@@ -512,12 +512,32 @@ def merge_groups(points, tolerance):
     return frozenset(groups)
 
 
-def segment_distance(points, a, b):
-    """Distance of each point to the nearest segment a[i] -> b[i], every segment tried."""
+def segment_distances(points, a, b):
+    """(N, S) distance of each point to each segment a[i] -> b[i]."""
     p = np.asarray(points, dtype=np.float64)[:, None, :]
     seg = (b - a)[None, :, :]
     t = np.clip(np.sum((p - a[None]) * seg, axis=2) / np.maximum(np.sum(seg * seg, axis=2), 1e-300), 0.0, 1.0)
-    return np.linalg.norm(p - (a[None] + t[..., None] * seg), axis=2).min(axis=1)
+    return np.linalg.norm(p - (a[None] + t[..., None] * seg), axis=2)
+
+
+def segment_distance(points, a, b):
+    """Distance of each point to the nearest segment a[i] -> b[i], every segment tried."""
+    return segment_distances(points, a, b).min(axis=1)
+
+
+def dihedral_angle(vertices, faces, edge):
+    """Angle in degrees between the normals of the two faces holding ``edge`` (u, v), each normal
+    oriented by its face's winding; nan unless exactly two faces hold it."""
+    u, v = edge
+    normals = []
+    for tri in faces:
+        if u in tri and v in tri:
+            a, b, c = vertices[tri]
+            n = np.cross(b - a, c - a)
+            normals.append(n / np.linalg.norm(n))
+    if len(normals) != 2:
+        return np.nan
+    return float(np.degrees(np.arccos(np.clip(normals[0] @ normals[1], -1.0, 1.0))))
 
 
 def greedy_thin(points, order, radius):

@@ -284,6 +284,73 @@ def test_distance_to_segments_is_exact():
                                rtol=0, atol=1e-12)
 
 
+def test_distance_to_segments_names_the_nearest_segment():
+    import naive
+
+    rng = np.random.default_rng(12)
+    a, b = rng.random((40, 3)), rng.random((40, 3))
+    pts = rng.random((500, 3)) * 1.4 - 0.2
+    d, i = ds.distance_to_segments(pts, a, b, return_index=True)
+    all_d = naive.segment_distances(pts, a, b)
+    np.testing.assert_array_equal(d, ds.distance_to_segments(pts, a, b))
+    np.testing.assert_allclose(all_d[np.arange(len(pts)), i], all_d.min(axis=1), rtol=0, atol=1e-12)
+    d, i = ds.distance_to_segments(pts, a[:0], b[:0], return_index=True)
+    assert np.all(np.isinf(d)) and np.all(i == -1)
+
+
+def _regular_prism(sides, height=2.0):
+    """A prism over a regular polygon: its vertical edges turn by 360 / sides degrees, its rims
+    by 90."""
+    t = np.linspace(0.0, 2 * np.pi, sides, endpoint=False)
+    ring = np.column_stack([np.cos(t), np.sin(t)])
+    v = np.vstack([np.column_stack([ring, np.zeros(sides)]), np.column_stack([ring, np.full(sides, height)]),
+                   [[0.0, 0.0, 0.0], [0.0, 0.0, height]]])
+    i = np.arange(sides)
+    j = (i + 1) % sides
+    f = np.concatenate([np.column_stack([i, j, sides + j]), np.column_stack([i, sides + j, sides + i]),
+                        np.column_stack([np.full(sides, 2 * sides), j, i]),
+                        np.column_stack([np.full(sides, 2 * sides + 1), sides + i, sides + j])])
+    return v, f
+
+
+@pytest.mark.parametrize("sides", [5, 8, 11])
+def test_edge_angles_are_the_dihedral_angles(sides):
+    import naive
+
+    v, f = _regular_prism(sides)
+    e = ds.sharp_edges(v, f, angle=10.0)
+    got = ds.edge_angles(v, f, e)
+    assert len(e) == 3 * sides
+    np.testing.assert_allclose(got, [naive.dihedral_angle(v, f, x) for x in e], atol=1e-9)
+    vertical = (v[e[:, 0], 2] != v[e[:, 1], 2])
+    np.testing.assert_allclose(got[vertical], 360.0 / sides, atol=1e-9)
+    np.testing.assert_allclose(got[~vertical], 90.0, atol=1e-9)
+    np.testing.assert_array_equal(ds.edge_angles(v, f, e[:, ::-1]), got)  # either order
+    # the flat fan edges are edges too; a pair that is not one is named
+    assert ds.edge_angles(v, f, [[2 * sides, 0]])[0] == pytest.approx(0.0, abs=1e-6)
+    with pytest.raises(ValueError, match=r"edges: \(0, 2\) is not an edge"):
+        ds.edge_angles(v, f, [[0, 2]])
+    # a sheet's boundary has one face: nan
+    square = np.array([[0.0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]]), np.array([[0, 1, 2], [0, 2, 3]])
+    assert np.isnan(ds.edge_angles(*square, [[0, 1]])[0]) and ds.edge_angles(*square, [[0, 2]])[0] == 0.0
+
+
+def test_samples_know_the_angle_of_their_nearest_edge():
+    import naive
+
+    v, f = _regular_prism(8, height=1.0)
+    s = ds.sample_mesh(v, f, 4_000, seed=3, outliers=0.05)  # no noise: points are where truth is measured
+    e = ds.sharp_edges(v, f)
+    all_d = naive.segment_distances(s.points, v[e[:, 0]], v[e[:, 1]])
+    angle = ds.edge_angles(v, f, e)
+    nearest = all_d.argmin(axis=1)
+    clear = np.sort(all_d, axis=1)[:, 1] - all_d.min(axis=1) > 1e-9  # no tie between two edges
+    np.testing.assert_allclose(s.edge_angle[clear], angle[nearest[clear]], atol=1e-9)
+    assert set(np.round(np.unique(s.edge_angle), 6)) == {45.0, 90.0}
+    square = np.array([[0.0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]]), np.array([[0, 1, 2], [0, 2, 3]])
+    assert np.all(np.isnan(ds.sample_mesh(*square, 500, seed=0).edge_angle))  # open boundaries
+
+
 def test_outliers_are_scored_where_they_lie():
     # an outlier kept its clean sample's distance: one moved from a crease into the open still
     # counted as "within 2 spacings of a sharp edge"
