@@ -69,7 +69,7 @@ def main(argv=None):
 
     t_detect, res = _median(lambda: fastfeat.detect(pts, k_max=k, threads=args.threads), args.repeat)
     steps = int(res.k_stop.sum())
-    add("fastfeat detect()", "kNN + growing PCA k=8..64 + filter + threshold", t_detect,
+    add("fastfeat detect()", "kNN + noise estimate + growing PCA k=8..64 + plane estimate + filter + threshold", t_detect,
         "; ".join(f"{st} {w:.2f}s cpu/wall {c / w if w else 0:.2f}" for st, (w, c) in res.timings.items()))
 
     with using_threads(args.threads):
