@@ -21,6 +21,14 @@ ANGLE_REF = math.radians(65.0)
 # the off-plane neighbours around it fit a plane steeper than this to the tangent plane: the far
 # face of a crease seen from close to it (a thin part's far wall runs parallel)
 STEEP_FACE_SIN = math.sin(math.radians(45.0))
+# ... and it is another sheet (its full distance) only where p's own surface reaches past it: a
+# neighbour no steeper than 45 degrees lies beyond its in-plane position, in its direction, by this
+# many tolerances. A thin part's far wall lies over p's own face; a crease's far face, seen steeply
+# from beside the crease where its samples are sparse (scan lines, i.i.d. holes), lies beyond where
+# that face ends, and its in-plane distance is the one to keep (the steep-face fit needs 5 points of
+# it). Points within tau of the plane alone would not do: a thin wall's curved face leaves the plane
+# within a few spacings and its far wall then read as a crease (casting: 458 new false positives)
+SHEET_MARGIN = 2.0
 TRIM_PASSES = 2  # refits of the tangent plane without its far neighbours (plane_distance's trim) ...
 TRIM_KEEP = 5  # ... each keeping at least this many of them
 # a far face along a line (middle eigenvalue at most min_spread times the largest) fixes its plane
@@ -65,9 +73,14 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, 
     the smallest distance, measured within the plane, from the query to one of
     them, and at most the distance to the ``k_max``-th neighbour (the largest
     neighbourhood: nothing farther can be seen).  A neighbour more than 45
-    degrees off the plane counts with its full distance: that is another sheet
-    (the far wall of a thin part), whose in-plane distance would be about 0,
-    not a crease, beyond which the surface leaves the plane gradually.
+    degrees off the plane counts with its full distance where the query's own
+    surface reaches past it (a neighbour at most 45 degrees off the plane lies
+    beyond its in-plane position, in its direction, by SHEET_MARGIN x ``tau``): that is
+    another sheet (the far wall of a thin part), whose in-plane distance would be
+    about 0, not a crease, beyond which the surface leaves the plane gradually.
+    Where the own plane ends short of it, it is a crease's far face seen steeply
+    (sparse far-face samples: scan lines that cross a face at a grazing angle) and
+    counts with its in-plane distance.
 
     Where that neighbour is more than 45 degrees off the plane, the off-plane
     neighbours (steep ones too) within ``far_radius`` of it may still fit a plane
@@ -254,8 +267,8 @@ def _row_distance(pts, query, nbr, d2, count, r, k_plane, k_max, tau, far_radius
         ip2 = dd - along * along
         height = along - off0
         if _leaves(height, ip2, tau, rise):
-            sheet = along * along > ip2  # steeper than 45 deg: another sheet, not a crease
-            if sheet:
+            sheet = along * along > ip2  # steeper than 45 deg: another sheet, or a crease's far face
+            if sheet and not (ip2 < best and _beyond_own_surface(off, kmax, j, nx, ny, nz, tau, ip2)):
                 ip2 = dd
             if ip2 < 0.0:
                 ip2 = 0.0
@@ -288,6 +301,26 @@ def _row_distance(pts, query, nbr, d2, count, r, k_plane, k_max, tau, far_radius
     if gap > 0.0 and nearest and q_dense >= gap_dense:
         h += gap * (1.0 - max(0.25, 1.0 / np.sqrt(q_dense)))
     return h
+
+
+@njit(cache=True)
+def _beyond_own_surface(off, kmax, j, nx, ny, nz, tau, ip2):
+    """Whether neighbour ``j`` (squared in-plane distance ``ip2`` from p) lies beyond where p's own
+    surface ends in its direction: no neighbour at most 45 degrees off p's plane (normal n) reaches
+    past j's in-plane position by SHEET_MARGIN x ``tau`` (``off``: offsets from p, squared
+    distances in column 3, offsets along the normal in column 4)."""
+    x = np.sqrt(max(ip2, 0.0))
+    if not x > 0.0:
+        return False
+    wx = off[j, 0] - off[j, 4] * nx  # j's in-plane offset, length x
+    wy = off[j, 1] - off[j, 4] * ny
+    wz = off[j, 2] - off[j, 4] * nz
+    reach = (x + SHEET_MARGIN * tau) * x  # in-plane projections compared times x
+    for i in range(kmax):
+        along = off[i, 4]
+        if along * along <= off[i, 3] - along * along and off[i, 0] * wx + off[i, 1] * wy + off[i, 2] * wz >= reach:
+            return False
+    return True
 
 
 @njit(cache=True)

@@ -180,7 +180,9 @@ def plane_distance(points, k_plane, k_max, tau, far_radius=0.0, far_rms=0.0, sin
                    gap_dense=1.2, rise=0.0, two_faces=0.0, two_faces_floor=0.0, trim=0.0):
     """In-plane distance to the nearest of the k_max neighbours farther than tau from the
     plane fitted (about the mean) to the point and its k_plane neighbours, or the full distance
-    for a neighbour more than 45 degrees off the plane; at most the k_max radius.  Where that
+    for a neighbour more than 45 degrees off the plane where one no steeper lies beyond its
+    in-plane position, in its direction, by 2 tau (another sheet over the point's own surface,
+    not a crease's far face beyond where that surface ends); at most the k_max radius.  Where that
     nearest neighbour q is no such sheet and the off-plane, non-sheet neighbours within
     far_radius of q (5 or more) fit a plane with RMS residual <= far_rms at more than
     asin(sin_min) to the tangent plane: the smaller of that and the in-plane distance from the
@@ -261,7 +263,15 @@ def _plane_distance_parts(points, k_plane, k_max, tau, far_radius, far_rms, sin_
         along2 = ((q - p) @ n) ** 2
         sheet = along2 > dist[i] ** 2 - along2
         flat2 = np.maximum(dist[i] ** 2 - along2, 0.0)  # squared in-plane distance
-        inplane = np.sqrt(np.where(sheet, dist[i] ** 2, flat2))
+        # a steep neighbour is another sheet (its full distance) where p's own plane reaches past it
+        inpl = (q - p) - np.outer((q - p) @ n, n)  # in-plane offsets from p
+        on = ~sheet  # p's own surface: every neighbour no steeper than 45 degrees
+        reach = np.sqrt(flat2)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            unit = inpl / reach[:, None]
+        past = (inpl[on] @ unit.T >= reach + 2.0 * tau).any(axis=0)  # kernels.plane.SHEET_MARGIN
+        own = sheet & ((reach == 0) | past)
+        inplane = np.sqrt(np.where(own, dist[i] ** 2, flat2))
         seen = off & (height ** 2 > rise ** 2 * flat2)  # the off-plane neighbours that count
         if company > 0:
             apart2 = ((q[:, None, :] - q[None, :, :]) ** 2).sum(axis=2)

@@ -211,6 +211,32 @@ def test_plane_distance_reads_a_steep_far_face_as_a_crease_and_a_parallel_one_as
         assert out[q] == pytest.approx(want, abs=0.01)
 
 
+def test_plane_distance_reads_a_steep_scan_line_beyond_the_face_in_plane():
+    # scan lines that cross a crease's far face at a grazing angle leave it one line within reach,
+    # 1 unit up: more than 45 degrees off the floor's plane and too few points for the steep-face
+    # fit, so it counted as another sheet at its full distance (1.03 here) and a point 0.25 from
+    # the crease read h over 4 spacings. The floor ends short of the line: a far face, in-plane
+    # distance 0.25. Where the floor runs on under the line, it stays another sheet.
+    from fastfeat.kernels.plane import plane_distance
+
+    g = np.arange(0, 10, 0.5) + 0.25
+    a, b = (x.ravel() for x in np.meshgrid(g, g))
+    line = np.column_stack([np.zeros(g.size), g, np.ones(g.size)])
+    rng = np.random.default_rng(1)
+    floor = np.column_stack([a, b, np.zeros(a.size)])
+    under = np.column_stack([-a, b, np.zeros(a.size)])
+    for pts, want in ((np.vstack([floor, line]), 0.25), (np.vstack([floor, under, line]), np.hypot(0.25, 1.0))):
+        pts = pts + rng.normal(0, 1e-4, pts.shape)
+        q = np.argmin(np.abs(pts - [0.25, 5.25, 0.0]).sum(axis=1))
+        idx, dist = fastfeat.neighbors(pts, 64)
+        out = np.empty(len(pts))
+        args = (0.1, 1.25, 0.015, 0.5, 0.05)  # 0.2 / 2.5 / 0.03 spacings of 0.5
+        plane_distance(pts, np.arange(len(pts)), idx.astype(np.int32), dist ** 2, np.full(len(pts), 64), 8, 64,
+                       *args, out)
+        assert np.allclose(out, naive.plane_distance(pts, 8, 64, *args), rtol=1e-7, atol=1e-12)
+        assert out[q] == pytest.approx(want, abs=0.01)
+
+
 def test_plane_distance_fits_no_far_face_to_one_scan_line():
     # scan lines 3 along-line spacings apart: beyond a crease the off-plane neighbours within the
     # far-fit radius often lie on one line, and every plane through a line fits it exactly, so the
