@@ -316,7 +316,7 @@ def _beyond_own_surface(off, kmax, j, nx, ny, nz, tau, ip2):
     wy = off[j, 1] - off[j, 4] * ny
     wz = off[j, 2] - off[j, 4] * nz
     reach = (x + SHEET_MARGIN * tau) * x  # in-plane projections compared times x
-    for i in range(kmax):
+    for i in range(kmax - 1, -1, -1):  # the farthest first: those reach past j soonest
         along = off[i, 4]
         if along * along <= off[i, 3] - along * along and off[i, 0] * wx + off[i, 1] * wy + off[i, 2] * wz >= reach:
             return False
