@@ -186,55 +186,47 @@ def test_plane_distance_with_company_matches_naive(name, company):
         assert not np.allclose(ref, naive.plane_distance(pts, 8, 30, *args), rtol=1e-7, atol=1e-12)
 
 
-def test_plane_distance_reads_a_steep_far_face_as_a_crease_and_a_parallel_one_as_a_sheet():
-    # beside a right-angle crease whose wall has a hole near the floor (as i.i.d. samples do), the
-    # nearest off-plane neighbour is a wall point 1 unit up: more than 45 degrees off the plane,
-    # so it counted as another sheet with its full distance (1.27 here); the wall points fit a plane
-    # at 90 degrees, and the distance is the in-plane one to the crease (0.25). A thin plate's far
-    # wall runs parallel: that stays a sheet, at its full distance.
-    from fastfeat.kernels.plane import plane_distance
+def _floor_scene(name):
+    """A floor grid of 0.5 spacing and something above or beside it, and the distance the plane
+    estimate should read at the floor point (0.25, 5.25, 0), 0.25 from x = 0.
 
+    - 'wall_with_hole': a right-angle crease whose wall has a hole near the floor (as i.i.d.
+      samples do): the nearest off-plane neighbour is a wall point 1 unit up, more than 45 degrees
+      off the plane, so it counted as another sheet with its full distance (1.27); the wall points
+      fit a plane at 90 degrees, and the distance is the in-plane one to the crease (0.25).
+    - 'plate': a thin plate's far wall runs parallel: another sheet, at its full distance (1.5).
+    - 'line_beyond_floor': scan lines that cross a crease's far face at a grazing angle leave one
+      line within reach, 1 unit up: too few points for the steep-face fit, so it counted as
+      another sheet (1.03) and a point 0.25 from the crease read h over 4 spacings; the floor ends
+      short of the line, so it is a far face, in-plane distance 0.25.
+    - 'line_over_floor': the floor runs on under that line: another sheet, its full distance.
+    """
     g = np.arange(0, 10, 0.5) + 0.25
     a, b = (x.ravel() for x in np.meshgrid(g, g))
     floor = np.column_stack([a, b, np.zeros(a.size)])
     wall = np.column_stack([np.zeros(a.size), a, b])
-    rng = np.random.default_rng(0)
-    for pts, want in ((np.vstack([floor, wall[wall[:, 2] > 1.0]]), 0.25), (np.vstack([floor, floor + [0, 0, 1.5]]), 1.5)):
-        pts = pts + rng.normal(0, 1e-4, pts.shape)
-        q = np.argmin(np.abs(pts - [0.25, 5.25, 0.0]).sum(axis=1))
-        idx, dist = fastfeat.neighbors(pts, 64)
-        out = np.empty(len(pts))
-        args = (0.1, 1.25, 0.015, 0.5, 0.05)  # 0.2 / 2.5 / 0.03 spacings of 0.5
-        plane_distance(pts, np.arange(len(pts)), idx.astype(np.int32), dist ** 2, np.full(len(pts), 64), 8, 64,
-                       *args, out)
-        assert np.allclose(out, naive.plane_distance(pts, 8, 64, *args), rtol=1e-7, atol=1e-12)
-        assert out[q] == pytest.approx(want, abs=0.01)
+    line = np.column_stack([np.zeros(g.size), g, np.ones(g.size)])
+    under = np.column_stack([-a, b, np.zeros(a.size)])
+    return {"wall_with_hole": (np.vstack([floor, wall[wall[:, 2] > 1.0]]), 0.25),
+            "plate": (np.vstack([floor, floor + [0, 0, 1.5]]), 1.5),
+            "line_beyond_floor": (np.vstack([floor, line]), 0.25),
+            "line_over_floor": (np.vstack([floor, under, line]), np.hypot(0.25, 1.0))}[name]
 
 
-def test_plane_distance_reads_a_steep_scan_line_beyond_the_face_in_plane():
-    # scan lines that cross a crease's far face at a grazing angle leave it one line within reach,
-    # 1 unit up: more than 45 degrees off the floor's plane and too few points for the steep-face
-    # fit, so it counted as another sheet at its full distance (1.03 here) and a point 0.25 from
-    # the crease read h over 4 spacings. The floor ends short of the line: a far face, in-plane
-    # distance 0.25. Where the floor runs on under the line, it stays another sheet.
+@pytest.mark.parametrize("name", ["wall_with_hole", "plate", "line_beyond_floor", "line_over_floor"])
+def test_plane_distance_tells_a_crease_far_face_from_another_sheet(name):
     from fastfeat.kernels.plane import plane_distance
 
-    g = np.arange(0, 10, 0.5) + 0.25
-    a, b = (x.ravel() for x in np.meshgrid(g, g))
-    line = np.column_stack([np.zeros(g.size), g, np.ones(g.size)])
-    rng = np.random.default_rng(1)
-    floor = np.column_stack([a, b, np.zeros(a.size)])
-    under = np.column_stack([-a, b, np.zeros(a.size)])
-    for pts, want in ((np.vstack([floor, line]), 0.25), (np.vstack([floor, under, line]), np.hypot(0.25, 1.0))):
-        pts = pts + rng.normal(0, 1e-4, pts.shape)
-        q = np.argmin(np.abs(pts - [0.25, 5.25, 0.0]).sum(axis=1))
-        idx, dist = fastfeat.neighbors(pts, 64)
-        out = np.empty(len(pts))
-        args = (0.1, 1.25, 0.015, 0.5, 0.05)  # 0.2 / 2.5 / 0.03 spacings of 0.5
-        plane_distance(pts, np.arange(len(pts)), idx.astype(np.int32), dist ** 2, np.full(len(pts), 64), 8, 64,
-                       *args, out)
-        assert np.allclose(out, naive.plane_distance(pts, 8, 64, *args), rtol=1e-7, atol=1e-12)
-        assert out[q] == pytest.approx(want, abs=0.01)
+    pts, want = _floor_scene(name)
+    pts = pts + np.random.default_rng(0).normal(0, 1e-4, pts.shape)
+    q = np.argmin(np.abs(pts - [0.25, 5.25, 0.0]).sum(axis=1))
+    idx, dist = fastfeat.neighbors(pts, 64)
+    out = np.empty(len(pts))
+    args = (0.1, 1.25, 0.015, 0.5, 0.05)  # 0.2 / 2.5 / 0.03 spacings of 0.5
+    plane_distance(pts, np.arange(len(pts)), idx.astype(np.int32), dist ** 2, np.full(len(pts), 64), 8, 64,
+                   *args, out)
+    assert np.allclose(out, naive.plane_distance(pts, 8, 64, *args), rtol=1e-7, atol=1e-12)
+    assert out[q] == pytest.approx(want, abs=0.01)
 
 
 def test_plane_distance_fits_no_far_face_to_one_scan_line():
