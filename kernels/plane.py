@@ -78,9 +78,9 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, 
     beyond its in-plane position, in its direction, by SHEET_MARGIN x ``tau``): that is
     another sheet (the far wall of a thin part), whose in-plane distance would be
     about 0, not a crease, beyond which the surface leaves the plane gradually.
-    Where the own plane ends short of it, it is a crease's far face seen steeply
-    (sparse far-face samples: scan lines that cross a face at a grazing angle) and
-    counts with its in-plane distance.
+    Where the own surface ends short of it, it is a crease's far face seen steeply
+    (sparse far-face samples: scan lines that cross a face at a grazing angle, the
+    holes of i.i.d. samples) and counts with its in-plane distance.
 
     Where that neighbour is more than 45 degrees off the plane, the off-plane
     neighbours (steep ones too) within ``far_radius`` of it may still fit a plane
