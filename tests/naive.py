@@ -263,7 +263,7 @@ def _plane_distance_parts(points, k_plane, k_max, tau, far_radius, far_rms, sin_
         along2 = ((q - p) @ n) ** 2
         sheet = along2 > dist[i] ** 2 - along2
         flat2 = np.maximum(dist[i] ** 2 - along2, 0.0)  # squared in-plane distance
-        # a steep neighbour is another sheet (its full distance) where p's own plane reaches past it
+        # a steep neighbour is another sheet (its full distance) where p's own surface reaches past it
         inpl = (q - p) - np.outer((q - p) @ n, n)  # in-plane offsets from p
         on = ~sheet  # p's own surface: every neighbour no steeper than 45 degrees
         reach = np.sqrt(flat2)
