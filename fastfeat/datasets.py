@@ -605,6 +605,48 @@ def box_cylinder_mesh(segments: int = 64, radius: float = 0.5, height: float = 0
     return np.array(verts, dtype=np.float64), np.array(faces, dtype=np.int64)
 
 
+def torus_mesh(major: float = 1.0, minor: float = 0.3, segments: int = 192):
+    """A torus about the z axis: a closed smooth surface with no sharp edge, whose curvature
+    changes sign (the outer side is convex, the inner saddle-shaped).
+
+    A negative control for detectors: every point flagged on it is a false positive.
+
+    Parameters
+    ----------
+    major : float, default 1
+        Distance from the axis to the tube's centre line (model units).
+    minor : float, default 0.3
+        Radius of the tube (model units); 0 < minor < major.
+    segments : int, default 192
+        Facets around the axis (at least 64); the tube gets a quarter as many, so adjacent facets
+        meet at 360 / segments degrees around the axis and four times that around the tube
+        (1.9 and 7.5 degrees by default; 22.5 at most: never a sharp edge at 30).
+
+    Returns
+    -------
+    vertices : (segments * tube, 3) float64 array
+    faces : (2 * segments * tube, 3) int64 array, outward
+    """
+    if not (minor > 0 and major > minor and np.isfinite(major)):
+        raise ValueError(f"need 0 < minor < major (finite), got major={major}, minor={minor}")
+    if isinstance(segments, bool) or not (isinstance(segments, (int, np.integer)) and segments >= 64):
+        raise ValueError(f"segments must be an integer >= 64, got {segments!r}")
+    tube = segments // 4
+    u = 2 * np.pi * np.arange(segments) / segments
+    w = 2 * np.pi * np.arange(tube) / tube
+    uu, ww = np.meshgrid(u, w, indexing="ij")
+    rad = major + minor * np.cos(ww)
+    v = np.column_stack([(rad * np.cos(uu)).ravel(), (rad * np.sin(uu)).ravel(), (minor * np.sin(ww)).ravel()])
+    i, j = np.meshgrid(np.arange(segments), np.arange(tube), indexing="ij")
+    a = i * tube + j
+    b = ((i + 1) % segments) * tube + j
+    c = ((i + 1) % segments) * tube + (j + 1) % tube
+    d = i * tube + (j + 1) % tube
+    f = np.concatenate([np.column_stack([a.ravel(), b.ravel(), c.ravel()]),
+                        np.column_stack([a.ravel(), c.ravel(), d.ravel()])])
+    return _outward(v, f)
+
+
 def convex_polyhedron_mesh(faces: int = 12, seed: int = 0, min_angle: float = 35.0):
     """A random convex polyhedron: ``faces`` planes tangent to the unit sphere.
 

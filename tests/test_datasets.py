@@ -27,6 +27,25 @@ def test_convex_polyhedron_is_a_closed_convex_solid_with_sharp_edges(seed):
     assert len(ds.sharp_edges(v, f)) == 30  # 3F - 6 polygon edges, all at least 35 degrees
 
 
+@pytest.mark.parametrize("major, minor, segments", [(1.0, 0.3, 192), (2.0, 0.5, 64)])
+def test_torus_is_a_closed_smooth_surface_of_the_right_area(major, minor, segments):
+    v, f = ds.torus_mesh(major, minor, segments)
+    edges = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
+    _, counts = np.unique(edges, axis=0, return_counts=True)
+    assert np.all(counts == 2) and _signed_volume(v, f) > 0
+    # facets 360 / segments apart around the axis, four times that around the tube
+    tube_step = 360.0 / (segments // 4)
+    assert len(ds.sharp_edges(v, f, angle=tube_step * 1.01)) == 0
+    assert len(ds.sharp_edges(v, f, angle=tube_step * 0.99)) > 0
+    # every vertex at the tube's radius from the centre line
+    ring = np.hypot(v[:, 0], v[:, 1])
+    np.testing.assert_allclose(np.hypot(ring - major, v[:, 2]), minor)
+    area = ds.face_normals(v, f)[1].sum()  # the inscribed facets fall short of 4 pi^2 R r by under 1%
+    assert 0.99 * 4 * np.pi ** 2 * major * minor < area < 4 * np.pi ** 2 * major * minor
+    s = ds.sample_mesh(v, f, 2000, seed=0)
+    assert np.all(np.isinf(s.edge_distance)) and np.all(np.isnan(s.edge_angle))
+
+
 def test_convex_polyhedron_is_reproducible_and_seeded():
     a = ds.convex_polyhedron_mesh(seed=3)
     b = ds.convex_polyhedron_mesh(seed=3)
@@ -45,6 +64,11 @@ def test_convex_polyhedron_is_reproducible_and_seeded():
     (ds.prism_mesh, {"fillet": -0.1}, "fillet"),
     (ds.prism_mesh, {"fillet": float("nan")}, "fillet"),
     (ds.generated_mesh, {"name": "sphere"}, "'convex', 'lathe', 'prism'"),
+    (ds.torus_mesh, {"minor": 1.0}, "minor < major"),
+    (ds.torus_mesh, {"minor": 0.0}, "minor < major"),
+    (ds.torus_mesh, {"major": float("inf")}, "minor < major"),
+    (ds.torus_mesh, {"segments": 32}, "segments"),
+    (ds.torus_mesh, {"segments": 100.0}, "segments"),
 ])
 def test_generated_shapes_name_the_bad_argument(make, kwargs, message):
     with pytest.raises(ValueError, match=message):

@@ -371,6 +371,16 @@ def test_far_face_fit_spans_density_spacings_on_clumped_samples():
         assert score >= least and score >= best - 0.03, (kw, score, best)
 
 
+@pytest.mark.parametrize("noise, most", [(0.0, 0.0), (0.3, 0.002), (0.6, 0.01)])
+def test_a_smooth_torus_has_almost_no_features_under_noise(noise, most):
+    # no sharp edge anywhere (tube radius ~20 spacings at 30k points, curvature of both signs):
+    # every flag is false; the paper's method flags a third of it at 0.3 spacings, 94% at 0.6
+    s = datasets.sample_mesh(*datasets.torus_mesh(), 30000, seed=0, noise=noise)
+    assert fastfeat.detect(s.points).is_feature.mean() <= most
+    if noise:
+        assert fastfeat.detect(s.points, method="paper").is_feature.mean() > 0.2
+
+
 def test_denser_sampling_does_not_turn_curved_faces_into_features(monkeypatch):
     # fandisk with a 30x density ratio, clean: where the sampling is denser the nearest off-plane
     # neighbour sits a smaller sampling gap past where a curved face leaves the plane; without the
