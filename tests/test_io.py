@@ -228,6 +228,21 @@ def test_refuses_existing_output_and_the_input(tmp_path, cloud):
     assert (tmp_path / "b.npy").read_bytes() == b"keep"
 
 
+@pytest.mark.parametrize("ext", [".las", ".ply", ".npy", ".xyz"])
+def test_outputs_get_a_new_files_permissions_or_keep_the_replaced_ones(tmp_path, cloud, ext, monkeypatch):
+    # written to a private (0600) temporary file and renamed: not left unreadable to the group
+    import fastfeat.io.base as base
+
+    assert base._UMASK == base._read_umask() == os.umask(base._UMASK)  # os.umask sets it back
+    monkeypatch.setattr(base, "_UMASK", 0o027)
+    out = tmp_path / f"new{ext}"
+    write_points(out, PointFile.from_xyz(cloud), {})
+    assert os.stat(out).st_mode & 0o777 == 0o640
+    os.chmod(out, 0o604)
+    write_points(out, PointFile.from_xyz(cloud), {"f": np.ones(len(cloud))}, overwrite=True)
+    assert os.stat(out).st_mode & 0o777 == 0o604
+
+
 def test_failed_write_leaves_nothing(tmp_path, cloud, monkeypatch):
     from fastfeat.io import npy
 

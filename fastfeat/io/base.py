@@ -44,12 +44,24 @@ class PointFile:
         return cls(np.asarray(xyz, dtype=np.float64), dict(fields))
 
 
+def _read_umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+# read once, at import: setting it to read it is not thread-safe (it is one per process)
+_UMASK = _read_umask()
+
+
 @contextlib.contextmanager
 def atomic_output(path):
     """Yield a temporary path beside ``path``; rename it over ``path`` on success only.
 
     On any exception (including KeyboardInterrupt) the temporary file is
-    removed and ``path`` is untouched.
+    removed and ``path`` is untouched. The result gets the permissions of the
+    file it replaces, else those a new file gets (0666 less the umask), not
+    the temporary file's private 0600.
     """
     folder, name = os.path.split(os.path.abspath(path))
     stem, ext = os.path.splitext(name)
@@ -57,6 +69,11 @@ def atomic_output(path):
     os.close(fd)
     try:
         yield tmp
+        try:
+            mode = os.stat(path).st_mode & 0o7777
+        except FileNotFoundError:
+            mode = 0o666 & ~_UMASK
+        os.chmod(tmp, mode)
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(OSError):
