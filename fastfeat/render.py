@@ -12,23 +12,72 @@ from fastfeat.io.base import atomic_output
 VIEWS = {"front": (-90.0, 0.0), "side": (0.0, 0.0), "top": (-90.0, 90.0), "iso": (-60.0, 30.0)}
 DRAWN_POINTS = 400_000  # larger clouds are subsampled for drawing
 _COLORBAR_PX = 110  # right margin: bar (12 px), tick labels and the bar's label
+# splat diameter, times the median distance from a drawn point to its SPLAT_K-th nearest: each
+# splat then covers about twice a point's share of the surface, evenly or randomly sampled
+SPLAT_K = 6
+SPLAT_WIDTH = 1.5
+FEATURE_LIFT = 1.0  # features are drawn as if this many splat widths nearer: a face seen obliquely
+# hides the points behind it, but not the crease it ends at
 
 
 def _project(points, azim, elev, center):
+    """Screen ``x, y`` and depth (growing away from the camera) of ``points`` seen from the
+    direction (azimuth, elevation) in degrees, as matplotlib's view_init: the camera sits that way
+    from ``center``."""
     a, e = math.radians(azim), math.radians(elev)
-    forward = np.array([math.cos(e) * math.cos(a), math.cos(e) * math.sin(a), math.sin(e)])
+    toward = np.array([math.cos(e) * math.cos(a), math.cos(e) * math.sin(a), math.sin(e)])  # the camera
     up0 = np.array([0.0, 0.0, 1.0]) if abs(elev) < 89.0 else np.array([0.0, 1.0, 0.0])
-    right = np.cross(up0, forward)
+    right = np.cross(up0, toward)
     right /= np.linalg.norm(right)
-    up = np.cross(forward, right)
+    up = np.cross(toward, right)
     c = points - center
-    return c @ right, c @ up, c @ forward
+    return c @ right, c @ up, -(c @ toward)
+
+
+def _splat_width(points):
+    """Splat diameter (input units) for ``points``: SPLAT_WIDTH times the median distance to
+    the SPLAT_K-th nearest neighbour (0 for fewer than SPLAT_K + 1 points)."""
+    from pykdtree.kdtree import KDTree
+
+    if len(points) <= SPLAT_K:
+        return 0.0
+    pts = np.ascontiguousarray(points)
+    d, _ = KDTree(pts).query(pts, k=SPLAT_K + 1)
+    return SPLAT_WIDTH * float(np.median(d[:, SPLAT_K]))
+
+
+def _splat_size(x, y, width, panel_w, panel_h, dpi):
+    """Marker area (points^2) of a splat ``width`` wide (input units) in a panel of ``panel_w``
+    x ``panel_h`` pixels showing the projected ``x, y`` at equal aspect: nearer surfaces then
+    cover what lies behind them (clamped to 0.05-16)."""
+    extent = max(np.ptp(x) / panel_w, np.ptp(y) / panel_h)
+    if not (width > 0.0 and extent > 0.0):
+        return 1.0
+    diameter_pt = width / extent * 72.0 / dpi
+    return float(min(16.0, max(0.05, diameter_pt * diameter_pt)))
+
+
+def _in_front(sx, sy, sdepth, x, y, depth, cell, tol):
+    """Whether each of the projected positions ``sx, sy`` at ``sdepth`` is within ``tol`` of
+    the nearest drawn point (``x, y, depth``) in its square of side ``cell``: a depth buffer of
+    the splats, so that lines behind a surface are not drawn over it (more depth = farther)."""
+    x0, y0 = x.min(), y.min()
+    nx = int(np.ptp(x) / cell) + 2
+    ny = int(np.ptp(y) / cell) + 2
+    near = np.full(nx * ny, np.inf)
+    np.minimum.at(near, ((x - x0) // cell).astype(np.int64) * ny + ((y - y0) // cell).astype(np.int64), depth)
+    i = np.clip(((sx - x0) // cell).astype(np.int64), 0, nx - 1)
+    j = np.clip(((sy - y0) // cell).astype(np.int64), 0, ny - 1)
+    return sdepth <= near[i * ny + j] + tol
 
 
 def render(points, values, path, *, is_feature=None, scatter=None, width: int = 1600, height: int = 900,
            views=("front", "side", "top", "iso"), title: str | None = None, max_points: int = DRAWN_POINTS,
            seed: int = 0, lines=None) -> None:
     """Write a PNG: top row the distance function, bottom row the features.
+
+    Points are drawn as splats about 2 mean spacings wide, farthest first, so nearer surfaces hide
+    what lies behind them (features and feature lines included: a closed part shows its front).
 
     Parameters
     ----------
@@ -82,12 +131,15 @@ def render(points, values, path, *, is_feature=None, scatter=None, width: int = 
     fig = Figure(figsize=(width / dpi, height / dpi), dpi=dpi)
     FigureCanvasAgg(fig)
     vmax = float(np.percentile(np.maximum(vals, 0), 99)) or 1.0
-    size = max(0.05, min(4.0, 2.0e4 / idx.size))
+    splat = _splat_width(pts)
+    panel_w = width * (1.0 - _COLORBAR_PX / width - 0.01) / len(views)
+    panel_h = height * 0.9 / rows
     mappable = None
     center = pts.mean(axis=0)
     seg = None if lines is None or feat is None else lines.vertices[lines.edges]  # (e, 2, 3)
     for col, name in enumerate(views):
         x, y, depth = _project(pts, *VIEWS[name], center)
+        size = _splat_size(x, y, splat, panel_w, panel_h, dpi)
         order = np.argsort(-depth, kind="stable")  # far first, so near points cover them
         ax = fig.add_subplot(rows, len(views), col + 1)
         mappable = ax.scatter(x[order], y[order], c=np.clip(vals[order], 0, vmax), s=size, cmap="viridis",
@@ -95,17 +147,21 @@ def render(points, values, path, *, is_feature=None, scatter=None, width: int = 
         ax.set_title(name, fontsize=9)
         if feat is not None:
             ax2 = fig.add_subplot(rows, len(views), len(views) + col + 1)
-            f = feat[order]
-            colour = np.tile([0.8, 0.8, 0.8], (f.size, 1))  # one call keeps grey and green in depth order
+            # one call in depth order: grey, green and red points hide what lies behind them
+            order = np.argsort(-(depth - FEATURE_LIFT * splat * feat), kind="stable")
+            colour = np.tile([0.8, 0.8, 0.8], (order.size, 1))
             if scat is not None:
-                colour[scat[order]] = (0.6, 0.8, 0.2)
-            ax2.scatter(x[order][~f], y[order][~f], c=colour[~f], s=size, linewidths=0, rasterized=True)
-            ax2.scatter(x[order][f], y[order][f], c="crimson", s=size * 1.5, linewidths=0, rasterized=True)
+                colour[scat] = (0.6, 0.8, 0.2)
+            colour[feat] = (0.86, 0.08, 0.24)  # crimson
+            ax2.scatter(x[order], y[order], c=colour[order], s=size,
+                        linewidths=0, rasterized=True)
             if seg is not None and len(seg):
                 from matplotlib.collections import LineCollection
 
-                sx, sy, _ = _project(seg.reshape(-1, 3), *VIEWS[name], center)
-                ax2.add_collection(LineCollection(np.stack([sx, sy], axis=1).reshape(-1, 2, 2),
+                sx, sy, sd = _project(seg.mean(axis=1), *VIEWS[name], center)
+                shown = _in_front(sx, sy, sd, x, y, depth, splat, FEATURE_LIFT * splat)
+                ex, ey, _ = _project(seg[shown].reshape(-1, 3), *VIEWS[name], center)
+                ax2.add_collection(LineCollection(np.stack([ex, ey], axis=1).reshape(-1, 2, 2),
                                                   colors="navy", linewidths=1.2))
         for a in fig.axes[-2:] if feat is not None else fig.axes[-1:]:
             a.set_aspect("equal")

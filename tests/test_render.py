@@ -84,6 +84,43 @@ def test_render_draws_feature_lines_navy(tmp_path):
     assert navy(tmp_path / "lines.png", lines=lines) > 200 + navy(tmp_path / "plain.png")
 
 
+@pytest.mark.parametrize("view, axis", [("top", 2), ("front", 1)])
+def test_render_near_surfaces_hide_what_lies_behind(tmp_path, view, axis):
+    # two parallel i.i.d. sampled squares a unit apart; the camera looks down (top: from +z) or
+    # along +y (front: from -y); the features are on one of them, a feature line on each
+    from matplotlib.image import imread
+
+    from fastfeat.lines import FeatureLines
+    from fastfeat.render import render
+
+    rng = np.random.default_rng(0)
+    near_level = 1.0 if view == "top" else 0.0
+
+    def square(level):
+        p = rng.random((5000, 3))
+        p[:, axis] = level
+        return p
+
+    pts = np.vstack([square(near_level), square(1.0 - near_level)])
+    near = np.arange(len(pts)) < 5000
+
+    def colour_share(features, lines=None):
+        out = tmp_path / "two.png"
+        render(pts, np.ones(len(pts)), out, is_feature=features, width=400, height=400, views=(view,), lines=lines)
+        flat = imread(out)[200:, :, :3].reshape(-1, 3)  # the bottom row
+        red = (flat[:, 0] > 0.7) & (flat[:, 1] < 0.3) & (flat[:, 2] < 0.4)
+        navy = (flat[:, 2] > 0.35) & (flat[:, 0] < 0.15) & (flat[:, 1] < 0.15)
+        return red.sum(), navy.sum()
+
+    assert colour_share(~near)[0] < 0.05 * colour_share(near)[0]  # the far square's features hidden
+    # a line across each square: only the near one's is drawn
+    for lvl in (0.0, 1.0):
+        along = np.repeat(np.linspace(0.2, 0.8, 11)[:, None], 3, axis=1)
+        along[:, axis] = lvl
+        drawn = colour_share(near, FeatureLines(along, [np.arange(11)]))[1]
+        assert (drawn > 30) == (lvl == near_level), (lvl, drawn)
+
+
 def test_render_rejects_bad_arguments(tmp_path):
     from fastfeat.render import render
 
