@@ -267,7 +267,7 @@ def _render(args) -> int:
 
         lines = feature_lines(features, np.ones(features.shape[0], bool), spacing, threads=args.threads)
     render(xyz, values, args.output, is_feature=mask, scatter=scatter, width=args.width, height=args.height,
-           views=args.views.split(","), title=args.title or os.path.basename(args.input), lines=lines)
+           views=args.views.split(","), title=args.title or os.path.basename(args.input), lines=lines, up=args.up)
     if not args.quiet:
         print(f"{args.output}: {args.width}x{args.height} PNG ({how}, {features.shape[0]:,} features)",
               file=sys.stderr)
@@ -486,6 +486,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--width", type=int, default=1600)
     r.add_argument("--height", type=int, default=900)
     r.add_argument("--views", default="front,side,top,iso", help="comma-separated: front, side, top, iso")
+    r.add_argument("--up", default="z", choices=["z", "y", "x"],
+                   help="the axis that points up (default z; y for most meshes from graphics)")
     r.add_argument("--title")
     r.add_argument("--detect", action="store_true", help="detect again even if the file has feature fields")
     r.add_argument("--lines", action="store_true", help="draw the feature lines over the features")

@@ -10,6 +10,9 @@ from fastfeat.io.base import atomic_output
 
 # (azimuth, elevation) in degrees of the viewing direction
 VIEWS = {"front": (-90.0, 0.0), "side": (0.0, 0.0), "top": (-90.0, 90.0), "iso": (-60.0, 30.0)}
+# the coordinate axis that points up in the pictures -> the (x, y, z) of a z-up frame (right-handed)
+UP_AXES = {"z": ((0, 1.0), (1, 1.0), (2, 1.0)), "y": ((0, 1.0), (2, -1.0), (1, 1.0)),
+           "x": ((1, 1.0), (2, 1.0), (0, 1.0))}
 DRAWN_POINTS = 400_000  # larger clouds are subsampled for drawing
 _COLORBAR_PX = 110  # right margin: bar (12 px), tick labels and the bar's label
 # splat diameter, times the median distance from a drawn point to its SPLAT_K-th nearest: each
@@ -32,6 +35,13 @@ def _project(points, azim, elev, center):
     up = np.cross(toward, right)
     c = points - center
     return c @ right, c @ up, -(c @ toward)
+
+
+def _up_is_z(points, up):
+    """``points`` (N, 3) turned so that axis ``up`` is z (a rotation: nothing mirrored)."""
+    if up == "z":
+        return points
+    return np.column_stack([sign * points[:, axis] for axis, sign in UP_AXES[up]])
 
 
 def _splat_width(points):
@@ -73,7 +83,7 @@ def _in_front(sx, sy, sdepth, x, y, depth, cell, tol):
 
 def render(points, values, path, *, is_feature=None, scatter=None, width: int = 1600, height: int = 900,
            views=("front", "side", "top", "iso"), title: str | None = None, max_points: int = DRAWN_POINTS,
-           seed: int = 0, lines=None) -> None:
+           seed: int = 0, lines=None, up: str = "z") -> None:
     """Write a PNG: top row the distance function, bottom row the features.
 
     Points are drawn as splats about 2 mean spacings wide, farthest first, so nearer surfaces hide
@@ -106,6 +116,9 @@ def render(points, values, path, *, is_feature=None, scatter=None, width: int = 
     lines : FeatureLines, optional
         Feature lines (:func:`fastfeat.feature_lines`), drawn over the features of
         the bottom row in dark blue (needs ``is_feature``).
+    up : {'z', 'y', 'x'}, default 'z'
+        The coordinate axis that points up (scans and GIS: z; most meshes from graphics, such as
+        the Stanford models: y).
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -115,6 +128,8 @@ def render(points, values, path, *, is_feature=None, scatter=None, width: int = 
     unknown = [v for v in views if v not in VIEWS]
     if unknown or not views:
         raise ValueError(f"views must be a non-empty subset of {sorted(VIEWS)}, got {list(views)}")
+    if up not in UP_AXES:
+        raise ValueError(f"up must be one of {sorted(UP_AXES)}, got {up!r}")
     pts = np.asarray(points, dtype=np.float64)
     vals = np.asarray(values, dtype=np.float64)
     ok = np.isfinite(vals) & np.isfinite(pts).all(axis=1)
@@ -123,7 +138,7 @@ def render(points, values, path, *, is_feature=None, scatter=None, width: int = 
         idx = np.sort(np.random.default_rng(seed).choice(idx, max_points, replace=False))
     if idx.size == 0:
         raise ValueError("nothing to draw: no point has a finite value")
-    pts, vals = pts[idx], vals[idx]
+    pts, vals = _up_is_z(pts[idx], up), vals[idx]
     feat = None if is_feature is None else np.asarray(is_feature, dtype=bool)[idx]
     scat = None if scatter is None or feat is None else np.asarray(scatter, dtype=bool)[idx]
     rows = 1 if feat is None else 2
@@ -136,7 +151,7 @@ def render(points, values, path, *, is_feature=None, scatter=None, width: int = 
     panel_h = height * 0.9 / rows
     mappable = None
     center = pts.mean(axis=0)
-    seg = None if lines is None or feat is None else lines.vertices[lines.edges]  # (e, 2, 3)
+    seg = None if lines is None or feat is None else _up_is_z(lines.vertices, up)[lines.edges]  # (e, 2, 3)
     for col, name in enumerate(views):
         x, y, depth = _project(pts, *VIEWS[name], center)
         size = _splat_size(x, y, splat, panel_w, panel_h, dpi)

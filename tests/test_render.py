@@ -121,6 +121,20 @@ def test_render_near_surfaces_hide_what_lies_behind(tmp_path, view, axis):
         assert (drawn > 30) == (lvl == near_level), (lvl, drawn)
 
 
+def test_render_up_axis_turns_the_cloud_without_mirroring(tmp_path):
+    from fastfeat.render import _up_is_z, render
+
+    p = np.random.default_rng(1).random((50, 3))
+    for up, axis in (("y", 1), ("x", 0)):
+        q = _up_is_z(p, up)
+        np.testing.assert_array_equal(q[:, 2], p[:, axis])  # that axis is up
+        m = np.linalg.lstsq(p, q, rcond=None)[0]  # q = p @ m
+        np.testing.assert_allclose(m.T @ m, np.eye(3), atol=1e-12)  # orthogonal ...
+        assert np.linalg.det(m) > 0  # ... and no reflection
+    with pytest.raises(ValueError, match="up must be one of"):
+        render(p, np.ones(50), tmp_path / "x.png", up="-z")
+
+
 def test_render_rejects_bad_arguments(tmp_path):
     from fastfeat.render import render
 
