@@ -26,7 +26,9 @@ files store coordinates (integers times a scale); the truth stays that of the un
 
 ``--models held-out`` scores generated parts no default was fitted on instead: eight random turned
 parts (``lathe-<seed>``: fastfeat.datasets.lathe_mesh) and four random prisms (``prism-<seed>``:
-fastfeat.datasets.prism_mesh). ``--models filleted`` scores those four prisms with their vertical edges
+fastfeat.datasets.prism_mesh). ``--models fresh`` scores 20 more random parts of the three
+families (lathe seeds 8-15, prism 4-9, convex 3-8), seeds no setting was chosen on.
+``--models filleted`` scores the four held-out prisms with their vertical edges
 rounded (``rounded<R>-<seed>``: fillets of R = 2, 4, 8 mean spacings, prism_mesh's ``fillet``), whose
 only sharp edges are the rims: how much of a curved face a few spacings across reads as a crease.
 """
@@ -51,7 +53,10 @@ HELD_OUT = [f"lathe-{seed}" for seed in range(8)] + [f"prism-{seed}" for seed in
 # sample of --points points: 0.77 sqrt(area / points)), so its sharp edges are the rims alone
 FILLETED = [f"rounded{r}-{seed}" for r in (2, 4, 8) for seed in range(4)]
 POISSON_SPACING = 0.77  # a Poisson-disk sample's mean spacing over sqrt(area / points) (datasets.sample_mesh)
-GROUPS = {"held-out": HELD_OUT, "filleted": FILLETED}
+# fresh seeds of the three random families, none looked at before session 28's run of them
+FRESH = [f"lathe-{seed}" for seed in range(8, 16)] + [f"prism-{seed}" for seed in range(4, 10)] + [
+    f"convex-{seed}" for seed in range(3, 9)]
+GROUPS = {"held-out": HELD_OUT, "filleted": FILLETED, "fresh": FRESH}
 NOISE = [0.0, 0.1, 0.2, 0.4, 0.6]
 BASELINE_T = 0.05
 
