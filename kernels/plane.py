@@ -36,6 +36,15 @@ TRIM_KEEP = 5  # ... each keeping at least this many of them
 # of a clean Poisson-disk cube fit 5 far-face points 0.6-0.8 tau across (the exact crease), while a
 # scan line's points spread across by their noise alone (at most tau / 3.5)
 LINE_WIDTH = 0.5
+# a far face along one line within far_radius of the nearest off-plane neighbour is fitted again
+# within this many times far_radius: where scan lines run beside a crease, its far face holds one
+# line that near and the next a line gap beyond. So is one of fewer than 5 points (a scan line
+# crossing the far face obliquely, an i.i.d. sample's hole) where the point's tolerance is the
+# cloud's own: where the noise around it raised the tolerance (vegetation), so few points off the
+# plane are more likely scatter, and a plane fitted farther out flagged more of it (MixedConifer's
+# class 1 16.5% -> 18.4%). Scan lines R = 2 / 3 along-line spacings apart, nine models clean: median
+# F1 0.752 / 0.624 -> 0.766 / 0.681; i.i.d. 0.855 -> 0.867; Poisson-disk within 0.002
+SPARSE_FACE_REACH = 2.0
 
 
 @njit(cache=True)
@@ -114,7 +123,10 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, 
         Off-plane tolerance (input units).
     far_radius, far_rms : float
         Radius around q of the far-face fit, and its largest RMS residual
-        (input units); ``far_radius`` 0 turns the crease-line estimate off.
+        (input units); ``far_radius`` 0 turns the crease-line estimate off. Where
+        the points that near lie along one line (or are fewer than 5, where the
+        point's tolerance is ``tau`` itself), the fit takes those within
+        SPARSE_FACE_REACH x ``far_radius``.
     sin_min : float
         Sine of the smallest angle between the planes for the crease-line estimate.
     min_spread : float
@@ -207,16 +219,17 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, 
                 rms = max(rms, rms_per_sigma * s)
             out[r] = _row_distance(pts, query, nbr, d2, count, r, k_plane, k_max, t, far_radius, rms,
                                    sin_min, min_spread, disp, company, area_r2, k_ref, dense, angle_gain, gap,
-                                   gap_dense, rise, off, two_faces, two_faces_floor, trim)
+                                   gap_dense, rise, off, two_faces, two_faces_floor, trim, t > tau)
 
 
 @njit(cache=True)
 def _row_distance(pts, query, nbr, d2, count, r, k_plane, k_max, tau, far_radius, far_rms, sin_min, min_spread,
                   disp, company, area_r2, k_ref, dense, angle_gain, gap, gap_dense, rise, off, two_faces,
-                  two_faces_floor, trim):
+                  two_faces_floor, trim, rough):
     """:func:`plane_distance` of row ``r``; ``off`` (W, 5) scratch: each neighbour's moved
     offset from the query, its squared distance and its offset along the tangent plane's normal,
-    computed once and reused by every test."""
+    computed once and reused by every test; ``rough``: whether the noise around the query raised
+    its tolerance ``tau`` over the cloud's."""
     q = query[r]
     px, py, pz = point(pts, q)
     qdx, qdy, qdz = query_disp(disp, q)
@@ -280,6 +293,8 @@ def _row_distance(pts, query, nbr, d2, count, r, k_plane, k_max, tau, far_radius
     nearest = best < cap2  # h is an off-plane neighbour's distance
     if bj >= 0 and far_radius > 0.0:
         face = _far_face(off, kmax, off0, tau, bj, far_radius, min_spread)
+        if face[0] == 0 or (face[0] < 5 and not rough):  # along a line, or too few: look farther
+            face = _far_face(off, kmax, off0, tau, bj, SPARSE_FACE_REACH * far_radius, min_spread)
         line, angle, flat = _crease_line(face, nx, ny, nz, off0, far_rms, sin_min)
         if line < h:
             h = line

@@ -177,7 +177,8 @@ def detect(points, k_min=8, k_max=64, k_step=1, ratio_threshold=0.1, ratio_kind=
 
 def plane_distance(points, k_plane, k_max, tau, far_radius=0.0, far_rms=0.0, sin_min=0.5, min_spread=0.0,
                    rows_from=None, company=0.0, area_r2=0.0, k_ref=0, dense=1.4, angle_gain=0.0, gap=0.0,
-                   gap_dense=1.2, rise=0.0, two_faces=0.0, two_faces_floor=0.0, trim=0.0):
+                   gap_dense=1.2, rise=0.0, two_faces=0.0, two_faces_floor=0.0, trim=0.0, sparse_reach=2.0,
+                   rough=None):
     """In-plane distance to the nearest of the k_max neighbours farther than tau from the
     plane fitted (about the mean) to the point and its k_plane neighbours, or the full distance
     for a neighbour more than 45 degrees off the plane where one no steeper lies beyond its
@@ -207,7 +208,10 @@ def plane_distance(points, k_plane, k_max, tau, far_radius=0.0, far_rms=0.0, sin
     plane) also has such a far face, meeting the first at more than asin(sin_min), and the point
     of their intersection line nearest the point lies within two_faces x tau (at least
     two_faces_floor) of it along the normal: the smaller of h and the in-plane distance to that
-    point (before the angle correction).  A far face whose middle eigenvalue is at most min_spread
+    point (before the angle correction).  Where the points within far_radius of q lie along a line
+    (below), or are fewer than 5 and the point is not ``rough`` (a per-point bool array: its tau
+    raised over the cloud's by the noise around it; default none), q's far face is those within
+    sparse_reach times that (kernels.plane.SPARSE_FACE_REACH; 1: no second look).  A far face whose middle eigenvalue is at most min_spread
     times its largest and whose RMS across its line is at most tau / 2 (points along one scan
     line) is no fit for any of these.  Where q is such a sheet, the off-plane neighbours within
     far_radius of q (steep ones too, 5 or more) may fit a plane (RMS <= far_rms) at more than 45
@@ -221,13 +225,14 @@ def plane_distance(points, k_plane, k_max, tau, far_radius=0.0, far_rms=0.0, sin
     for i, (h, nearest, q) in enumerate(_plane_distance_parts(points, k_plane, k_max, tau, far_radius, far_rms,
                                                                sin_min, min_spread, rows_from, company, area_r2,
                                                                k_ref, dense, angle_gain, rise, two_faces,
-                                                               two_faces_floor, trim)):
+                                                               two_faces_floor, trim, sparse_reach, rough)):
         out[i] = h + gap * (1.0 - max(0.25, 1.0 / np.sqrt(q))) if gap > 0 and nearest and q >= gap_dense else h
     return out
 
 
 def _plane_distance_parts(points, k_plane, k_max, tau, far_radius, far_rms, sin_min, min_spread, rows_from, company,
-                          area_r2, k_ref, dense, angle_gain, rise, two_faces=0.0, two_faces_floor=0.0, trim=0.0):
+                          area_r2, k_ref, dense, angle_gain, rise, two_faces=0.0, two_faces_floor=0.0, trim=0.0,
+                          sparse_reach=2.0, rough=None):
     """Per point of :func:`plane_distance`: (h before the gap, whether h is the nearest
     off-plane neighbour's distance, the row's density q, 0 where not read)."""
     idx, d2 = knn(points if rows_from is None else rows_from, k_max)
@@ -236,6 +241,7 @@ def _plane_distance_parts(points, k_plane, k_max, tau, far_radius, far_rms, sin_
         d2 = ((points[idx] - points[:, None, :]) ** 2).sum(axis=2)
     dist = np.sqrt(d2)
     taus, rmss = np.broadcast_to(tau, len(points)), np.broadcast_to(far_rms, len(points))
+    roughs = np.zeros(len(points), bool) if rough is None else np.asarray(rough, bool)
     for i, p in enumerate(points):
         tau, far_rms = taus[i], rmss[i]
         kp = k_plane
@@ -295,6 +301,9 @@ def _plane_distance_parts(points, k_plane, k_max, tau, far_radius, far_rms, sin_
             yield h, nearest, q_dense
             continue
         far = q[off & ~sheet & (((q - q[j]) ** 2).sum(axis=1) < far_radius ** 2)] if j >= 0 else q[:0]
+        line = len(far) >= 5 and not _spread(far, min_spread, tau)
+        if j >= 0 and (line or (len(far) < 5 and not roughs[i])):  # one line, or too few: look farther
+            far = q[off & ~sheet & (((q - q[j]) ** 2).sum(axis=1) < (sparse_reach * far_radius) ** 2)]
         if far_radius <= 0 or not nearest or len(far) < 5 or not _spread(far, min_spread, tau):
             yield h, nearest, q_dense
             continue
@@ -313,7 +322,7 @@ def _plane_distance_parts(points, k_plane, k_max, tau, far_radius, far_rms, sin_
             other = seen & ~sheet & (height * height[j] > 0) & (inpl @ inpl[j] < 0)
             if other.any():
                 j2 = np.flatnonzero(other)[np.argmin(flat2[other])]
-                faces = [q[off & ~sheet & (((q - q[jj]) ** 2).sum(axis=1) < far_radius ** 2)] for jj in (j, j2)]
+                faces = [far, q[off & ~sheet & (((q - q[j2]) ** 2).sum(axis=1) < far_radius ** 2)]]
                 fits = [np.linalg.eigh((fc - fc.mean(axis=0)).T @ (fc - fc.mean(axis=0))) for fc in faces]
                 if all(len(fc) >= 5 and w[0] <= far_rms ** 2 * len(fc) and _spread(fc, min_spread, tau)
                        for fc, (w, _) in zip(faces, fits)):

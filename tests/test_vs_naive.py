@@ -254,6 +254,36 @@ def test_plane_distance_fits_no_far_face_to_one_scan_line():
         assert lows[0.05] == 0 and lows[0.0] >= (50 if n > 5_000 else 2)
 
 
+@pytest.mark.parametrize("angle", [35.0, 40.0])
+def test_plane_distance_fits_a_far_face_of_scan_lines_a_line_gap_farther(angle):
+    # a crease along y: a near face (z = 0, x < 0; a jittered unit grid) and a far face rising at
+    # ``angle`` sampled only along lines parallel to the crease, 2 apart across them: within the
+    # far-fit radius 1.5 of the nearest far point lies one line, which fixes no plane; twice that
+    # reaches the next line, and the crease line is drawn instead of the first line's distance
+    from fastfeat.kernels.plane import SPARSE_FACE_REACH, plane_distance
+
+    rng = np.random.default_rng(4)
+    gx, gy = np.meshgrid(-0.5 - np.arange(8.0), np.arange(30.0))
+    near = np.column_stack([gx.ravel(), gy.ravel(), np.zeros(gx.size)])
+    near[:, :2] += rng.uniform(-0.3, 0.3, (gx.size, 2))
+    s = np.repeat(1.2 + 2.0 * np.arange(3), 30)  # along the far face, from the crease
+    t = np.radians(angle)
+    far = np.column_stack([s * np.cos(t), np.tile(np.arange(30.0), 3) + rng.random(90) * 0.2, s * np.sin(t)])
+    pts = np.vstack([near, far])
+    k = 64
+    idx, dist = fastfeat.neighbors(pts, k)
+    args = (0.2, 1.5, 0.05, 0.5, 0.05)  # tau, far radius, far RMS, sin(30 deg), min spread
+    out = np.empty(len(pts))
+    plane_distance(pts, np.arange(len(pts)), idx.astype(np.int32), dist ** 2, np.full(len(pts), k), 8, k, *args, out)
+    assert np.allclose(out, naive.plane_distance(pts, 8, k, *args, sparse_reach=SPARSE_FACE_REACH),
+                       rtol=1e-7, atol=1e-12)
+    one_look = naive.plane_distance(pts, 8, k, *args, sparse_reach=1.0)
+    # near-face points within 2.5 of the crease, away from the strip's ends
+    mid = (near[:, 0] > -2.5) & (near[:, 1] > 8) & (near[:, 1] < 22)
+    err, before = (np.abs(h[:len(near)][mid] + near[mid, 0]) for h in (out, one_look))
+    assert np.median(err) < 0.6 * np.median(before), (np.median(err), np.median(before))
+
+
 @pytest.mark.parametrize("ratio", [1.0, 4.0, 6.0])
 def test_along_line_matches_eigvalsh(ratio):
     from fastfeat.kernels.plane import along_line
@@ -556,7 +586,8 @@ def test_plane_distance_local_tolerance_matches_naive(name, per_sigma):
                    frms, 0.5, 0.05, out, local_var=var, local_n=25, tau_per_sigma=per_sigma, rms_per_sigma=1.2)
     v64 = var.astype(np.float64)
     tau = naive.local_tolerance(pts, v64, 25, t, per_sigma)
-    ref = naive.plane_distance(pts, 8, 30, tau, fr, naive.local_tolerance(pts, v64, 25, frms, 1.2), 0.5, 0.05)
+    ref = naive.plane_distance(pts, 8, 30, tau, fr, naive.local_tolerance(pts, v64, 25, frms, 1.2), 0.5, 0.05,
+                               rough=tau > t)
     assert np.allclose(out, ref, rtol=1e-7, atol=1e-12)
     if per_sigma > 10:  # a tolerance that high sees fewer neighbours off the plane: h grows
         assert (out > naive.plane_distance(pts, 8, 30, t, fr, frms, 0.5, 0.05) + 1e-9).any()
