@@ -70,7 +70,10 @@ def _splat_size(x, y, width, panel_w, panel_h, dpi):
 def _in_front(sx, sy, sdepth, x, y, depth, cell, tol):
     """Whether each of the projected positions ``sx, sy`` at ``sdepth`` is within ``tol`` of
     the nearest drawn point (``x, y, depth``) in its square of side ``cell``: a depth buffer of
-    the splats, so that lines behind a surface are not drawn over it (more depth = farther)."""
+    the splats, so that lines behind a surface are not drawn over it (more depth = farther;
+    all in front where ``cell`` is 0: too few points, or most coincident)."""
+    if not cell > 0.0:
+        return np.ones(sx.shape, bool)
     x0, y0 = x.min(), y.min()
     nx = int(np.ptp(x) / cell) + 2
     ny = int(np.ptp(y) / cell) + 2

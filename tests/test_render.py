@@ -135,6 +135,22 @@ def test_render_up_axis_turns_the_cloud_without_mirroring(tmp_path):
         render(p, np.ones(50), tmp_path / "x.png", up="-z")
 
 
+@pytest.mark.parametrize("n", [3, 20])
+def test_render_draws_few_or_coincident_points_with_lines(tmp_path, n):
+    # no splat width to read (fewer than 7 points, or the 6th neighbour at distance 0): still a picture
+    from matplotlib.image import imread
+
+    from fastfeat.lines import FeatureLines
+    from fastfeat.render import render
+
+    p = np.zeros((n, 3))
+    p[n // 2:, 0] = 1.0
+    lines = FeatureLines(np.array([[0.0, 0, 0], [1, 0, 0]]), [np.array([0, 1])])
+    render(p, np.ones(n), tmp_path / "few.png", is_feature=np.ones(n, bool), lines=lines, views=("iso",),
+           width=200, height=200)
+    assert imread(tmp_path / "few.png").shape[:2] == (200, 200)
+
+
 def test_render_rejects_bad_arguments(tmp_path):
     from fastfeat.render import render
 
