@@ -211,9 +211,9 @@ def plane_distance(points, k_plane, k_max, tau, far_radius=0.0, far_rms=0.0, sin
     point (before the angle correction).  Where the points within far_radius of q lie along a line
     (below), or are fewer than 5 and the point is not ``rough`` (a per-point bool array: its tau
     raised over the cloud's by the noise around it; default none), q's far face is those within
-    sparse_reach times that (kernels.plane.SPARSE_FACE_REACH; 1: no second look).  A far face whose middle eigenvalue is at most min_spread
-    times its largest and whose RMS across its line is at most tau / 2 (points along one scan
-    line) is no fit for any of these.  Where q is such a sheet, the off-plane neighbours within
+    sparse_reach times that (kernels.plane.SPARSE_FACE_REACH; 1: no second look).  A far face
+    whose middle eigenvalue is at most min_spread times its largest and whose RMS across its line
+    is at most tau / 2 (points along one scan line) is no fit for any of these.  Where q is such a sheet, the off-plane neighbours within
     far_radius of q (steep ones too, 5 or more) may fit a plane (RMS <= far_rms) at more than 45
     degrees to the tangent plane: then the smaller of h and the in-plane distance to the planes'
     intersection line (a crease's far face seen from close to it; no angle correction).  ``tau``
