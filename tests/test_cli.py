@@ -224,6 +224,11 @@ def test_render_command_on_detect_output(tmp_path):
     p = run("render", tmp_path / "d.las", "-o", tmp_path / "l.png", "--views", "top")
     assert p.returncode == 2 and "exists" in p.stderr and (tmp_path / "l.png").read_bytes() == before
     assert run("render", tmp_path / "d.las", "-o", tmp_path / "l.png", "--views", "top", "--overwrite").returncode == 0
+    # a y-up mesh sample: the picture turned, a bad axis named
+    p = run("render", tmp_path / "d.las", "-o", tmp_path / "y.png", "--views", "front", "--up", "y")
+    assert p.returncode == 0 and (tmp_path / "y.png").exists(), p.stderr
+    p = run("render", tmp_path / "d.las", "-o", tmp_path / "w2.png", "--up", "w")
+    assert p.returncode == 2 and "--up" in p.stderr and not (tmp_path / "w2.png").exists()
 
 
 def test_nonfinite_drop_through_cli(tmp_path):
