@@ -85,6 +85,17 @@ def evaluate(sample, band):
     return out
 
 
+def shared_mesh(model):
+    """(vertices, faces) of ``model``.off / .obj / .ply in ../shared/data, or None, with the
+    reason printed, where none is there."""
+    paths = [os.path.join(DATA, model + ext) for ext in (".off", ".obj", ".ply")]
+    path = next((p for p in paths if os.path.exists(p)), None)
+    if path is None:
+        print(f"skipped {model}: none of {', '.join(paths)} found")
+        return None
+    return datasets.load_mesh(path)
+
+
 def load_model(model, points):
     """(vertices, faces) of a model name (a file of ../shared/data, or a generated family's
     "convex-<seed>", "lathe-<seed>", "prism-<seed>", "rounded<R>-<seed>" with fillets of R mean
@@ -98,12 +109,10 @@ def load_model(model, points):
         area = datasets.face_normals(*datasets.prism_mesh(int(seed)))[1].sum()
         spacing = POISSON_SPACING * np.sqrt(area / points)
         return datasets.prism_mesh(int(seed), fillet=float(fillet) * spacing)
-    paths = [os.path.join(DATA, model + ext) for ext in (".off", ".obj", ".ply")]
-    path = next((p for p in paths if os.path.exists(p)), None)
-    if path is None:
-        print(f"skipped {model}: none of {', '.join(paths)} found")
+    mesh = shared_mesh(model)
+    if mesh is None:
         return None
-    v, f = datasets.load_mesh(path)
+    v, f = mesh
     if len(datasets.sharp_edges(v, f)) == 0:
         print(f"skipped {model}: no edge has a dihedral angle above 30 degrees (its creases are "
               "tessellated into many shallow edges), so the truth is empty")

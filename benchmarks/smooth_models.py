@@ -24,28 +24,20 @@ flags there are not all right, but "far" ones are all wrong.
 from __future__ import annotations
 
 import argparse
-import os
 
 import fastfeat
 from fastfeat import datasets
 
-DATA = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "shared", "data")
+from quality import BASELINE_T, shared_mesh  # the baselines' threshold; a model file of ../shared/data
+
 MODELS = ["torus", "bumpy-cube", "stanford-bunny", "armadillo"]
 FAR = 4.0  # mean spacings from every sharp edge and open boundary
-BASELINE_T = 0.05  # surface-variation threshold of the baselines (as benchmarks/quality.py)
 DETECTORS = ("paper", "robust", "pauly_multiscale", "single_scale_k16")
 
 
 def load(model):
     """(vertices, faces) of a model, or None with the reason printed where its file is missing."""
-    if model == "torus":
-        return datasets.torus_mesh()
-    paths = [os.path.join(DATA, model + ext) for ext in (".off", ".obj", ".ply")]
-    path = next((p for p in paths if os.path.exists(p)), None)
-    if path is None:
-        print(f"skipped {model}: none of {', '.join(paths)} found")
-        return None
-    return datasets.load_mesh(path)
+    return datasets.torus_mesh() if model == "torus" else shared_mesh(model)
 
 
 def flagged(sample):

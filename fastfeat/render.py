@@ -47,13 +47,11 @@ def _up_is_z(points, up):
 def _splat_width(points):
     """Splat diameter (input units) for ``points``: SPLAT_WIDTH times the median distance to
     the SPLAT_K-th nearest neighbour (0 for fewer than SPLAT_K + 1 points)."""
-    from pykdtree.kdtree import KDTree
+    from fastfeat.knn import neighbors
 
     if len(points) <= SPLAT_K:
         return 0.0
-    pts = np.ascontiguousarray(points)
-    d, _ = KDTree(pts).query(pts, k=SPLAT_K + 1)
-    return SPLAT_WIDTH * float(np.median(d[:, SPLAT_K]))
+    return SPLAT_WIDTH * float(np.median(neighbors(points, SPLAT_K)[1][:, -1]))
 
 
 def _splat_size(x, y, width, panel_w, panel_h, dpi):
