@@ -183,10 +183,21 @@ def sharp_edges(vertices, faces, angle: float = 30.0) -> np.ndarray:
         this many degrees (orientation-corrected).  Open boundary and
         non-manifold edges are always sharp.
     """
+    return _sharp_edges_and_angles(vertices, faces, angle)[0]
+
+
+def _sharp_edges_and_angles(vertices, faces, angle):
+    """:func:`sharp_edges` and their :func:`edge_angles`, from one pass over the mesh's edges."""
     pairs, cos, degenerate = _edge_cosines(vertices, faces)
     with np.errstate(invalid="ignore"):
         sharp = np.isnan(cos) | ((cos < math.cos(math.radians(angle))) & ~degenerate)
-    return pairs[sharp]
+    return pairs[sharp], _angles(cos, degenerate)[sharp]
+
+
+def _angles(cos, degenerate):
+    angle = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+    angle[degenerate] = 0.0
+    return angle
 
 
 def edge_angles(vertices, faces, edges) -> np.ndarray:
@@ -206,8 +217,7 @@ def edge_angles(vertices, faces, edges) -> np.ndarray:
     (E,) float64, degrees.
     """
     pairs, cos, degenerate = _edge_cosines(vertices, faces)
-    angle = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
-    angle[degenerate] = 0.0
+    angle = _angles(cos, degenerate)
     edges = np.sort(np.asarray(edges, dtype=np.int64).reshape(-1, 2), axis=1)
     n = len(vertices) + 1
     key = pairs[:, 0] * n + pairs[:, 1]  # sorted: _edge_cosines lists edges by this key
@@ -492,7 +502,7 @@ def sample_mesh(vertices, faces, n: int, *, angle: float = 30.0, noise: float = 
     else:
         clean, nrm = _poisson_on_mesh(vertices, faces, n, rng, density_ratio)
     n = len(clean)
-    edges = sharp_edges(vertices, faces, angle)
+    edges, edge_angle = _sharp_edges_and_angles(vertices, faces, angle)
     ends = vertices[edges[:, 0]], vertices[edges[:, 1]]
     dist, nearest = distance_to_segments(clean, *ends, return_index=True)
     spacing = mean_spacing(clean)
@@ -518,7 +528,7 @@ def sample_mesh(vertices, faces, n: int, *, angle: float = 30.0, noise: float = 
         outlier[pick] = True
         # an outlier keeps no clean position: "within r of a sharp edge" is where it now lies
         dist[pick], nearest[pick] = distance_to_segments(pts[pick], *ends, return_index=True)
-    angles = np.r_[edge_angles(vertices, faces, edges), np.nan]  # index -1: no sharp edge
+    angles = np.r_[edge_angle, np.nan]  # index -1: no sharp edge
     return Sample(points=pts, normals=nrm, edge_distance=dist, spacing=spacing, outlier=outlier,
                   edge_angle=angles[nearest])
 

@@ -257,7 +257,8 @@ def test_failed_write_leaves_nothing(tmp_path, cloud, monkeypatch):
     assert os.listdir(tmp_path) == ["out.npy"] and (tmp_path / "out.npy").read_bytes() == b"old"
 
 
-@pytest.mark.parametrize("name, content", [("t.las", b"LASF" + b"\0" * 50), ("t.ply", b"ply\nformat ascii 1.0\nelement vertex 5\n"),
+@pytest.mark.parametrize("name, content", [("t.las", b"LASF" + b"\0" * 50),
+                                           ("t.ply", b"ply\nformat ascii 1.0\nelement vertex 5\n"),
                                            ("t.xyz", b"1 2\n3 4\n"), ("t.laz", b"garbage"), ("t.foo", b"1 2 3")])
 def test_corrupt_or_unknown_files_raise_input_error(tmp_path, name, content):
     (tmp_path / name).write_bytes(content)
