@@ -106,18 +106,51 @@ def _cache_rows(search, params):
 
 def _denoised(spts, rows, search, params, est, timer):
     """What the growth needs of the points before it runs, as :class:`SampleEstimates` ``est``
-    says: their displacements (``spts`` denoised, see :func:`denoise_points`; None when not)
-    and, where the noise is read point by point, its planes' residual variance, which the plane
-    estimate's tolerances follow (None otherwise).  The search then keeps only the cell tables
-    the growth and denoising ask for."""
+    says: their displacements (``spts`` denoised, see :func:`denoise_points`; None when not),
+    where the noise is read point by point its planes' residual variance, which the plane
+    estimate's tolerances follow (None otherwise), and ``est`` with those tolerances following
+    the noise the denoising left (:func:`left_tolerances`).  The search then keeps only the cell
+    tables the growth and denoising ask for."""
     k = est.denoise_k
     if search is not None:
         search.keep_only({grow_width(params)} | ({k} if k else set()))
     if not k:
-        return None, None
+        return None, None, est
     with timer.stage("denoise"):
         disp, var, _ = denoise_points(spts, rows, k, est.noise_sigma, local=est.local_noise)
-    return disp, var
+        if est.plane.active:
+            q = noise_sample(spts)
+            idx, _, cnt = rows(q, grow_width(params))  # the growth's rows (cached or on its cells)
+            values = noise_left_values(spts, q, idx, cnt, disp, params)
+            est = est._replace(plane=left_tolerances(est.plane, est.noise_sigma, k, values))
+    return disp, var, est
+
+
+def noise_left_values(spts, q, idx, cnt, disp, params):
+    """The noise variance the denoising left at each of the sampled points ``q`` (input units
+    squared): the quadric's reading (:func:`fastfeat.kernels.quadric.quadric_variance`, NOISE_K
+    points) of the points moved by ``disp``, on their rows ``idx`` / ``cnt`` (sorted, at least
+    NOISE_K - 1 wide where the cloud has them)."""
+    out = np.empty(q.size)
+    quadric_variance(spts, q, idx, cnt, min(NOISE_K, params.k_max), out, disp)
+    return out
+
+
+def left_tolerances(plane, sigma, k, values):
+    """The :class:`PlaneTolerance` ``plane`` of a cloud denoised with ``k`` neighbours at the noise
+    ``sigma`` (input units), its tolerances raised where the noise left reads above the
+    ``sigma / sqrt(k + 1)`` they assume: NOISE_LEFT_GAIN x the square root of the NOISE_LEFT_QUANTILE
+    quantile of ``values`` (:func:`noise_left_values` of the noise sample; correlated noise), else
+    ``plane`` itself."""
+    left = sigma / math.sqrt(k + 1)
+    if not (plane.active and values.size and left > 0.0):
+        return plane
+    lift = NOISE_LEFT_GAIN * math.sqrt(float(np.quantile(values, NOISE_LEFT_QUANTILE))) / left
+    if not lift > 1.0:
+        return plane
+    return plane._replace(tau=max(plane.tau, PLANE_Z * left * lift),
+                          far_rms=max(plane.far_rms, PLANE_FAR_Z * left * lift),
+                          tau_per_sigma=plane.tau_per_sigma * lift, rms_per_sigma=plane.rms_per_sigma * lift)
 
 
 def _grow_all(spts, rows, params, timer, progress=None, plane=None, reach=False, filter_rows=True,
@@ -298,6 +331,24 @@ DENOISE_K_MAX = 32
 # (ground 9.3% -> 12.7%) the other way (README).
 LOCAL_NOISE_POOL = 25
 LOCAL_GATE_QUANTILE = 0.25
+# The plane estimate's tolerances take the noise the denoising left as sigma / sqrt(K + 1): what the
+# projection leaves of noise drawn independently at every point. Noise correlated over a few
+# spacings (a smooth error field, as dense matching leaves in photogrammetric clouds: datasets'
+# 'wavy' noise, 5 spacings' wavelength) survives it, and the tolerances then read its bumps as far
+# faces (fandisk at 0.4 spacings RMS: 18% of the points more than 8 spacings from any crease
+# flagged). So the noise sample is read again on the denoised points, by the quadric at NOISE_K
+# neighbours (noise_left_values), and the tolerances follow NOISE_LEFT_GAIN x its
+# NOISE_LEFT_QUANTILE quantile (as a sigma) where that is above sigma / sqrt(K + 1)
+# (left_tolerances). That quantile over sigma / sqrt(K + 1): 0.49-0.69 for independent noise
+# (Poisson-disk and i.i.d. samples of fandisk, crank, casting, rocker-arm at 0.2-0.4 spacings,
+# along the normal or a scanner's rays), 1.22-1.30 for the 5-spacing waves at 0.2-0.4. Nine
+# models (seed 1, 50k), waves of 5 spacings at 0.2 / 0.4 RMS, median default F1 0.822 / 0.551 ->
+# 0.871 / 0.712 (single-scale baseline's best 0.809 / 0.718; crank -0.045 / -0.029, its ribs read
+# as roughness; the rest +0.01 to +0.24); Poisson-disk and i.i.d. samples, range and Student-t
+# noise unchanged (rocker-arm i.i.d. at 0.2 +0.005). The median instead (1.2x): 0.871 / 0.725, the
+# 10th percentile (1.8x): 0.871 / 0.703.
+NOISE_LEFT_QUANTILE = 0.25
+NOISE_LEFT_GAIN = 1.5
 
 
 PLANE_TOL = 0.2  # 'plane' distance: off-plane tolerance in mean spacings ...
@@ -1377,7 +1428,7 @@ def distance_field(points, *, neighbors=None, nn_ptr=None, params: Parameters | 
         _cache_rows(search, params)
         est = _sample_estimates(spts, rows, params)
         timer = _Timer()
-        disp, var = _denoised(spts, rows, search, params, est, timer)
+        disp, var, est = _denoised(spts, rows, search, params, est, timer)
         g = _grow_all(spts, rows, params, timer, progress, est.plane, filter_rows=support_active(params, est.plane),
                       disp=disp, spacing_cut=est.spacing_cut, local_var=var)
         del disp, var
@@ -1550,7 +1601,7 @@ def detect(points, *, neighbors=None, nn_ptr=None, params: Parameters | None = N
             _cache_rows(search, params)
         with timer.stage("noise"):
             est = _sample_estimates(spts, rows, params)
-        disp, var = _denoised(spts, rows, search, params, est, timer)
+        disp, var, est = _denoised(spts, rows, search, params, est, timer)
         g = _grow_all(spts, rows, params, timer, progress, est.plane, disp=disp, spacing_cut=est.spacing_cut,
                       local_var=var)
         rows = search = disp = var = None  # the search (Morton codes, cell tables) is not needed past the growth

@@ -16,7 +16,8 @@ samples of every tile, the mean spacing is an exactly rounded sum
 (``math.fsum``) over every point, max(h) is the maximum over tiles, and the
 threshold is resolved from those before any point is filtered.
 
-Three passes over the tiles: noise (method 'robust' only), growth, filter.
+Three passes over the tiles: noise (method 'robust' only), growth, filter; a fourth, the noise
+the denoising left (:func:`noise_left_pass`), before the growth where a noisy cloud is denoised.
 The same tile functions run locally (:func:`detect_tiled`) or as tasks on a
 Dask cluster (:mod:`fastfeat.distributed`).
 """
@@ -37,8 +38,8 @@ from fastfeat.io.base import atomic_output
 from fastfeat.kernels.balls import in_any_ball
 from fastfeat.knn import neighbors, sorted_search
 from fastfeat.params import Parameters
-from fastfeat.pipeline import (NOISE_K, NoiseReading, PlaneTolerance, SpacingSum, grow_width,
-                               sample_globals, denoise_points, _grow_all, _raw_distance, _Timer,
+from fastfeat.pipeline import (NOISE_K, NoiseReading, PlaneTolerance, SpacingSum, grow_width, left_tolerances,
+                               noise_left_values, sample_globals, denoise_points, _grow_all, _raw_distance, _Timer,
                                filter_hops, sample_distances, filter_stage, classify, noise_sample, noise_statistic,
                                noise_values, reads_noise_sample, resolve_threshold, noise_width, scatter_mask,
                                scatter_width, spacing_skips_scatter, support_hops, supported)
@@ -363,7 +364,7 @@ def _retry(tile, gi, xyz, reach2, ext, mask):
 
 
 # ---------------------------------------------------------------------------------------------
-# the three tile passes (pure functions of the tile's data and global numbers)
+# the tile passes (pure functions of the tile's data and global numbers)
 
 @dataclass
 class Globals:
@@ -401,6 +402,32 @@ def noise_pass(tile, points, params, g: Globals, threads=None):
         return (noise_values(spts, q, idx, d2, cnt, k, params.k_min),
                 scatter_mask(spts, q, idx, d2, cnt, params),
                 *sample_distances(spts, q, idx, d2, cnt, k), spts[q])
+
+
+def noise_left_pass(tile, points, params, g: Globals, threads=None):
+    """The noise the denoising left at the tile's hash-picked core points
+    (:func:`fastfeat.pipeline.noise_left_values`): the tile denoised as the grow pass does, each
+    sample's quadric proven to read exact projections (see :func:`grow_pass`)."""
+    xyz, gi = load_tile(tile, points)
+    with using_threads(threads):
+        spts, perm, search = sorted_search(xyz, grow_width(params))
+        s_gi = gi[perm]
+        core = _in_box(spts, tile.box, 0.0)
+        picked = np.zeros(spts.shape[0], bool)
+        picked[noise_sample(spts, g.total)] = True
+        q = np.flatnonzero(picked & core).astype(np.int64)
+        disp, _, k_reach2 = denoise_points(spts, search.rows, g.denoise_k, g.denoise_sigma, reach=True,
+                                           local=g.local_noise)
+        idx, d2, cnt = search.rows(q, grow_width(params))
+        used = min(NOISE_K, params.k_max) - 1  # the quadric's neighbours
+        r = np.sqrt(np.where(cnt >= used, d2[:, used - 1], np.inf))
+        rk = np.sqrt(k_reach2[q])
+        reach2 = ((8.0 * r + 7.0 * rk) if g.local_noise else (4.0 * r + 3.0 * rk)) ** 2
+        ext = _exterior(spts, s_gi, tile)[q]
+        bad = (reach2 >= np.maximum(ext, 0.0) ** 2) & (g.total > spts.shape[0])
+        if bad.any():
+            return _retry(tile, s_gi[q], spts[q], reach2, ext, bad)
+        return noise_left_values(spts, q, idx, cnt, disp, params)
 
 
 def _closure(g, core, iterations):
@@ -865,6 +892,15 @@ def detect_tiled(source, *, output=None, memory_limit=None, tile_points: int | N
                 tileset = TileSet(src, boxes, halo, os.path.join(base, "denoise"), chunk)
                 shutil.rmtree(old, ignore_errors=True)
                 since("replan", t0)
+                if g.plane.active:  # the tolerances follow the noise the denoising left, as in memory
+                    t0 = (time.perf_counter(), time.process_time())
+                    left = []
+                    tick = ticker("noise_left")
+                    rounds["noise_left"] = run_pass(executor, tileset, noise_left_pass, params, g,
+                                                    on_result=lambda t, res: (left.append(res), tick(t, res)))
+                    g.plane = left_tolerances(g.plane, g.denoise_sigma, g.denoise_k,
+                                              np.concatenate(left) if left else np.zeros(0))
+                    since("noise_left", t0)
 
         bucket = chunk
         sink = ArraySink(src.count) if output is None else BucketSink(src.count, os.path.join(base, "out"), bucket)

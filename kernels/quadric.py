@@ -3,14 +3,14 @@ surface explains (:func:`quadric_variance`), where a plane's residual also holds
 import numpy as np
 from numba import njit, prange
 
-from .moments import offset, point
+from .moments import moved_offset, point, query_disp
 from .plane import _fit_plane
 
 MIN_POINTS = 10  # fewer points leave the six-term fit under 4 degrees of freedom: the plane's reading
 
 
 @njit(parallel=True, cache=True)
-def quadric_variance(pts, query, nbr, count, k, out):
+def quadric_variance(pts, query, nbr, count, k, out, disp=None):
     """Residual of the quadric height field fitted to each query point and its first ``k - 1``
     neighbours, in the units of a plane fit's a / k: the noise variance along the normal, with
     the surface's curvature taken out.
@@ -36,18 +36,21 @@ def quadric_variance(pts, query, nbr, count, k, out):
         Points per fit, the query included.
     out : (m,) float64 array
         Variance (input units squared, >= 0).
+    disp : (N, 3) float32 array, optional
+        Displacements: the fits are to the moved points ``pts + disp`` (the denoised cloud).
     """
     for r in prange(query.shape[0]):
-        out[r] = _row_variance(pts, query, nbr, count, r, k)
+        out[r] = _row_variance(pts, disp, query, nbr, count, r, k)
 
 
 @njit(cache=True)
-def _row_variance(pts, query, nbr, count, r, k):
+def _row_variance(pts, disp, query, nbr, count, r, k):
     q = query[r]
     px, py, pz = point(pts, q)
+    qdx, qdy, qdz = query_disp(disp, q)
     n = min(k - 1, count[r]) + 1
     # the points' plane (offsets from p, p itself at 0), as the plane estimate fits it
-    mx, my, mz, nx, ny, nz, a, b, c = _fit_plane(pts, None, nbr, r, px, py, pz, 0.0, 0.0, 0.0, n - 1)
+    mx, my, mz, nx, ny, nz, a, b, c = _fit_plane(pts, disp, nbr, r, px, py, pz, qdx, qdy, qdz, n - 1)
     plane = max(a, 0.0) / k
     if n < MIN_POINTS or not b > 1e-6 * c or not c > 0.0:
         return plane
@@ -64,7 +67,7 @@ def _row_variance(pts, query, nbr, count, r, k):
     h = np.zeros(6)
     t = np.empty(6)
     for j in range(n):
-        dx, dy, dz = _centred(pts, nbr, r, j, px, py, pz, mx, my, mz)
+        dx, dy, dz = _centred(pts, disp, nbr, r, j, px, py, pz, qdx, qdy, qdz, mx, my, mz)
         _terms(dx * ux + dy * uy + dz * uz, dx * vx + dy * vy + dz * vz, t)
         z = dx * nx + dy * ny + dz * nz
         for i in range(6):
@@ -75,7 +78,7 @@ def _row_variance(pts, query, nbr, count, r, k):
         return plane
     rss = 0.0
     for j in range(n):
-        dx, dy, dz = _centred(pts, nbr, r, j, px, py, pz, mx, my, mz)
+        dx, dy, dz = _centred(pts, disp, nbr, r, j, px, py, pz, qdx, qdy, qdz, mx, my, mz)
         _terms(dx * ux + dy * uy + dz * uz, dx * vx + dy * vy + dz * vz, t)
         e = dx * nx + dy * ny + dz * nz
         for i in range(6):
@@ -85,11 +88,12 @@ def _row_variance(pts, query, nbr, count, r, k):
 
 
 @njit(cache=True)
-def _centred(pts, nbr, r, j, px, py, pz, mx, my, mz):
-    """Point ``j`` of row ``r``'s fit (0: the query, else its neighbour j - 1) less the mean."""
+def _centred(pts, disp, nbr, r, j, px, py, pz, qdx, qdy, qdz, mx, my, mz):
+    """Point ``j`` of row ``r``'s fit (0: the query, else its neighbour j - 1) less the mean
+    (moved by ``disp`` where given)."""
     if j == 0:
         return -mx, -my, -mz
-    dx, dy, dz = offset(pts, nbr[r, j - 1], px, py, pz)
+    dx, dy, dz = moved_offset(pts, disp, nbr[r, j - 1], px, py, pz, qdx, qdy, qdz)
     return dx - mx, dy - my, dz - mz
 
 

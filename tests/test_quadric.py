@@ -98,3 +98,20 @@ def test_quadric_variance_is_invariant_to_rotation_and_translation(ax, az, shift
     quadric_variance(pts, *rows, k, a)
     quadric_variance(np.ascontiguousarray(moved), *rows, k, b)
     assert np.allclose(a, b, rtol=1e-6, atol=1e-9)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(0, 10_000), st.floats(0.0, 0.5), st.floats(-1e5, 1e5))
+def test_quadric_variance_of_displaced_points_reads_the_moved_cloud(seed, scale, shift):
+    # disp: the fits are to pts + disp, with the same rows (a denoised cloud read on the raw rows)
+    g, rng = _jittered_grid(12, seed)
+    pts = np.c_[g, 0.02 * (g[:, 0] - 6.0) ** 2 + rng.normal(0.0, 0.1, len(g))] + shift
+    disp = (scale * rng.normal(0.0, 1.0, pts.shape)).astype(np.float32)
+    k = 12
+    rows = _rows(pts, k)
+    got, want = np.empty(len(pts)), np.empty(len(pts))
+    quadric_variance(pts, *rows, k, got, disp)
+    # the moved cloud relative to its first point: the reference loses no digits to the shift
+    moved = np.ascontiguousarray((pts - pts[0]) + disp.astype(np.float64))
+    quadric_variance(moved, *rows, k, want)
+    assert np.allclose(got, want, rtol=1e-6, atol=1e-10)

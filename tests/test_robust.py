@@ -159,6 +159,28 @@ def test_angle_correction_finds_gentle_creases_under_noise(monkeypatch, fandisk_
     np.testing.assert_array_equal(fastfeat.detect(fandisk_sample.points).filtered, clean.filtered)
 
 
+def test_noise_correlated_over_a_few_spacings_is_what_the_denoising_left(monkeypatch):
+    # waves of 5 spacings (0.4 spacings RMS) survive the denoising, whose planes span less: the
+    # plane's tolerances follow the noise read again on the denoised points, or the waves' bumps
+    # read as far faces (box with cylinder: F1 0.818 with, 0.641 without; more than 8 spacings
+    # from every edge 2.0% flagged, 10.6% without)
+    import fastfeat.pipeline as pipeline
+
+    s = datasets.sample_mesh(*datasets.box_cylinder_mesh(), 20000, seed=2, noise=0.4, noise_model="wavy",
+                             wavelength=5.0)
+    truth, far = s.edge_distance <= 2 * s.spacing, s.edge_distance > 8 * s.spacing
+    lifted = fastfeat.detect(s.points)
+    iid = datasets.sample_mesh(*datasets.box_cylinder_mesh(), 20000, seed=2, noise=0.4)
+    iid_mask = fastfeat.detect(iid.points).is_feature
+    monkeypatch.setattr(pipeline, "NOISE_LEFT_GAIN", 0.0)
+    plain = fastfeat.detect(s.points)
+    assert lifted.denoise_neighbors > 0 and lifted.distance_estimate == "plane"
+    assert f1_score(lifted.is_feature, truth) >= f1_score(plain.is_feature, truth) + 0.1
+    assert lifted.is_feature[far].mean() <= 0.04 < plain.is_feature[far].mean()
+    # noise drawn independently at every point: the denoising left what the tolerances assume
+    np.testing.assert_array_equal(fastfeat.detect(iid.points).is_feature, iid_mask)
+
+
 def test_robust_is_the_papers_test_without_real_noise_on_curved_parts():
     # a plane's a/k at 24 neighbours reads 0.07 spacings on clean casting (its curvature), the
     # quadric's residual 0.04; at 12 neither reads noise enough to denoise

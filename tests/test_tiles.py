@@ -9,6 +9,7 @@ import fastfeat
 import fastfeat.datasets as ds
 from fastfeat.io import InputError, read_points
 from fastfeat.io.metadata import read_metadata, result_metadata
+from fastfeat.params import Parameters
 from fastfeat.tiles import detect_tiled, parse_memory, plan_tiles, scan, tile_points_for
 from fastfeat.sources import ArraySource
 
@@ -416,4 +417,21 @@ def test_range_noise_read_point_by_point_in_tiles_equals_in_memory(noise):
     assert ref.local_noise and ref.denoise_neighbors >= 8
     run = detect_tiled(pts, tile_points=5_000)
     assert run.tiles >= 6 and run.local_noise and run.result.local_noise
+    assert_same(ref, run.result)
+
+
+def test_correlated_noise_left_after_denoising_in_tiles_equals_in_memory():
+    # waves of 5 spacings survive the denoising: the plane's tolerances follow the noise it left,
+    # read on the denoised noise sample, which tiles read in a pass of their own
+    from fastfeat import pipeline
+    v, f = ds.box_cylinder_mesh()
+    pts = ds.sample_mesh(v, f, 40_000, seed=6, noise=0.4, noise_model="wavy", wavelength=5.0).points
+    ref = fastfeat.detect(pts)
+    assert ref.denoise_neighbors >= 8
+    spts, _, rows, search = pipeline._prepare(pts, Parameters(), None, None)
+    est = pipeline._sample_estimates(spts, rows, Parameters())
+    lifted = pipeline._denoised(spts, rows, search, Parameters(), est, pipeline._Timer())[2]
+    assert lifted.plane.tau > 1.2 * est.plane.tau  # the lift is on
+    run = detect_tiled(pts, tile_points=5_000)
+    assert run.tiles >= 6 and run.rounds["noise_left"] >= 1
     assert_same(ref, run.result)
