@@ -347,7 +347,8 @@ def _snap_corners(nodes, lines, reach, off_line, bends=()):
             p = lines[i]
             cut = skip + 1 if len(set(shared)) == 1 else skip  # a junction itself stays the end
             lines[i] = np.r_[k, p[cut:]] if side == 0 else np.r_[p[:len(p) - cut], k]
-    return nodes, lines
+    # a stub shorter than the bent vertices its ends dropped is left as the corner vertex alone
+    return nodes, [p for p in lines if len(p) >= 2 and np.any(p != p[0])]
 
 
 def _find(parent, i):

@@ -2,7 +2,7 @@
 order and thread independence, output files, bad input."""
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import example, given, settings, strategies as st
 
 import fastfeat
 import naive
@@ -285,6 +285,7 @@ def test_line_scores():
 
 @settings(max_examples=40, deadline=None)
 @given(st.integers(0, 10_000), st.integers(2, 6), st.floats(0.0, 0.5))
+@example(523, 2, 0.44879015024861224)  # a 7-vertex stub whose two joined ends dropped all of it
 def test_feature_lines_never_break_on_random_bands(seed, n_lines, jitter):
     """Random bands of points along random segments (crossing, touching, short), with jitter:
     whatever the shape, the result is well formed."""
