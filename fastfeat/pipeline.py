@@ -115,15 +115,21 @@ def _denoised(spts, rows, search, params, est, timer):
     if search is not None:
         search.keep_only({grow_width(params)} | ({k} if k else set()))
     if not k:
-        return None, None, est
+        return None, None, est._replace(sample=None)
     with timer.stage("denoise"):
         disp, var, _ = denoise_points(spts, rows, k, est.noise_sigma, local=est.local_noise)
         if est.plane.active:
-            q = noise_sample(spts)
-            idx, _, cnt = rows(q, grow_width(params))  # the growth's rows (cached or on its cells)
-            values = noise_left_values(spts, q, idx, cnt, disp, params)
+            q, idx, cnt = est.sample
+            mine = coordinate_sample(spts[q], noise_left_fraction(spts.shape[0]))
+            values = noise_left_values(spts, q[mine], idx[mine], cnt[mine], disp, params)
             est = est._replace(plane=left_tolerances(est.plane, est.noise_sigma, k, values))
-    return disp, var, est
+    return disp, var, est._replace(sample=None)
+
+
+def noise_left_fraction(total):
+    """The fraction of a cloud of ``total`` points whose noise is read again after the denoising
+    (NOISE_LEFT_SAMPLES of them: a subset of :func:`noise_sample`'s, picked by the same hash)."""
+    return NOISE_LEFT_SAMPLES / max(total, 1)
 
 
 def noise_left_values(spts, q, idx, cnt, disp, params):
@@ -349,6 +355,11 @@ LOCAL_GATE_QUANTILE = 0.25
 # 10th percentile (1.8x): 0.871 / 0.703.
 NOISE_LEFT_QUANTILE = 0.25
 NOISE_LEFT_GAIN = 1.5
+# expected points of that second reading (of the noise sample: the same coordinate hash below a lower
+# bound); its quantile needs no more (the nine models' wavy medians within 0.001 of 8,192 samples'),
+# and the whole noise sample cost hexbin-crop.las 9 ms of robust's 150 (512: 0.5 ms of
+# warsaw_small.las's 21)
+NOISE_LEFT_SAMPLES = 512
 
 
 PLANE_TOL = 0.2  # 'plane' distance: off-plane tolerance in mean spacings ...
@@ -526,7 +537,8 @@ def _sample_estimates(spts, rows, params):
     """:class:`SampleEstimates` from the noise sample (defaults for the paper's method)."""
     if not reads_noise_sample(params):
         return SampleEstimates()  # the paper's method: nothing to estimate
-    return sample_globals(params, *_noise_variance(spts, rows, params))
+    *reading, sample = _noise_variance(spts, rows, params)
+    return sample_globals(params, *reading)._replace(sample=sample)
 
 
 def spacing_cut(params, nn_sample):
@@ -725,6 +737,7 @@ class SampleEstimates(NamedTuple):
     plane: PlaneTolerance = PlaneTolerance()  # tolerances of the 'plane' estimate, if it is used
     spacing_cut: float = math.inf  # nearest distances above it are left out of the mean spacing
     local_noise: bool = False  # the denoising and the plane estimate follow each point's local noise
+    sample: tuple = None  # the noise sample's (q, idx, cnt): read again after the denoising (left_tolerances)
 
 
 def denoise_neighbors(params, sigma):
@@ -833,7 +846,7 @@ def _local_straddlers(var, kept, k):
 
 def _noise_variance(spts, rows, params):
     """(:class:`NoiseReading`, the samples' :func:`sample_distances`, their coordinates, which of them are
-    volumetric scatter) from sampled points.
+    volumetric scatter, their rows ``(q, idx, cnt)``) from sampled points.
 
     The variance is the median over the samples of a/k, k = 24, about the mean
     (and, to judge whether there is noise at all, the same at k = 12).
@@ -849,7 +862,8 @@ def _noise_variance(spts, rows, params):
     idx, d2, cnt = rows(q, noise_width(params))
     values = noise_values(spts, q, idx, d2, cnt, k, params.k_min)
     scatter = scatter_mask(spts, q, idx, d2, cnt, params)
-    return (noise_statistic(values, scatter), *sample_distances(spts, q, idx, d2, cnt, k), spts[q], scatter)
+    return (noise_statistic(values, scatter), *sample_distances(spts, q, idx, d2, cnt, k), spts[q], scatter,
+            (q, idx, cnt))
 
 
 def sample_distances(spts, q, idx, d2, cnt, k):

@@ -39,7 +39,7 @@ from fastfeat.kernels.balls import in_any_ball
 from fastfeat.knn import neighbors, sorted_search
 from fastfeat.params import Parameters
 from fastfeat.pipeline import (NOISE_K, NoiseReading, PlaneTolerance, SpacingSum, grow_width, left_tolerances,
-                               noise_left_values, sample_globals, denoise_points, _grow_all, _raw_distance, _Timer,
+                               noise_left_fraction, noise_left_values, sample_globals, denoise_points, _grow_all, _raw_distance, _Timer,
                                filter_hops, sample_distances, filter_stage, classify, noise_sample, noise_statistic,
                                noise_values, reads_noise_sample, resolve_threshold, noise_width, scatter_mask,
                                scatter_width, spacing_skips_scatter, support_hops, supported)
@@ -413,9 +413,7 @@ def noise_left_pass(tile, points, params, g: Globals, threads=None):
         spts, perm, search = sorted_search(xyz, grow_width(params))
         s_gi = gi[perm]
         core = _in_box(spts, tile.box, 0.0)
-        picked = np.zeros(spts.shape[0], bool)
-        picked[noise_sample(spts, g.total)] = True
-        q = np.flatnonzero(picked & core).astype(np.int64)
+        q = np.flatnonzero(coordinate_sample(spts, noise_left_fraction(g.total)) & core).astype(np.int64)
         disp, _, k_reach2 = denoise_points(spts, search.rows, g.denoise_k, g.denoise_sigma, reach=True,
                                            local=g.local_noise)
         idx, d2, cnt = search.rows(q, grow_width(params))
