@@ -342,14 +342,14 @@ LOCAL_GATE_QUANTILE = 0.25
 # spacings (a smooth error field, as dense matching leaves in photogrammetric clouds: datasets'
 # 'wavy' noise, 5 spacings' wavelength) survives it, and the tolerances then read its bumps as far
 # faces (fandisk at 0.4 spacings RMS: 18% of the points more than 8 spacings from any crease
-# flagged). So the noise sample is read again on the denoised points, by the quadric at NOISE_K
-# neighbours (noise_left_values), and the tolerances follow NOISE_LEFT_GAIN x its
+# flagged). So NOISE_LEFT_SAMPLES of the noise sample are read again on the denoised points, by the
+# quadric at NOISE_K neighbours (noise_left_values), and the tolerances follow NOISE_LEFT_GAIN x its
 # NOISE_LEFT_QUANTILE quantile (as a sigma) where that is above sigma / sqrt(K + 1)
 # (left_tolerances). That quantile over sigma / sqrt(K + 1): 0.49-0.69 for independent noise
 # (Poisson-disk and i.i.d. samples of fandisk, crank, casting, rocker-arm at 0.2-0.4 spacings,
 # along the normal or a scanner's rays), 1.22-1.30 for the 5-spacing waves at 0.2-0.4. Nine
 # models (seed 1, 50k), waves of 5 spacings at 0.2 / 0.4 RMS, median default F1 0.822 / 0.551 ->
-# 0.871 / 0.712 (single-scale baseline's best 0.809 / 0.718; crank -0.045 / -0.029, its ribs read
+# 0.871 / 0.713 (single-scale baseline's best 0.809 / 0.718; crank -0.045 / -0.029, its ribs read
 # as roughness; the rest +0.01 to +0.24); Poisson-disk and i.i.d. samples, range and Student-t
 # noise unchanged (rocker-arm i.i.d. at 0.2 +0.005). The median instead (1.2x): 0.871 / 0.725, the
 # 10th percentile (1.8x): 0.871 / 0.703.

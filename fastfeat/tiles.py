@@ -39,7 +39,8 @@ from fastfeat.kernels.balls import in_any_ball
 from fastfeat.knn import neighbors, sorted_search
 from fastfeat.params import Parameters
 from fastfeat.pipeline import (NOISE_K, NoiseReading, PlaneTolerance, SpacingSum, grow_width, left_tolerances,
-                               noise_left_fraction, noise_left_values, sample_globals, denoise_points, _grow_all, _raw_distance, _Timer,
+                               noise_left_fraction, noise_left_values, sample_globals, denoise_points, _grow_all,
+                               _raw_distance, _Timer,
                                filter_hops, sample_distances, filter_stage, classify, noise_sample, noise_statistic,
                                noise_values, reads_noise_sample, resolve_threshold, noise_width, scatter_mask,
                                scatter_width, spacing_skips_scatter, support_hops, supported)
