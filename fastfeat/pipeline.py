@@ -144,19 +144,19 @@ def noise_left_values(spts, q, idx, cnt, disp, params):
 
 def left_tolerances(plane, sigma, k, values):
     """The :class:`PlaneTolerance` ``plane`` of a cloud denoised with ``k`` neighbours at the noise
-    ``sigma`` (input units), its tolerances raised where the noise left reads above the
-    ``sigma / sqrt(k + 1)`` they assume: NOISE_LEFT_GAIN x the square root of the NOISE_LEFT_QUANTILE
-    quantile of ``values`` (:func:`noise_left_values` of the noise sample; correlated noise), else
-    ``plane`` itself."""
+    ``sigma`` (input units), its off-plane tolerance (``tau``, ``tau_per_sigma``) raised where the
+    noise left reads above the ``sigma / sqrt(k + 1)`` it assumes: NOISE_LEFT_GAIN x the square
+    root of the NOISE_LEFT_QUANTILE quantile of ``values`` (:func:`noise_left_values` of the noise
+    sample; correlated noise), else ``plane`` itself."""
     left = sigma / math.sqrt(k + 1)
     if not (plane.active and values.size and left > 0.0):
         return plane
     lift = NOISE_LEFT_GAIN * math.sqrt(float(np.quantile(values, NOISE_LEFT_QUANTILE))) / left
     if not lift > 1.0:
         return plane
-    return plane._replace(tau=max(plane.tau, PLANE_Z * left * lift),
-                          far_rms=max(plane.far_rms, PLANE_FAR_Z * left * lift),
-                          tau_per_sigma=plane.tau_per_sigma * lift, rms_per_sigma=plane.rms_per_sigma * lift)
+    # the far faces' RMS bound stays: lifted too, it passed rough ground as planes, and crease lines
+    # drawn through them flagged more of it (4_6_crop.las ground 3.0% -> 4.4%, 3.2% with tau alone)
+    return plane._replace(tau=max(plane.tau, PLANE_Z * left * lift), tau_per_sigma=plane.tau_per_sigma * lift)
 
 
 def _grow_all(spts, rows, params, timer, progress=None, plane=None, reach=False, filter_rows=True,
@@ -343,16 +343,19 @@ LOCAL_GATE_QUANTILE = 0.25
 # 'wavy' noise, 5 spacings' wavelength) survives it, and the tolerances then read its bumps as far
 # faces (fandisk at 0.4 spacings RMS: 18% of the points more than 8 spacings from any crease
 # flagged). So NOISE_LEFT_SAMPLES of the noise sample are read again on the denoised points, by the
-# quadric at NOISE_K neighbours (noise_left_values), and the tolerances follow NOISE_LEFT_GAIN x its
-# NOISE_LEFT_QUANTILE quantile (as a sigma) where that is above sigma / sqrt(K + 1)
-# (left_tolerances). That quantile over sigma / sqrt(K + 1): 0.49-0.69 for independent noise
+# quadric at NOISE_K neighbours (noise_left_values), and the off-plane tolerance follows
+# NOISE_LEFT_GAIN x its NOISE_LEFT_QUANTILE quantile (as a sigma) where that is above
+# sigma / sqrt(K + 1) (left_tolerances). That quantile over sigma / sqrt(K + 1): 0.49-0.69 for independent noise
 # (Poisson-disk and i.i.d. samples of fandisk, crank, casting, rocker-arm at 0.2-0.4 spacings,
 # along the normal or a scanner's rays), 1.22-1.30 for the 5-spacing waves at 0.2-0.4. Nine
-# models (seed 1, 50k), waves of 5 spacings at 0.2 / 0.4 RMS, median default F1 0.822 / 0.551 ->
-# 0.871 / 0.713 (single-scale baseline's best 0.809 / 0.718; crank -0.045 / -0.029, its ribs read
-# as roughness; the rest +0.01 to +0.24); Poisson-disk and i.i.d. samples, range and Student-t
-# noise unchanged (rocker-arm i.i.d. at 0.2 +0.005). The median instead (1.2x): 0.871 / 0.725, the
-# 10th percentile (1.8x): 0.871 / 0.703.
+# models (seed 1, 50k), waves of 5 spacings at 0.2 / 0.3 / 0.4 RMS, median default F1 0.822 /
+# 0.670 / 0.551 -> 0.854 / 0.780 / 0.717 (means 0.786 / 0.657 / 0.566 -> 0.811 / 0.755 / 0.704;
+# single-scale baseline's best 0.809 / 0.772 / 0.718; crank -0.05, rocker-arm -0.02 to -0.027 at
+# 0.2-0.3, their ribs and bends read as roughness; fandisk, block, joint +0.23-0.29 at 0.4);
+# Poisson-disk and i.i.d. samples, range and Student-t noise unchanged (within 0.005). With the
+# far-face RMS bound lifted too: 0.871 / 0.757 / 0.713 (means 0.808 / 0.747 / 0.690) and rough
+# ground passed as far faces (below); the median instead of the 25th percentile (1.2x): 0.4 0.725,
+# crank i.i.d. at 0.2 -0.051; the 10th percentile (1.8x): 0.703 (both with the RMS bound lifted).
 NOISE_LEFT_QUANTILE = 0.25
 NOISE_LEFT_GAIN = 1.5
 # expected points of that second reading (of the noise sample: the same coordinate hash below a lower

@@ -162,8 +162,8 @@ def test_angle_correction_finds_gentle_creases_under_noise(monkeypatch, fandisk_
 def test_noise_correlated_over_a_few_spacings_is_what_the_denoising_left(monkeypatch):
     # waves of 5 spacings (0.4 spacings RMS) survive the denoising, whose planes span less: the
     # plane's tolerances follow the noise read again on the denoised points, or the waves' bumps
-    # read as far faces (box with cylinder: F1 0.825 with, 0.641 without; more than 8 spacings
-    # from every edge 1.8% flagged, 10.6% without)
+    # read as far faces (box with cylinder: F1 0.862 with, 0.641 without; more than 8 spacings
+    # from every edge 0.8% flagged, 10.6% without)
     import fastfeat.pipeline as pipeline
 
     s = datasets.sample_mesh(*datasets.box_cylinder_mesh(), 20000, seed=2, noise=0.4, noise_model="wavy",
