@@ -232,7 +232,7 @@ def estimate_halo(sc: Scan, params: Parameters, denoise_k: int = 0, local: bool 
     """A first halo (input units): the 99.5th percentile of the radius holding a point's
     neighbour row, plus the filter's reach (and, with ``denoise_k`` plane neighbours, the
     reach of the projections the growth sees, farther with ``local``, whose crease test reads
-    the local noise: see :func:`grow_pass`), measured on a coordinate-hash sample.
+    the local noise: see :func:`_projected_reach2`), measured on a coordinate-hash sample.
 
     In a sample of a fraction f of the cloud, the radius of the (w f)-th neighbour
     estimates the radius of the w-th in the whole cloud (the density scales by f,
@@ -256,7 +256,7 @@ def estimate_halo(sc: Scan, params: Parameters, denoise_k: int = 0, local: bool 
         return float(np.quantile(r, HALO_QUANTILE))
 
     reach = radius(width) + (iters * radius(max(params.filter_neighbors, 1)) if iters else 0.0)
-    if denoise_k:  # 4r + 3rk, or 8r + 7rk reading the local noise: see grow_pass
+    if denoise_k:  # 4r + 3rk, or 8r + 7rk reading the local noise: see _projected_reach2
         reach += (7.0 if local else 3.0) * (radius(width) + radius(denoise_k))
     return 1.2 * reach
 
@@ -408,7 +408,7 @@ def noise_pass(tile, points, params, g: Globals, threads=None):
 def noise_left_pass(tile, points, params, g: Globals, threads=None):
     """The noise the denoising left at the tile's hash-picked core points
     (:func:`fastfeat.pipeline.noise_left_values`): the tile denoised as the grow pass does, each
-    sample's quadric proven to read exact projections (see :func:`grow_pass`)."""
+    sample's quadric proven to read exact projections (:func:`_projected_reach2`)."""
     xyz, gi = load_tile(tile, points)
     with using_threads(threads):
         spts, perm, search = sorted_search(xyz, grow_width(params))
@@ -419,14 +419,25 @@ def noise_left_pass(tile, points, params, g: Globals, threads=None):
                                            local=g.local_noise)
         idx, d2, cnt = search.rows(q, grow_width(params))
         used = min(NOISE_K, params.k_max) - 1  # the quadric's neighbours
-        r = np.sqrt(np.where(cnt >= used, d2[:, used - 1], np.inf))
-        rk = np.sqrt(k_reach2[q])
-        reach2 = ((8.0 * r + 7.0 * rk) if g.local_noise else (4.0 * r + 3.0 * rk)) ** 2
+        reach2 = _projected_reach2(np.where(cnt >= used, d2[:, used - 1], np.inf), k_reach2[q], g.local_noise)
         ext = _exterior(spts, s_gi, tile)[q]
         bad = (reach2 >= np.maximum(ext, 0.0) ** 2) & (g.total > spts.shape[0])
         if bad.any():
             return _retry(tile, s_gi[q], spts[q], reach2, ext, bad)
         return noise_left_values(spts, q, idx, cnt, disp, params)
+
+
+def _projected_reach2(reach2, k_reach2, local):
+    """Squared radius within which everything a point sees of the denoised cloud lies, from its
+    row's squared reach ``reach2`` and its k-th neighbour's ``k_reach2``, with r and rk their roots.
+    A row neighbour j lies within r of p, and j's k-th neighbour within rk(j) <= r + rk(p) of j (p
+    and p's k-row are that close to j); j's projection may take the plane of any c in its k-row (c
+    within 2r + rk of p), fitted to c's k-row, within rk(c) <= |c - p| + rk of c: 4r + 3rk. With
+    ``local`` whether j straddles depends on the planes of the k-rows of j's k-row too (two hops from
+    j: c, then e within |e - p| <= 4r + 3rk), each fitted to e's k-row, within rk(e) <= |e - p| + rk
+    of e: 8r + 7rk."""
+    r, rk = np.sqrt(reach2), np.sqrt(k_reach2)
+    return ((8.0 * r + 7.0 * rk) if local else (4.0 * r + 3.0 * rk)) ** 2
 
 
 def _closure(g, core, iterations):
@@ -456,17 +467,8 @@ def grow_pass(tile, points, params, g: Globals, h_path, threads=None):
     need = _closure(grown, core, filter_hops(params) + support_hops(params))
     ext = _exterior(spts, s_gi, tile)
     reach2 = grown.reach2
-    if k_reach2 is not None and g.local_noise:
-        # as below, but whether j straddles depends on the planes of the k-rows of j's k-row (two
-        # hops from j: c, then e within |e - p| <= 4r + 3rk), each fitted to e's k-row, within
-        # rk(e) <= |e - p| + rk of e: everything p's growth sees is within 8r + 7rk
-        reach2 = (8.0 * np.sqrt(reach2) + 7.0 * np.sqrt(k_reach2)) ** 2
-    elif k_reach2 is not None:
-        # a row neighbour j lies within r = reach(p) of p, and j's k-th neighbour within
-        # rk(j) <= r + rk(p) of j (p and p's k-row are that close to j); j's projection may take
-        # the plane of any c in its k-row (c within 2r + rk of p), fitted to c's k-row, within
-        # rk(c) <= |c - p| + rk of c: everything p's growth sees is within 4r + 3rk
-        reach2 = (4.0 * np.sqrt(reach2) + 3.0 * np.sqrt(k_reach2)) ** 2
+    if k_reach2 is not None:
+        reach2 = _projected_reach2(reach2, k_reach2, g.local_noise)
     bad = need & (reach2 >= np.maximum(ext, 0.0) ** 2) & (g.total > spts.shape[0])
     if bad.any():
         return _retry(tile, s_gi, spts, reach2, ext, bad)
