@@ -63,26 +63,54 @@ def _row_variance(pts, disp, query, nbr, count, r, k):
     vx = (ny * uz - nz * uy)
     vy = (nz * ux - nx * uz)
     vz = (nx * uy - ny * ux)
-    g = np.zeros((6, 6))
-    h = np.zeros(6)
-    t = np.empty(6)
+    # the normal equations from running sums in registers: G holds the 15 moments u^i v^j
+    # (i + j <= 4) of the six terms' products, h the heights' sums against the terms
+    m40 = m31 = m22 = m13 = m04 = m30 = m21 = m12 = m03 = m20 = m11 = m02 = m10 = m01 = 0.0
+    h0 = h1 = h2 = h3 = h4 = h5 = 0.0
     for j in range(n):
         dx, dy, dz = _centred(pts, disp, nbr, r, j, px, py, pz, qdx, qdy, qdz, mx, my, mz)
-        _terms(dx * ux + dy * uy + dz * uz, dx * vx + dy * vy + dz * vz, t)
+        u = dx * ux + dy * uy + dz * uz
+        v = dx * vx + dy * vy + dz * vz
         z = dx * nx + dy * ny + dz * nz
-        for i in range(6):
-            h[i] += t[i] * z
-            for jj in range(i + 1):
-                g[i, jj] += t[i] * t[jj]
+        uu, uv, vv = u * u, u * v, v * v
+        m40 += uu * uu
+        m31 += uu * uv
+        m22 += uu * vv
+        m13 += uv * vv
+        m04 += vv * vv
+        m30 += uu * u
+        m21 += uu * v
+        m12 += u * vv
+        m03 += vv * v
+        m20 += uu
+        m11 += uv
+        m02 += vv
+        m10 += u
+        m01 += v
+        h0 += uu * z
+        h1 += uv * z
+        h2 += vv * z
+        h3 += u * z
+        h4 += v * z
+        h5 += z
+    # lower triangle of G over the terms (u^2, uv, v^2, u, v, 1)
+    g = np.empty((6, 6))
+    g[0, 0] = m40
+    g[1, 0], g[1, 1] = m31, m22
+    g[2, 0], g[2, 1], g[2, 2] = m22, m13, m04
+    g[3, 0], g[3, 1], g[3, 2], g[3, 3] = m30, m21, m12, m20
+    g[4, 0], g[4, 1], g[4, 2], g[4, 3], g[4, 4] = m21, m12, m03, m11, m02
+    g[5, 0], g[5, 1], g[5, 2], g[5, 3], g[5, 4], g[5, 5] = m20, m11, m02, m10, m01, float(n)
+    h = np.array((h0, h1, h2, h3, h4, h5))
     if not _cholesky_solve(g, h):
         return plane
+    c0, c1, c2, c3, c4, c5 = h[0], h[1], h[2], h[3], h[4], h[5]
     rss = 0.0
     for j in range(n):
         dx, dy, dz = _centred(pts, disp, nbr, r, j, px, py, pz, qdx, qdy, qdz, mx, my, mz)
-        _terms(dx * ux + dy * uy + dz * uz, dx * vx + dy * vy + dz * vz, t)
-        e = dx * nx + dy * ny + dz * nz
-        for i in range(6):
-            e -= t[i] * h[i]
+        u = dx * ux + dy * uy + dz * uz
+        v = dx * vx + dy * vy + dz * vz
+        e = dx * nx + dy * ny + dz * nz - (c0 * u * u + c1 * u * v + c2 * v * v + c3 * u + c4 * v + c5)
         rss += e * e
     return rss * (n - 3) / (n - 6) / k
 
@@ -95,16 +123,6 @@ def _centred(pts, disp, nbr, r, j, px, py, pz, qdx, qdy, qdz, mx, my, mz):
         return -mx, -my, -mz
     dx, dy, dz = moved_offset(pts, disp, nbr[r, j - 1], px, py, pz, qdx, qdy, qdz)
     return dx - mx, dy - my, dz - mz
-
-
-@njit(cache=True)
-def _terms(u, v, t):
-    t[0] = u * u
-    t[1] = u * v
-    t[2] = v * v
-    t[3] = u
-    t[4] = v
-    t[5] = 1.0
 
 
 @njit(cache=True)
