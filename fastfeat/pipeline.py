@@ -267,7 +267,10 @@ NOISE_SAMPLES = 8192  # expected number of points sampled for it (32768 before: 
 # (sample_c.las); nine models at 10k and 20k points, noise 0 / 0.2 / 0.4, read the same median F1
 # to 0.001 with a quarter
 NOISE_SAMPLE_SHARE = 0.25
-NOISE_SAMPLES_MIN = 2048
+# 2,048 until session 30: on a 3,000-point scan that was 68% of it and the noise stage a fifth of
+# robust's time (warsaw_small.las, robust / paper 1.85-2.10); the nine models at 3,000 and 6,000
+# points, seeds 1-2, noise 0 / 0.2 / 0.4, read the same mean F1 to 0.001 with 1,024
+NOISE_SAMPLES_MIN = 1024
 
 
 # 'robust' denoises from this much noise (in mean spacings, read at 12 neighbours) where it reads
