@@ -45,6 +45,12 @@ LINE_WIDTH = 0.5
 # class 1 16.5% -> 18.4%). Scan lines R = 2 / 3 along-line spacings apart, nine models clean: median
 # F1 0.752 / 0.624 -> 0.766 / 0.681; i.i.d. 0.855 -> 0.867; Poisson-disk within 0.002
 SPARSE_FACE_REACH = 2.0
+# the edge of the sampled surface (plane_distance's boundary): how far p and its neighbours reach,
+# projected on the tangent plane, in this many directions evenly around it (the least over them
+# overshoots the distance to a straight edge by at most the k_max radius times sin(pi / 16), 0.2)
+EDGE_DIRECTIONS = 16
+_EDGE_COS = np.cos(np.arange(EDGE_DIRECTIONS) * (2.0 * np.pi / EDGE_DIRECTIONS))
+_EDGE_SIN = np.sin(np.arange(EDGE_DIRECTIONS) * (2.0 * np.pi / EDGE_DIRECTIONS))
 
 
 @njit(cache=True)
@@ -72,7 +78,7 @@ def _plane_of_sums(s00, s01, s02, s11, s12, s22, sx, sy, sz, n):
 def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, far_rms, sin_min, min_spread,
                    out, disp=None, company=0.0, area_r2=0.0, k_ref=0, dense=1.4, angle_gain=0.0,
                    gap=0.0, gap_dense=1.2, rise=0.0, local_var=None, local_n=25, tau_per_sigma=0.0,
-                   rms_per_sigma=0.0, two_faces=0.0, two_faces_floor=0.0, trim=0.0):
+                   rms_per_sigma=0.0, two_faces=0.0, two_faces_floor=0.0, trim=0.0, boundary=0.0):
     """In-plane distance from each query to the nearest neighbour that leaves its tangent plane,
     or to the crease line where the surface beyond is a plane.
 
@@ -204,6 +210,13 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, 
         towards the far face's points among them, and the near face then leaves the tilted
         plane as if it were the far side (clumped, i.i.d. samples, whose ``k_plane``
         neighbours reach farther in mean spacings).
+    boundary : float, default 0
+        Where positive, the result is at most the distance from the query to the edge of the
+        sampled surface (an open boundary: a mesh's hole or rim), where that is under ``boundary``
+        times the ``k_max``-th neighbour's distance: the least, over EDGE_DIRECTIONS directions in
+        the tangent plane, of how far the query and its first ``k_max`` neighbours, projected on
+        it, reach in that direction (:func:`_edge_of_surface`; inside the surface every direction
+        reaches about that distance).
     """
     m = query.shape[0]
     # rows in blocks, each with scratch for its rows' moved offsets (no allocation per row)
@@ -211,6 +224,7 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, 
     for b in prange(nblocks):
         off = np.empty((nbr.shape[1], 5), np.float64)
         pool = np.empty(local_n, np.float64)
+        reach = np.empty(EDGE_DIRECTIONS, np.float64)
         for r in range(b * per, min(m, (b + 1) * per)):
             t, rms = tau, far_rms
             if local_var is not None:  # the tolerances follow the noise around the query
@@ -219,17 +233,19 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, 
                 rms = max(rms, rms_per_sigma * s)
             out[r] = _row_distance(pts, query, nbr, d2, count, r, k_plane, k_max, t, far_radius, rms,
                                    sin_min, min_spread, disp, company, area_r2, k_ref, dense, angle_gain, gap,
-                                   gap_dense, rise, off, two_faces, two_faces_floor, trim, t > tau)
+                                   gap_dense, rise, off, two_faces, two_faces_floor, trim, t > tau, boundary,
+                                   reach)
 
 
 @njit(cache=True)
 def _row_distance(pts, query, nbr, d2, count, r, k_plane, k_max, tau, far_radius, far_rms, sin_min, min_spread,
                   disp, company, area_r2, k_ref, dense, angle_gain, gap, gap_dense, rise, off, two_faces,
-                  two_faces_floor, trim, rough):
+                  two_faces_floor, trim, rough, boundary, reach):
     """:func:`plane_distance` of row ``r``; ``off`` (W, 5) scratch: each neighbour's moved
     offset from the query, its squared distance and its offset along the tangent plane's normal,
     computed once and reused by every test; ``rough``: whether the noise around the query raised
-    its tolerance ``tau`` over the cloud's."""
+    its tolerance ``tau`` over the cloud's; ``reach`` (EDGE_DIRECTIONS,) scratch of
+    :func:`_edge_of_surface`."""
     q = query[r]
     px, py, pz = point(pts, q)
     qdx, qdy, qdz = query_disp(disp, q)
@@ -315,7 +331,49 @@ def _row_distance(pts, query, nbr, d2, count, r, k_plane, k_max, tau, far_radius
             nearest = False
     if gap > 0.0 and nearest and q_dense >= gap_dense:
         h += gap * (1.0 - max(0.25, 1.0 / np.sqrt(q_dense)))
+    if boundary > 0.0:
+        limit = boundary * np.sqrt(cap2)
+        edge = _edge_of_surface(off, kmax, nx, ny, nz, limit, reach)
+        if edge < limit and edge < h:
+            h = edge
     return h
+
+
+@njit(cache=True)
+def tangent_axes(nx, ny, nz):
+    """Unit in-plane axes ``(u, v)`` across the unit normal n: an orthonormal pair, u built from
+    n's two largest components (well conditioned for any n), v = n x u."""
+    ux, uy, uz = (0.0, -nz, ny) if abs(nx) <= min(abs(ny), abs(nz)) else (
+        (-nz, 0.0, nx) if abs(ny) <= abs(nz) else (-ny, nx, 0.0))
+    inv = 1.0 / np.sqrt(ux * ux + uy * uy + uz * uz)
+    ux, uy, uz = ux * inv, uy * inv, uz * inv
+    return ux, uy, uz, ny * uz - nz * uy, nz * ux - nx * uz, nx * uy - ny * ux
+
+
+@njit(cache=True)
+def _edge_of_surface(off, kmax, nx, ny, nz, limit, reach):
+    """Distance from p to the edge of its sampled surface, as far as its first ``kmax``
+    neighbours (``off``: offsets from p, sorted by distance) show it: the least, over
+    EDGE_DIRECTIONS directions evenly around p's tangent plane (unit normal n), of the farthest
+    projection of p (0) and its neighbours on that direction; ``limit`` where that is at least
+    ``limit`` (``reach``: scratch for the EDGE_DIRECTIONS reaches)."""
+    ux, uy, uz, vx, vy, vz = tangent_axes(nx, ny, nz)
+    reach[:] = 0.0
+    short = EDGE_DIRECTIONS  # directions whose reach is still under the limit
+    # the farthest first: inside a surface the outer ring's few points reach the limit every way,
+    # and no nearer neighbour (none reaches farther than its distance) could then matter
+    for j in range(kmax - 1, -1, -1):
+        wu = off[j, 0] * ux + off[j, 1] * uy + off[j, 2] * uz
+        wv = off[j, 0] * vx + off[j, 1] * vy + off[j, 2] * vz
+        for i in range(EDGE_DIRECTIONS):
+            s = wu * _EDGE_COS[i] + wv * _EDGE_SIN[i]
+            if s > reach[i]:
+                if reach[i] < limit <= s:
+                    short -= 1
+                reach[i] = s
+        if short == 0:
+            return limit
+    return reach.min()
 
 
 @njit(cache=True)

@@ -4,7 +4,7 @@ import numpy as np
 from numba import njit, prange
 
 from .moments import moved_offset, point, query_disp
-from .plane import _fit_plane
+from .plane import _fit_plane, tangent_axes
 
 MIN_POINTS = 10  # fewer points leave the six-term fit under 4 degrees of freedom: the plane's reading
 
@@ -54,15 +54,11 @@ def _row_variance(pts, disp, query, nbr, count, r, k):
     plane = max(a, 0.0) / k
     if n < MIN_POINTS or not b > 1e-6 * c or not c > 0.0:
         return plane
-    # in-plane axes u, v (any orthonormal pair across n: the quadric's terms span the same space);
+    # in-plane axes u, v (any orthonormal pair across n: the quadric's terms span the same space),
     # scaled by the spread so the normal equations stay well conditioned
-    ux, uy, uz = (0.0, -nz, ny) if abs(nx) <= min(abs(ny), abs(nz)) else (
-        (-nz, 0.0, nx) if abs(ny) <= abs(nz) else (-ny, nx, 0.0))
-    inv = 1.0 / np.sqrt((ux * ux + uy * uy + uz * uz) * c / n)
-    ux, uy, uz = ux * inv, uy * inv, uz * inv
-    vx = (ny * uz - nz * uy)
-    vy = (nz * ux - nx * uz)
-    vz = (nx * uy - ny * ux)
+    ux, uy, uz, vx, vy, vz = tangent_axes(nx, ny, nz)
+    inv = 1.0 / np.sqrt(c / n)
+    ux, uy, uz, vx, vy, vz = ux * inv, uy * inv, uz * inv, vx * inv, vy * inv, vz * inv
     # the normal equations from running sums in registers: G holds the 15 moments u^i v^j
     # (i + j <= 4) of the six terms' products, h the heights' sums against the terms
     m40 = m31 = m22 = m13 = m04 = m30 = m21 = m12 = m03 = m20 = m11 = m02 = m10 = m01 = 0.0

@@ -178,7 +178,7 @@ def detect(points, k_min=8, k_max=64, k_step=1, ratio_threshold=0.1, ratio_kind=
 def plane_distance(points, k_plane, k_max, tau, far_radius=0.0, far_rms=0.0, sin_min=0.5, min_spread=0.0,
                    rows_from=None, company=0.0, area_r2=0.0, k_ref=0, dense=1.4, angle_gain=0.0, gap=0.0,
                    gap_dense=1.2, rise=0.0, two_faces=0.0, two_faces_floor=0.0, trim=0.0, sparse_reach=2.0,
-                   rough=None):
+                   rough=None, boundary=0.0):
     """In-plane distance to the nearest of the k_max neighbours farther than tau from the
     plane fitted (about the mean) to the point and its k_plane neighbours, or the full distance
     for a neighbour more than 45 degrees off the plane where one no steeper lies beyond its
@@ -219,22 +219,49 @@ def plane_distance(points, k_plane, k_max, tau, far_radius=0.0, far_rms=0.0, sin
     intersection line (a crease's far face seen from close to it; no angle correction).  ``tau``
     and ``far_rms`` may be per-point arrays (:func:`local_tolerance`).  ``trim`` > 0: the plane is
     fitted again to the point and those of its k_plane neighbours within trim x tau of the last
-    fit, at most twice, while that leaves some out and at least 5.
+    fit, at most twice, while that leaves some out and at least 5.  ``boundary`` > 0: where the
+    tangent plane is no line's, h is at most :func:`edge_of_surface` of the point and its k_max
+    neighbours, where that is under boundary x the k_max radius.
     """
     out = np.empty(len(points))
-    for i, (h, nearest, q) in enumerate(_plane_distance_parts(points, k_plane, k_max, tau, far_radius, far_rms,
-                                                               sin_min, min_spread, rows_from, company, area_r2,
-                                                               k_ref, dense, angle_gain, rise, two_faces,
-                                                               two_faces_floor, trim, sparse_reach, rough)):
+    for i, (h, nearest, q, edge) in enumerate(_plane_distance_parts(points, k_plane, k_max, tau, far_radius, far_rms,
+                                                                     sin_min, min_spread, rows_from, company, area_r2,
+                                                                     k_ref, dense, angle_gain, rise, two_faces,
+                                                                     two_faces_floor, trim, sparse_reach, rough,
+                                                                     boundary)):
         out[i] = h + gap * (1.0 - max(0.25, 1.0 / np.sqrt(q))) if gap > 0 and nearest and q >= gap_dense else h
+        out[i] = min(out[i], edge)
     return out
+
+
+def tangent_axes(n):
+    """The in-plane unit axes (u, v) kernels.plane.tangent_axes builds across the unit normal n."""
+    if abs(n[0]) <= min(abs(n[1]), abs(n[2])):
+        u = np.array([0.0, -n[2], n[1]])
+    elif abs(n[1]) <= abs(n[2]):
+        u = np.array([-n[2], 0.0, n[0]])
+    else:
+        u = np.array([-n[1], n[0], 0.0])
+    u /= np.linalg.norm(u)
+    return u, np.cross(n, u)
+
+
+def edge_of_surface(offsets, n, directions=16):
+    """Least, over ``directions`` evenly spaced directions in the plane across the unit normal n
+    (from tangent_axes' u), of the farthest projection of the origin and ``offsets`` (m, 3) on it."""
+    u, v = tangent_axes(n)
+    t = 2.0 * np.pi * np.arange(directions) / directions
+    e = np.outer(np.cos(t), u) + np.outer(np.sin(t), v)
+    return float(np.maximum((offsets @ e.T).max(axis=0, initial=0.0), 0.0).min())
 
 
 def _plane_distance_parts(points, k_plane, k_max, tau, far_radius, far_rms, sin_min, min_spread, rows_from, company,
                           area_r2, k_ref, dense, angle_gain, rise, two_faces=0.0, two_faces_floor=0.0, trim=0.0,
-                          sparse_reach=2.0, rough=None):
+                          sparse_reach=2.0, rough=None, boundary=0.0):
     """Per point of :func:`plane_distance`: (h before the gap, whether h is the nearest
-    off-plane neighbour's distance, the row's density q, 0 where not read)."""
+    off-plane neighbour's distance, the row's density q, 0 where not read, the
+    :func:`edge_of_surface` of its k_max neighbours across the tangent plane's normal where
+    that is under ``boundary`` x the k_max radius, else inf)."""
     idx, d2 = knn(points if rows_from is None else rows_from, k_max)
     rows_d2 = d2  # the density reads the rows' own distances
     if rows_from is not None:
@@ -260,10 +287,12 @@ def _plane_distance_parts(points, k_plane, k_max, tau, far_radius, far_rms, sin_
             c = fit.mean(axis=0)
             w, v = np.linalg.eigh((fit - c).T @ (fit - c))
             n = v[:, 0]
-        if not w[1] > min_spread * w[2]:
-            yield dist[i, -1], False, q_dense
-            continue
         q = points[idx[i]]
+        edge = edge_of_surface(q - p, n) if boundary > 0 else np.inf
+        edge = edge if edge < boundary * dist[i, -1] else np.inf
+        if not w[1] > min_spread * w[2]:
+            yield dist[i, -1], False, q_dense, np.inf
+            continue
         height = (q - c) @ n
         off = np.abs(height) > tau
         along2 = ((q - p) @ n) ** 2
@@ -298,14 +327,14 @@ def _plane_distance_parts(points, k_plane, k_max, tau, far_radius, far_rms, sin_
                     line = abs((p0 - m) @ f) / np.linalg.norm(u)
                     if line < h:
                         h, nearest = line, False
-            yield h, nearest, q_dense
+            yield h, nearest, q_dense, edge
             continue
         far = q[off & ~sheet & (((q - q[j]) ** 2).sum(axis=1) < far_radius ** 2)] if j >= 0 else q[:0]
         line = len(far) >= 5 and not _spread(far, min_spread, tau)
         if j >= 0 and (line or (len(far) < 5 and not roughs[i])):  # one line, or too few: look farther
             far = q[off & ~sheet & (((q - q[j]) ** 2).sum(axis=1) < (sparse_reach * far_radius) ** 2)]
         if far_radius <= 0 or not nearest or len(far) < 5 or not _spread(far, min_spread, tau):
-            yield h, nearest, q_dense
+            yield h, nearest, q_dense, edge
             continue
         m = far.mean(axis=0)
         w2, v2 = np.linalg.eigh((far - m).T @ (far - m))
@@ -340,7 +369,7 @@ def _plane_distance_parts(points, k_plane, k_max, tau, far_radius, far_rms, sin_
         if angle_gain > 0 and angle > 10.0:
             move = min(angle, 90.0) - 65.0 if angle >= 25.0 else (25.0 - 65.0) * (angle - 10.0) / 15.0
             h = max(0.0, h + angle_gain * np.radians(move))
-        yield h, nearest, q_dense
+        yield h, nearest, q_dense, edge
 
 
 def _spread(points, min_spread, tau):

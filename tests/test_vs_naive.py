@@ -1,6 +1,7 @@
 """Kernels against the slow references of tests/naive.py."""
 import numpy as np
 import pytest
+from hypothesis import given, settings, strategies as st
 
 import fastfeat
 import naive
@@ -679,3 +680,89 @@ def _plane_rows_of(pts, k):
     idx, dist = fastfeat.neighbors(pts, k)
     sp = np.sqrt(naive.knn(pts, 1)[1]).mean()
     return pts, dist, sp, (pts, np.arange(len(pts)), idx.astype(np.int32), dist ** 2, np.full(len(pts), k), 8, k)
+
+
+def _open_patch(seed=0, n=900):
+    """A square patch (open on all four sides) folded at a right angle: edges of surface and a crease."""
+    rng = np.random.default_rng(seed)
+    uv = rng.uniform(-1.0, 1.0, (n, 2))
+    fold = np.where(uv[:, 0] > 0.4, uv[:, 0] - 0.4, 0.0)
+    return np.c_[np.minimum(uv[:, 0], 0.4), uv[:, 1], fold] + rng.normal(0.0, 0.002, (n, 3))
+
+
+@pytest.mark.parametrize("name", ["open_patch", "cube", "box_cylinder_noisy", "volume"])
+@pytest.mark.parametrize("boundary", [0.5, 1.0])
+def test_plane_distance_edge_of_surface_matches_naive(name, boundary):
+    from fastfeat.kernels.plane import plane_distance
+
+    pts = _open_patch() if name == "open_patch" else CLOUDS[name]
+    idx, dist = fastfeat.neighbors(pts, 30)
+    sp = np.sqrt(naive.knn(pts, 1)[1]).mean()
+    args = (0.05 * sp, 2.5 * sp, 0.03 * sp, 0.5, 0.05)
+    out, off = np.empty(len(pts)), np.empty(len(pts))
+    call = (pts, np.arange(len(pts)), idx.astype(np.int32), dist ** 2, np.full(len(pts), 30), 8, 30, *args)
+    rest = (None, 0.0, 0.0, 0, 1.4, 0.0, 0.0, 1.2, 0.0, None, 25, 0.0, 0.0, 0.0, 0.0, 0.0)
+    plane_distance(*call, out, *rest, boundary)
+    plane_distance(*call, off, *rest)
+    np.testing.assert_allclose(out, naive.plane_distance(pts, 8, 30, *args, boundary=boundary), rtol=1e-7, atol=1e-12)
+    assert np.all(out <= off)
+    if name == "open_patch":  # its rim reads near 0, where without the edge it read the k_max radius
+        rim = np.abs(pts[:, 1]) > 1.0 - 0.5 * sp
+        assert np.median(out[rim]) < 0.5 * sp < 2.0 * sp < np.median(off[rim])
+
+
+def test_edge_of_surface_overshoots_a_straight_edge_by_at_most_its_bound():
+    """On an even grid cut by a straight edge at any angle, the least reach over 16 directions is
+    the reach of the neighbours towards the edge (their distance from the point along its normal)
+    plus at most sin(pi / 16) of the k_max radius: no neighbour lies farther than that along any of
+    the 16 directions within pi / 16 of the edge's normal. It is not much less either (the grid's
+    own steps: half a spacing)."""
+    from fastfeat.kernels.plane import plane_distance
+
+    g = np.stack(np.meshgrid(np.arange(-20, 21), np.arange(-20, 21)), -1).reshape(-1, 2) * 1.0
+    for angle in np.radians([0.0, 7.0, 11.25, 30.0, 61.0]):
+        e = np.array([np.cos(angle), np.sin(angle)])
+        pts2 = g[g @ e <= 3.3]  # the edge: samples up to 3.3 spacings along e
+        pts = np.c_[pts2, np.zeros(len(pts2))]
+        q = np.flatnonzero(np.linalg.norm(pts2, axis=1) < 1e-9)  # the origin: 3.3 from the edge
+        idx, dist = fastfeat.neighbors(pts, 64)
+        out = np.empty(1)
+        plane_distance(pts, q, idx[q].astype(np.int32), dist[q] ** 2, np.full(1, 64), 8, 64, 0.05, 0.0, 0.0, 0.5,
+                       0.05, out, None, 0.0, 0.0, 0, 1.4, 0.0, 0.0, 1.2, 0.0, None, 25, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
+        last = (pts2[idx[q[0]]] @ e).max()  # the neighbours' reach towards the edge
+        assert last - 0.5 <= out[0] <= last + np.sin(np.pi / 16) * dist[q[0], -1] + 1e-9
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 10_000), st.floats(-np.pi, np.pi), st.floats(-np.pi, np.pi), st.floats(-1.0, 1.0),
+       st.floats(-1e5, 1e5), st.sampled_from([0.0, 0.01]))
+def test_edge_of_surface_any_pose_cut_and_noise_matches_naive(seed, tilt, cut_angle, cut_at, shift, noise):
+    """A jittered patch cut by a straight edge at any angle and distance, in any pose and at
+    UTM-sized offsets, with or without noise: the kernel's edge of surface equals the reference's,
+    points beside the edge read it, and at most their distance to it plus the direction bound."""
+    from fastfeat.kernels.plane import plane_distance
+
+    rng = np.random.default_rng(seed)
+    uv = rng.uniform(-6.0, 6.0, (700, 2))
+    e = np.array([np.cos(cut_angle), np.sin(cut_angle)])
+    uv = uv[uv @ e <= 6.0 * cut_at]
+    if len(uv) < 100:
+        return
+    flat = np.c_[uv, rng.normal(0.0, noise, len(uv))]
+    ct, stt = np.cos(tilt), np.sin(tilt)
+    rot = np.array([[ct, 0.0, stt], [0.0, 1.0, 0.0], [-stt, 0.0, ct]])
+    pts = np.ascontiguousarray(flat @ rot.T + shift)
+    idx, dist = fastfeat.neighbors(pts, 30)
+    out = np.empty(len(pts))
+    plane_distance(pts, np.arange(len(pts)), idx.astype(np.int32), dist ** 2, np.full(len(pts), 30), 8, 30, 0.2,
+                   0.0, 0.0, 0.5, 0.05, out, None, 0.0, 0.0, 0, 1.4, 0.0, 0.0, 1.2, 0.0, None, 25, 0.0, 0.0, 0.0,
+                   0.0, 0.0, 1.0)
+    # the reference at the origin: no digits lost
+    ref = naive.plane_distance(pts - pts[0], 8, 30, 0.2, 0.0, 0.0, 0.5, 0.05, boundary=1.0)
+    np.testing.assert_allclose(out, ref, rtol=1e-6, atol=1e-9)
+    # each point's distance to the patch's edge: the cut or the square's sides
+    border = np.minimum(6.0 * cut_at - uv @ e, (6.0 - np.abs(uv)).min(axis=1))
+    radius = dist[:, -1]
+    read = out < radius  # where an edge was read (not the k_max radius)
+    assert np.all(out[read] <= border[read] + np.sin(np.pi / 16) * radius[read] + 0.05 + 3.0 * noise)
+    assert read[border < 0.3 * radius].mean() > 0.9
