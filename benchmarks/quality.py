@@ -28,6 +28,10 @@ files store coordinates (integers times a scale); the truth stays that of the un
 parts (``lathe-<seed>``: fastfeat.datasets.lathe_mesh) and four random prisms (``prism-<seed>``:
 fastfeat.datasets.prism_mesh). ``--models fresh`` scores 20 more random parts of the three
 families (lathe seeds 8-15, prism 4-9, convex 3-8), seeds no setting was chosen on.
+``--models open`` scores the nine models cut open (``open-<model>``: fastfeat.datasets.cut_open, the
+triangles above three quarters of the height removed), whose cut is an open boundary, an edge of
+the truth; ``--open-boundaries`` adds method='robust' with ``open_boundaries=True`` (the row
+"robust+boundaries"), which finds such edges too.
 ``--models filleted`` scores the four held-out prisms with their vertical edges
 rounded (``rounded<R>-<seed>``: fillets of R = 2, 4, 8 mean spacings, prism_mesh's ``fillet``), whose
 only sharp edges are the rims: how much of a curved face a few spacings across reads as a crease.
@@ -56,7 +60,8 @@ POISSON_SPACING = 0.77  # a Poisson-disk sample's mean spacing over sqrt(area / 
 # fresh seeds of the three random families, none looked at before session 28's run of them
 FRESH = [f"lathe-{seed}" for seed in range(8, 16)] + [f"prism-{seed}" for seed in range(4, 10)] + [
     f"convex-{seed}" for seed in range(3, 9)]
-GROUPS = {"held-out": HELD_OUT, "filleted": FILLETED, "fresh": FRESH}
+OPEN = [f"open-{m}" for m in MODELS if m != "bumpy-cube"]  # "open-<model>": datasets.cut_open of it
+GROUPS = {"held-out": HELD_OUT, "filleted": FILLETED, "fresh": FRESH, "open": OPEN}
 NOISE = [0.0, 0.1, 0.2, 0.4, 0.6]
 BASELINE_T = 0.05
 
@@ -69,11 +74,14 @@ DETECTORS = {"paper": {"method": "paper"}, "robust": {"method": "robust"},
              "robust+plane": {"method": "robust", "distance_estimate": "plane"}}
 
 
-def evaluate(sample, band):
+def evaluate(sample, band, open_boundaries=False):
     truth = sample.edge_distance <= band * sample.spacing
     out = {}
     cap = fastfeat.neighbors(sample.points, 64)[1][:, -1]  # each point's k_max radius
-    for name, kw in DETECTORS.items():
+    detectors = dict(DETECTORS)
+    if open_boundaries:
+        detectors["robust+boundaries"] = {"method": "robust", "open_boundaries": True}
+    for name, kw in detectors.items():
         r = fastfeat.detect(sample.points, feature_band=band, **kw)
         f1b, _ = best_threshold(np.where(r.feature_type == 2, np.inf, r.filtered), truth)  # scatter never flagged
         rmse = distance_rmse(np.where(r.distance <= 0, 0, r.distance), sample.edge_distance, cap) / sample.spacing
@@ -99,9 +107,12 @@ def shared_mesh(model):
 def load_model(model, points):
     """(vertices, faces) of a model name (a file of ../shared/data, or a generated family's
     "convex-<seed>", "lathe-<seed>", "prism-<seed>", "rounded<R>-<seed>" with fillets of R mean
-    spacings of ``points`` Poisson-disk samples), or None, with the reason printed, where it is
+    spacings of ``points`` Poisson-disk samples; "open-<model>": that model cut open), or None, with the reason printed, where it is
     missing or has no sharp edge."""
     family, _, seed = model.partition("-")
+    if family == "open" and seed:
+        mesh = load_model(seed, points)
+        return None if mesh is None else datasets.cut_open(*mesh)
     if family in ("convex", "lathe", "prism") and seed.isdigit():
         return datasets.generated_mesh(family, int(seed))
     fillet = family[len("rounded"):]
@@ -144,6 +155,8 @@ def main():
     ap.add_argument("--outliers", type=float, default=0.0,
                     help="fraction of points thrown uniformly into the bounding box (datasets.sample_mesh; "
                          "scored where they land)")
+    ap.add_argument("--open-boundaries", action="store_true",
+                    help="also score method='robust' with open_boundaries=True (row robust+boundaries)")
     ap.add_argument("--quantize", type=float, default=0.0,
                     help="round coordinates to multiples of this many mean spacings (LAS-style; 0: off)")
     args = ap.parse_args()
@@ -167,7 +180,7 @@ def main():
             if args.quantize > 0.0:
                 step = args.quantize * s.spacing
                 s.points[:] = np.round(s.points / step) * step
-            for method, (sc, f1b, rmse) in evaluate(s, args.band).items():
+            for method, (sc, f1b, rmse) in evaluate(s, args.band, args.open_boundaries).items():
                 rows.append((model, noise, method, sc, f1b, rmse))
                 print(f"{model:>12} noise {noise:<4} {method:<17} F1 {sc['f1']:.3f}  best {f1b:.3f}  "
                       f"RMSE {rmse:.2f}", flush=True)

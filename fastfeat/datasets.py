@@ -568,6 +568,33 @@ def _viewpoint(vertices, viewpoint):
     return v
 
 
+def cut_open(vertices, faces, keep: float = 0.75):
+    """The mesh with the triangles whose centroid lies above ``keep`` of its height (along z)
+    removed: a closed surface cut open, whose cut is an open boundary (an edge of the truth of
+    :func:`sample_mesh`, as a scan's hole or a mesh's open rim would be).
+
+    Parameters
+    ----------
+    vertices : (V, 3) float array
+    faces : (F, 3) int array
+    keep : float, default 0.75
+        Fraction of the height (from the lowest vertex) whose triangles stay, in (0, 1].
+
+    Returns
+    -------
+    (vertices, faces) : the same vertices and the kept triangles.
+    """
+    v, f = np.asarray(vertices, dtype=np.float64), np.asarray(faces, dtype=np.int64)
+    if not 0.0 < keep <= 1.0:
+        raise ValueError(f"keep must be a fraction in (0, 1], got {keep}")
+    z = v[:, 2]
+    cz = z[f].mean(axis=1)
+    kept = f[cz <= z.min() + keep * (z.max() - z.min())]
+    if not len(kept):
+        raise ValueError(f"keep={keep} leaves no triangle of the mesh")
+    return v, kept
+
+
 def cube_mesh(size: float = 1.0):
     """Axis-aligned cube [0, size]^3 as 8 vertices and 12 outward triangles."""
     v = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], dtype=np.float64) * size

@@ -100,6 +100,15 @@ class Parameters:
                                        "nearest neighbours exceeds this, or a strict majority of it and its "
                                        "filter_neighbors do, is volumetric scatter (vegetation), not a surface: "
                                        "feature_type 2, never is_feature, left out of the noise estimate; 1 = off", "Sec. 5 (future work)")
+    # off by default: a scan's edges of surface are mostly not the scene's (tile borders, the ground
+    # hidden under trees and beside walls, water): on ../shared/data/scans it flagged 2-11% more of
+    # every scan but epsg_4326 (ahn3_cropped_2 11.1% -> 15.6%, its ground 5.3% -> 9.6%)
+    open_boundaries: bool = _p(False, "also a feature: the edge of the sampled surface (an open boundary: a "
+                                      "mesh's hole or open rim, which fastfeat.datasets' truth counts as an "
+                                      "edge); h is at most the distance to where the neighbours end, the least "
+                                      "over 16 directions in the tangent plane of how far they reach, where "
+                                      "that is under half the k_max neighbour's distance; needs the 'plane' "
+                                      "estimate")
     replace_zeros: bool = _p(True, "replace h = 0 by -max(h) before filtering", "Sec. 3")
     # alpha 0.5 beat 1.0 by 0.003-0.01 F1 on every model, clean (benchmarks/tune_defaults.py); on
     # denoised points 0.7 gains 0.006-0.009 in the nine models' median from 0.2 to 1.0 spacings of
@@ -164,13 +173,20 @@ class Parameters:
                                  "(its default is in mean spacings)")
         else:
             _check_real("feature_threshold", self.feature_threshold, -math.inf, math.inf)
-        if not isinstance(self.replace_zeros, (bool,)) and not _is_np_bool(self.replace_zeros):
-            raise TypeError(f"replace_zeros must be a bool, got {type(self.replace_zeros).__name__}")
+        for name in ("replace_zeros", "open_boundaries"):
+            value = getattr(self, name)
+            if not isinstance(value, (bool,)) and not _is_np_bool(value):
+                raise TypeError(f"{name} must be a bool, got {type(value).__name__}")
         for name in ("method", "ratio", "center", "threshold_unit", "distance_estimate"):
             allowed = self.__dataclass_fields__[name].metadata["choices"]
             value = getattr(self, name)
             if value not in allowed:
                 raise ValueError(f"{name} must be one of {', '.join(map(repr, allowed))}; got {value!r}")
+        if self.open_boundaries and (self.distance_estimate == "radius" or (
+                self.distance_estimate == "auto" and self.method == "paper")):
+            raise ValueError("open_boundaries=True needs the 'plane' distance estimate (method='robust' or "
+                             f"distance_estimate='plane'); got method={self.method!r}, "
+                             f"distance_estimate={self.distance_estimate!r}")
 
     # -- helpers -------------------------------------------------------------
     @classmethod

@@ -209,7 +209,7 @@ def _grow_all(spts, rows, params, timer, progress=None, plane=None, reach=False,
                                plane.gap, PLANE_GAP_DENSE, plane.rise,
                                local_var if plane.tau_per_sigma > 0.0 else None, LOCAL_NOISE_POOL,
                                plane.tau_per_sigma, plane.rms_per_sigma, PLANE_TWO_FACES, plane.two_faces_floor,
-                               PLANE_TRIM)
+                               PLANE_TRIM, BOUNDARY_REACH if params.open_boundaries else 0.0)
         if progress is not None:
             progress("grow", start + q.size, n)
     return g
@@ -386,6 +386,11 @@ PLANE_Z = 3.5  # ... or this many noise sigmas, whichever is larger
 # +0.008 / +0.035 / +0.012. The off-plane tolerance itself at 0.25 / 0.3 spacings instead (it also
 # removed fandisk i.i.d.'s far false positives): nine -0.017 / -0.065, filleted +0.084 / +0.157.
 PLANE_TRIM = 3.0
+# open_boundaries: h is at most the distance to the edge of the sampled surface where that is under
+# this fraction of the k_max radius (inside a surface the least reach over 16 directions reads
+# 0.8-1 of it; nine models cut open at three quarters of their height: median F1 0.850 / 0.806 /
+# 0.781 -> 0.920 / 0.886 / 0.858 at 0 / 0.2 / 0.4 spacings, closed ones within 0.002 on Poisson samples)
+BOUNDARY_REACH = 0.5
 # crease-line estimate (kernels.plane._crease_line): the far face fitted within 2.5 spacings of the
 # nearest off-plane neighbour must be a plane to within max(0.03 spacings, 1.2 noise sigmas left) --
 # curved faces are not -- and meet the tangent plane at more than 30 degrees (the sharp-edge angle of

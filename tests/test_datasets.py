@@ -409,3 +409,17 @@ def test_wavy_noise_is_a_smooth_field_along_the_normal():
         ds.sample_mesh(v, f, 500, noise=0.3, noise_model="wavy", noise_distribution="laplace")
     with pytest.raises(ValueError, match="wavelength"):
         ds.sample_mesh(v, f, 500, noise=0.3, noise_model="wavy", wavelength=0.0)
+
+
+def test_cut_open_leaves_an_open_rim_in_the_truth():
+    v, f = ds.cube_mesh()
+    vo, fo = ds.cut_open(v, f, keep=0.75)
+    assert len(fo) == 10  # the top's two triangles go (their centroids at z = 1)
+    s = ds.sample_mesh(vo, fo, 5_000, seed=0)
+    top = s.points[:, 2] > 1.0 - 1e-9
+    assert not top.any()
+    rim = s.points[:, 2] > 1.0 - 0.5 * s.spacing
+    # the rim is an edge of the truth: its samples lie within half a spacing of one
+    assert rim.any() and np.all(s.edge_distance[rim] <= 0.5 * s.spacing + 1e-12)
+    with pytest.raises(ValueError, match="keep must be a fraction"):
+        ds.cut_open(v, f, keep=0.0)
