@@ -27,7 +27,7 @@ def _naive_kwargs(params):
     # the paper's method: h is the radius, the points are not moved
     p["filter_sigma_range"], p["filter_alpha"] = filter_settings(fastfeat.Parameters(**params))
     drop = {"method", "feature_threshold", "feature_band", "threshold_unit", "distance_estimate", "scatter_neighbors",
-            "scatter_threshold"}
+            "scatter_threshold", "open_boundaries"}
     return {NAIVE_KEYS.get(k, k): v for k, v in p.items() if k not in drop}
 
 
