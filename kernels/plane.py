@@ -216,7 +216,8 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, 
         times the ``k_max``-th neighbour's distance: the least, over EDGE_DIRECTIONS directions in
         the tangent plane, of how far the query and its first ``k_max`` neighbours, projected on
         it, reach in that direction (:func:`_edge_of_surface`; inside the surface every direction
-        reaches about that distance).
+        reaches about that distance). Only where the tangent plane passes within ``tau`` of the
+        query: a stray off the surface (an outlier) has all its neighbours to one side too.
     """
     m = query.shape[0]
     # rows in blocks, each with scratch for its rows' moved offsets (no allocation per row)
@@ -331,7 +332,7 @@ def _row_distance(pts, query, nbr, d2, count, r, k_plane, k_max, tau, far_radius
             nearest = False
     if gap > 0.0 and nearest and q_dense >= gap_dense:
         h += gap * (1.0 - max(0.25, 1.0 / np.sqrt(q_dense)))
-    if boundary > 0.0:
+    if boundary > 0.0 and abs(off0) <= tau:  # a stray off the surface reads no edge of it
         limit = boundary * np.sqrt(cap2)
         edge = _edge_of_surface(off, kmax, nx, ny, nz, limit, reach)
         if edge < limit and edge < h:

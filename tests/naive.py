@@ -220,8 +220,9 @@ def plane_distance(points, k_plane, k_max, tau, far_radius=0.0, far_rms=0.0, sin
     and ``far_rms`` may be per-point arrays (:func:`local_tolerance`).  ``trim`` > 0: the plane is
     fitted again to the point and those of its k_plane neighbours within trim x tau of the last
     fit, at most twice, while that leaves some out and at least 5.  ``boundary`` > 0: where the
-    tangent plane is no line's, h is at most :func:`edge_of_surface` of the point and its k_max
-    neighbours, where that is under boundary x the k_max radius.
+    tangent plane is no line's and passes within tau of the point, h is at most
+    :func:`edge_of_surface` of the point and its k_max neighbours, where that is under boundary x
+    the k_max radius.
     """
     out = np.empty(len(points))
     for i, (h, nearest, q, edge) in enumerate(_plane_distance_parts(points, k_plane, k_max, tau, far_radius, far_rms,
@@ -288,7 +289,8 @@ def _plane_distance_parts(points, k_plane, k_max, tau, far_radius, far_rms, sin_
             w, v = np.linalg.eigh((fit - c).T @ (fit - c))
             n = v[:, 0]
         q = points[idx[i]]
-        edge = edge_of_surface(q - p, n) if boundary > 0 else np.inf
+        # only a point on its own plane (within tau: a stray off the surface reads no edge of it)
+        edge = edge_of_surface(q - p, n) if boundary > 0 and abs((c - p) @ n) <= tau else np.inf
         edge = edge if edge < boundary * dist[i, -1] else np.inf
         if not w[1] > min_spread * w[2]:
             yield dist[i, -1], False, q_dense, np.inf

@@ -79,3 +79,13 @@ def test_open_boundaries_need_the_plane_estimate(kw, err, msg):
 def test_open_boundaries_must_be_a_bool():
     with pytest.raises(TypeError, match="open_boundaries must be a bool"):
         fastfeat.Parameters(open_boundaries=1)
+
+
+def test_strays_off_the_surface_read_no_edge_of_it():
+    # an outlier has its neighbours to one side as a rim point does; only a point its tangent plane
+    # passes within the tolerance of reads the edge (without that test 43 of these 461 strays were
+    # flagged, with it 20; 3 without open_boundaries)
+    s = ds.sample_mesh(*ds.cube_mesh(), 30_000, seed=3, outliers=0.02, noise=0.2)
+    stray = fastfeat.neighbors(s.points, 1)[1][:, 0] > 3.0 * s.spacing
+    on = fastfeat.detect(s.points, open_boundaries=True)
+    assert stray.sum() > 300 and on.is_feature[stray].mean() < 0.06
