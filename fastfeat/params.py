@@ -102,7 +102,7 @@ class Parameters:
                                        "feature_type 2, never is_feature, left out of the noise estimate; 1 = off", "Sec. 5 (future work)")
     # off by default: a scan's edges of surface are mostly not the scene's (tile borders, the ground
     # hidden under trees and beside walls, water): on ../shared/data/scans it flagged 2-11% more of
-    # every scan but epsg_4326 (ahn3_cropped_2 11.1% -> 15.6%, its ground 5.3% -> 9.6%)
+    # every scan but epsg_4326 (ahn3_cropped_2 11.1% -> 15.5%, its ground 5.3% -> 9.5%)
     open_boundaries: bool = _p(False, "also a feature: the edge of the sampled surface (an open boundary: a "
                                       "mesh's hole or open rim, which fastfeat.datasets' truth counts as an "
                                       "edge); h is at most the distance to where the neighbours end, the least "
