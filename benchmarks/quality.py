@@ -107,8 +107,8 @@ def shared_mesh(model):
 def load_model(model, points):
     """(vertices, faces) of a model name (a file of ../shared/data, or a generated family's
     "convex-<seed>", "lathe-<seed>", "prism-<seed>", "rounded<R>-<seed>" with fillets of R mean
-    spacings of ``points`` Poisson-disk samples; "open-<model>": that model cut open), or None, with the reason printed, where it is
-    missing or has no sharp edge."""
+    spacings of ``points`` Poisson-disk samples; "open-<model>": that model cut open), or None,
+    with the reason printed, where it is missing or has no sharp edge."""
     family, _, seed = model.partition("-")
     if family == "open" and seed:
         mesh = load_model(seed, points)
