@@ -690,20 +690,26 @@ def _open_patch(seed=0, n=900):
     return np.c_[np.minimum(uv[:, 0], 0.4), uv[:, 1], fold] + rng.normal(0.0, 0.002, (n, 3))
 
 
+def _edge_kernel(pts, q, idx, dist, args, boundary=0.0):
+    """kernels.plane.plane_distance of rows ``q`` (their full ``idx`` / ``dist`` rows, k_plane 8,
+    k_max the rows' width; ``args``: tau, far_radius, far_rms, sin_min, min_spread) with ``boundary``."""
+    from fastfeat.kernels.plane import plane_distance
+
+    k = idx.shape[1]
+    out = np.empty(len(q))
+    plane_distance(pts, q, idx.astype(np.int32), dist ** 2, np.full(len(q), k), 8, k, *args, out, boundary=boundary)
+    return out
+
+
 @pytest.mark.parametrize("name", ["open_patch", "cube", "box_cylinder_noisy", "volume"])
 @pytest.mark.parametrize("boundary", [0.5, 1.0])
 def test_plane_distance_edge_of_surface_matches_naive(name, boundary):
-    from fastfeat.kernels.plane import plane_distance
-
     pts = _open_patch() if name == "open_patch" else CLOUDS[name]
     idx, dist = fastfeat.neighbors(pts, 30)
     sp = np.sqrt(naive.knn(pts, 1)[1]).mean()
     args = (0.05 * sp, 2.5 * sp, 0.03 * sp, 0.5, 0.05)
-    out, off = np.empty(len(pts)), np.empty(len(pts))
-    call = (pts, np.arange(len(pts)), idx.astype(np.int32), dist ** 2, np.full(len(pts), 30), 8, 30, *args)
-    rest = (None, 0.0, 0.0, 0, 1.4, 0.0, 0.0, 1.2, 0.0, None, 25, 0.0, 0.0, 0.0, 0.0, 0.0)
-    plane_distance(*call, out, *rest, boundary)
-    plane_distance(*call, off, *rest)
+    q = np.arange(len(pts))
+    out, off = _edge_kernel(pts, q, idx, dist, args, boundary), _edge_kernel(pts, q, idx, dist, args)
     np.testing.assert_allclose(out, naive.plane_distance(pts, 8, 30, *args, boundary=boundary), rtol=1e-7, atol=1e-12)
     assert np.all(out <= off)
     if name == "open_patch":  # its rim reads near 0, where without the edge it read the k_max radius
@@ -717,8 +723,6 @@ def test_edge_of_surface_overshoots_a_straight_edge_by_at_most_its_bound():
     plus at most sin(pi / 16) of the k_max radius: no neighbour lies farther than that along any of
     the 16 directions within pi / 16 of the edge's normal. It is not much less either (the grid's
     own steps: half a spacing)."""
-    from fastfeat.kernels.plane import plane_distance
-
     g = np.stack(np.meshgrid(np.arange(-20, 21), np.arange(-20, 21)), -1).reshape(-1, 2) * 1.0
     for angle in np.radians([0.0, 7.0, 11.25, 30.0, 61.0]):
         e = np.array([np.cos(angle), np.sin(angle)])
@@ -726,9 +730,7 @@ def test_edge_of_surface_overshoots_a_straight_edge_by_at_most_its_bound():
         pts = np.c_[pts2, np.zeros(len(pts2))]
         q = np.flatnonzero(np.linalg.norm(pts2, axis=1) < 1e-9)  # the origin: 3.3 from the edge
         idx, dist = fastfeat.neighbors(pts, 64)
-        out = np.empty(1)
-        plane_distance(pts, q, idx[q].astype(np.int32), dist[q] ** 2, np.full(1, 64), 8, 64, 0.05, 0.0, 0.0, 0.5,
-                       0.05, out, None, 0.0, 0.0, 0, 1.4, 0.0, 0.0, 1.2, 0.0, None, 25, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
+        out = _edge_kernel(pts, q, idx[q], dist[q], (0.05, 0.0, 0.0, 0.5, 0.05), 1.0)
         last = (pts2[idx[q[0]]] @ e).max()  # the neighbours' reach towards the edge
         assert last - 0.5 <= out[0] <= last + np.sin(np.pi / 16) * dist[q[0], -1] + 1e-9
 
@@ -740,8 +742,6 @@ def test_edge_of_surface_any_pose_cut_and_noise_matches_naive(seed, tilt, cut_an
     """A jittered patch cut by a straight edge at any angle and distance, in any pose and at
     UTM-sized offsets, with or without noise: the kernel's edge of surface equals the reference's,
     points beside the edge read it, and at most their distance to it plus the direction bound."""
-    from fastfeat.kernels.plane import plane_distance
-
     rng = np.random.default_rng(seed)
     uv = rng.uniform(-6.0, 6.0, (700, 2))
     e = np.array([np.cos(cut_angle), np.sin(cut_angle)])
@@ -753,10 +753,7 @@ def test_edge_of_surface_any_pose_cut_and_noise_matches_naive(seed, tilt, cut_an
     rot = np.array([[ct, 0.0, stt], [0.0, 1.0, 0.0], [-stt, 0.0, ct]])
     pts = np.ascontiguousarray(flat @ rot.T + shift)
     idx, dist = fastfeat.neighbors(pts, 30)
-    out = np.empty(len(pts))
-    plane_distance(pts, np.arange(len(pts)), idx.astype(np.int32), dist ** 2, np.full(len(pts), 30), 8, 30, 0.2,
-                   0.0, 0.0, 0.5, 0.05, out, None, 0.0, 0.0, 0, 1.4, 0.0, 0.0, 1.2, 0.0, None, 25, 0.0, 0.0, 0.0,
-                   0.0, 0.0, 1.0)
+    out = _edge_kernel(pts, np.arange(len(pts)), idx, dist, (0.2, 0.0, 0.0, 0.5, 0.05), 1.0)
     # the reference at the origin: no digits lost
     ref = naive.plane_distance(pts - pts[0], 8, 30, 0.2, 0.0, 0.0, 0.5, 0.05, boundary=1.0)
     np.testing.assert_allclose(out, ref, rtol=1e-6, atol=1e-9)
