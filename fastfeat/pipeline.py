@@ -97,7 +97,7 @@ def _cache_rows(search, params):
     """Where the noise sample is read (:func:`reads_noise_sample`) and the cloud is small enough
     (:func:`fastfeat.knn.fits_row_cache`), query every point's growth row now: the noise sample's
     and the denoising's rows are its prefixes, so one query serves the three (on clouds of 10-40k
-    points the noise sample is a quarter to three quarters of the cloud, and those queries were a
+    points the noise sample was a quarter to three quarters of the cloud, and those queries were a
     third of method 'robust''s extra time).  The rows are the same either way; the paper's
     method, whose growth is the only query, keeps its chunked queries."""
     if search is not None and reads_noise_sample(params) and fits_row_cache(search.n, grow_width(params)):
@@ -265,8 +265,10 @@ NOISE_SAMPLES = 8192  # expected number of points sampled for it (32768 before: 
 # ... but at most this share of a smaller cloud, and at least NOISE_SAMPLES_MIN points: on a 10-15k
 # point scan 8,192 samples were 57-77% of it and the noise stage a third of robust's extra time
 # (sample_c.las); nine models at 10k and 20k points, noise 0 / 0.2 / 0.4, read the same median F1
-# to 0.001 with a quarter
-NOISE_SAMPLE_SHARE = 0.25
+# to 0.001 with a quarter; an eighth since session 31 (hexbin-crop.las, 38k points: the noise stage
+# 17 -> 10 ms of robust's 160; the nine models at 10k / 20k / 50k, the mix of waves / i.i.d. / range /
+# Student-t and scan lines at 50k: every median within 0.002, no scan's noise decision changed)
+NOISE_SAMPLE_SHARE = 0.125
 # 2,048 until session 30: on a 3,000-point scan that was 68% of it and the noise stage a fifth of
 # robust's time (warsaw_small.las, robust / paper 1.85-2.10); the nine models at 3,000 and 6,000
 # points, seeds 1-2, noise 0 / 0.2 / 0.4, read the same mean F1 to 0.001 with 1,024
