@@ -783,7 +783,7 @@ DENOISE_LONE = 3.5
 SHIFT_TOL = 2.2
 
 
-def denoise_points(spts, rows, k, sigma=0.0, reach=False, local=False):
+def denoise_points(spts, rows, k, sigma=0.0, reach=False, local=False, only=None):
     """How far every point moves along its normal onto the plane fitted to it and its ``k``
     nearest neighbours (:func:`fastfeat.kernels.plane.project_to_plane`), in processing order.
 
@@ -797,6 +797,12 @@ def denoise_points(spts, rows, k, sigma=0.0, reach=False, local=False):
     With ``local``, sigma is each point's surroundings' instead (:func:`_local_straddlers`;
     every row is kept while it runs).
 
+    ``only`` (indices, optional): the points whose displacements are wanted; then only the planes
+    they read are fitted (theirs and, with ``sigma``, their ``k``-rows', with ``local`` those
+    rows' rows' too: :func:`_denoise_reads`), the same values as over the whole cloud; the
+    other points' displacements are 0, their reach inf (nothing proven) and their variance NaN. A tile's reading of the noise the denoising
+    left needs a few hundred points' (:func:`fastfeat.tiles.noise_left_pass`).
+
     Returns the (N, 3) float32 displacements (the moved points are ``spts + disp``; 12 bytes
     a point instead of a 24-byte moved copy), with ``local`` the (N,) float32 residual variance of
     each point's own plane (the noise along its normal where the surface is smooth; else None)
@@ -805,46 +811,77 @@ def denoise_points(spts, rows, k, sigma=0.0, reach=False, local=False):
     point's k-row, see :func:`fastfeat.tiles.grow_pass`).
     """
     n = spts.shape[0]
+    shift = sigma > 0.0
+    local = local and shift
+    reads = None if only is None else _denoise_reads(rows, k, only, int(shift) + int(local))
+    fit = np.arange(n) if reads is None else reads[-1]
     out = np.empty((n, 3), np.float32)
     reach2 = np.empty(n, np.float64) if reach else None
-    shift = sigma > 0.0
+    wanted = None if reads is None else np.zeros(n, np.bool_)
+    if wanted is not None:
+        wanted[reads[0]] = True
     fits = np.empty((n if shift else 0, 7), np.float32)  # 28 bytes a point while it runs
     gate = SHIFT_GATE * sigma * sigma
     straddlers = []  # (points, their rows, tolerances) of each chunk, for the second pass: no second query
     kept = []  # with local: every chunk's rows
-    for start in range(0, n, CHUNK):
-        q = np.arange(start, min(n, start + CHUNK))
+    for start in range(0, fit.size, CHUNK):
+        q = fit[start:start + CHUNK]
         idx, d2, cnt = rows(q, k)
-        project_to_plane(spts, q, idx, cnt, k, out[start:start + q.size], fits, DENOISE_LONE * sigma, gate)
+        moved = np.empty((q.size, 3), np.float32)
+        project_to_plane(spts, q, idx, cnt, k, moved, fits, DENOISE_LONE * sigma, gate)
+        out[q] = moved
         if reach:
-            reach2[start:start + q.size] = np.where(cnt >= k, d2[:, k - 1], np.inf)
-        if shift and local:
+            reach2[q] = np.where(cnt >= k, d2[:, k - 1], np.inf)
+        if local:
             kept.append((q, idx, cnt))
         elif shift:
-            mine = np.flatnonzero(fits[start:start + q.size, 6] > gate)
+            mine = fits[q, 6] > gate if wanted is None else (fits[q, 6] > gate) & wanted[q]
+            mine = np.flatnonzero(mine)
             straddlers.append((q[mine], idx[mine], cnt[mine], np.full(mine.size, SHIFT_TOL * sigma)))
-    if kept:
-        straddlers = _local_straddlers(fits[:, 6], kept, k)
-        del kept
+    if kept and reads is not None:  # the lower quartiles are pooled at reads[1], the straddlers picked at reads[0]
+        kept = [(q, *rows(q, k)[::2]) for q in (reads[1], reads[0])]
+        straddlers = _local_straddlers(fits[:, 6], kept[:1], kept[1:], k)
+    elif kept:
+        straddlers = _local_straddlers(fits[:, 6], kept, kept, k)
+    del kept
     # the second pass reads the neighbours' planes, all kept by now
     for q, idx, cnt, tol in straddlers:
         moved = out[q]
         shift_projection(spts, q, idx, cnt, k, fits, tol, moved)
         out[q] = moved
-    return out, (fits[:, 6].copy() if shift and local else None), reach2
+    var = fits[:, 6].copy() if local else None
+    if wanted is not None:  # the points fitted only for the wanted ones' sake, and the rest: not moved
+        out[~wanted] = 0.0
+        if reach:
+            reach2[~wanted] = np.inf
+        if local:
+            var[~wanted] = np.nan
+    return out, var, reach2
 
 
-def _local_straddlers(var, kept, k):
+def _denoise_reads(rows, k, only, hops):
+    """The points whose planes the displacements of ``only`` read, as a list: ``only`` (sorted,
+    unique), then that set with every member's ``k``-row added, ``hops`` times."""
+    sets = [np.unique(np.asarray(only, np.int64))]
+    for _ in range(hops):
+        idx, _, cnt = rows(sets[-1], k)
+        sets.append(np.union1d(sets[-1], idx[np.arange(idx.shape[1]) < cnt[:, None]]))
+    return sets
+
+
+def _local_straddlers(var, low_rows, kept, k):
     """The denoising's straddlers where the noise differs across the cloud: (points, rows,
     shift tolerances) per chunk of ``kept`` rows (the first pass's ``k``-rows), picked by
     their own planes' residual variance ``var`` against their surroundings'.
 
     The surroundings' variance is, over the point and its k-row, the median of each one's
     lower quartile over its own k-row (LOCAL_GATE_QUANTILE): next to a crease most of a row's
-    planes straddle it, so a median of one row would read the crease as noise there.
+    planes straddle it, so a median of one row would read the crease as noise there. The lower
+    quartiles are pooled at the points of ``low_rows`` (chunks of (points, rows, counts), which
+    must hold every point of ``kept``'s rows: the same chunks over a whole cloud).
     """
     low = np.empty(var.shape[0], np.float32)
-    for q, idx, cnt in kept:
+    for q, idx, cnt in low_rows:
         part = np.empty(q.size)
         pooled_quantiles(var, q, idx, cnt, k + 1, LOCAL_GATE_QUANTILE, part)
         low[q] = part

@@ -415,10 +415,12 @@ def noise_left_pass(tile, points, params, g: Globals, threads=None):
         s_gi = gi[perm]
         core = _in_box(spts, tile.box, 0.0)
         q = np.flatnonzero(coordinate_sample(spts, noise_left_fraction(g.total)) & core).astype(np.int64)
-        disp, _, k_reach2 = denoise_points(spts, search.rows, g.denoise_k, g.denoise_sigma, reach=True,
-                                           local=g.local_noise)
         idx, d2, cnt = search.rows(q, grow_width(params))
         used = min(NOISE_K, params.k_max) - 1  # the quadric's neighbours
+        # only the samples' quadrics' points are denoised (the same displacements as the whole tile's)
+        read = np.concatenate([q, idx[:, :used][np.arange(min(used, idx.shape[1])) < cnt[:, None]]])
+        disp, _, k_reach2 = denoise_points(spts, search.rows, g.denoise_k, g.denoise_sigma, reach=True,
+                                           local=g.local_noise, only=read)
         reach2 = _projected_reach2(np.where(cnt >= used, d2[:, used - 1], np.inf), k_reach2[q], g.local_noise)
         ext = _exterior(spts, s_gi, tile)[q]
         bad = (reach2 >= np.maximum(ext, 0.0) ** 2) & (g.total > spts.shape[0])

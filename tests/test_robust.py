@@ -85,6 +85,33 @@ def test_lone_heavy_tailed_points_take_their_neighbours_plane_like_naive(monkeyp
     assert np.median(np.abs(pts[lone, 2] + disp0[lone, 2]) / sigma) > 1.5
 
 
+@pytest.mark.parametrize("shift, local", [(False, False), (True, False), (True, True)])
+def test_denoising_a_subset_moves_it_as_the_whole_cloud_does(shift, local):
+    """``only``: the planes the wanted points read are fitted, and nothing else; their displacements
+    (and residual variances) are those of the whole cloud's denoising, bit for bit."""
+    from fastfeat.pipeline import denoise_points
+
+    s = datasets.sample_mesh(*datasets.box_cylinder_mesh(), 6000, seed=3, noise=0.3, noise_model="range")
+    k = 10
+    idx, dist = fastfeat.neighbors(s.points, k)
+
+    def rows(q, w):
+        return idx[q, :w], dist[q, :w] ** 2, np.full(q.size, w)
+
+    sigma = 0.3 * s.spacing if shift else 0.0
+    full, var, reach = denoise_points(s.points, rows, k, sigma, reach=True, local=local)
+    want = np.random.default_rng(0).choice(s.points.shape[0], 300, replace=False)
+    part, part_var, part_reach = denoise_points(s.points, rows, k, sigma, reach=True, local=local, only=want)
+    assert np.array_equal(part[want], full[want]) and np.array_equal(part_reach[want], reach[want])
+    if local:
+        assert np.array_equal(part_var[want], var[want]) and np.isnan(np.delete(part_var, want)).all()
+    rest = np.setdiff1d(np.arange(s.points.shape[0]), want)
+    assert np.abs(full[rest]).max() > 0.0 and not part[rest].any() and np.isinf(part_reach[rest]).all()
+    if shift:  # the crease test moved some of them onto a neighbour's plane, which was fitted for them
+        _, plain = naive.denoise(s.points, k)
+        assert (np.abs(full[want] - plain[want]).max(axis=1) > 1e-6 * s.spacing).any()
+
+
 # K = 25 per spacing of the noise read, 50 per spacing above 0.4 read (1.0 reads 0.67: K 24, not 17)
 @pytest.mark.parametrize("noise, k", [(0.2, 8), (0.4, 10), (0.6, 15), (0.8, 20), (1.0, 24)])
 def test_denoising_neighbours_follow_the_noise(noise, k):
