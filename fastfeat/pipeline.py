@@ -800,8 +800,9 @@ def denoise_points(spts, rows, k, sigma=0.0, reach=False, local=False, only=None
     ``only`` (indices, optional): the points whose displacements are wanted; then only the planes
     they read are fitted (theirs and, with ``sigma``, their ``k``-rows', with ``local`` those
     rows' rows' too: :func:`_denoise_reads`), the same values as over the whole cloud; the
-    other points' displacements are 0, their reach inf (nothing proven) and their variance NaN. A tile's reading of the noise the denoising
-    left needs a few hundred points' (:func:`fastfeat.tiles.noise_left_pass`).
+    other points' displacements are 0, their reach inf (nothing proven) and their variance NaN.
+    A tile's reading of the noise the denoising left needs a few hundred points'
+    (:func:`fastfeat.tiles.noise_left_pass`).
 
     Returns the (N, 3) float32 displacements (the moved points are ``spts + disp``; 12 bytes
     a point instead of a 24-byte moved copy), with ``local`` the (N,) float32 residual variance of
@@ -838,9 +839,8 @@ def denoise_points(spts, rows, k, sigma=0.0, reach=False, local=False, only=None
             mine = fits[q, 6] > gate if wanted is None else (fits[q, 6] > gate) & wanted[q]
             mine = np.flatnonzero(mine)
             straddlers.append((q[mine], idx[mine], cnt[mine], np.full(mine.size, SHIFT_TOL * sigma)))
-    if kept and reads is not None:  # the lower quartiles are pooled at reads[1], the straddlers picked at reads[0]
-        kept = [(q, *rows(q, k)[::2]) for q in (reads[1], reads[0])]
-        straddlers = _local_straddlers(fits[:, 6], kept[:1], kept[1:], k)
+    if kept and reads is not None:  # the lower quartiles pooled at reads[1], the straddlers picked at reads[0]
+        straddlers = _local_straddlers(fits[:, 6], [_rows_of(rows, reads[1], k)], [_rows_of(rows, reads[0], k)], k)
     elif kept:
         straddlers = _local_straddlers(fits[:, 6], kept, kept, k)
     del kept
@@ -864,9 +864,15 @@ def _denoise_reads(rows, k, only, hops):
     unique), then that set with every member's ``k``-row added, ``hops`` times."""
     sets = [np.unique(np.asarray(only, np.int64))]
     for _ in range(hops):
-        idx, _, cnt = rows(sets[-1], k)
+        _, idx, cnt = _rows_of(rows, sets[-1], k)
         sets.append(np.union1d(sets[-1], idx[np.arange(idx.shape[1]) < cnt[:, None]]))
     return sets
+
+
+def _rows_of(rows, q, k):
+    """``(q, neighbour rows, counts)`` of points ``q`` from the row source ``rows`` (``k`` wide)."""
+    idx, _, cnt = rows(q, k)
+    return q, idx, cnt
 
 
 def _local_straddlers(var, low_rows, kept, k):
