@@ -5,6 +5,7 @@
                                  [--noise-model normal|isotropic|range|wavy] [--wavelength 20]
                                  [--sampling poisson|uniform|scanlines] [--line-ratio 3]
                                  [--noise-distribution gaussian|laplace|student-t] [--quantize 0]
+                                 [--misregister 0]
 
 For the CAD models of ../shared/data (fandisk, block, casting, joint, sharp_sphere,
 bumpy-cube, crank, rocker-arm) and two random convex polyhedra (Poisson-disk samples, noise along the normal in
@@ -23,6 +24,9 @@ told the band (``feature_band``: the default threshold it chooses for that conve
 
 ``--quantize Q`` rounds every coordinate to a multiple of Q mean spacings after the noise, as LAS
 files store coordinates (integers times a scale); the truth stays that of the unrounded samples.
+``--misregister D`` shifts a random half of the points by D mean spacings along one random direction
+(the same for every model), as two overlapping scans registered D apart; the truth stays that of the
+unshifted samples.
 
 ``--models held-out`` scores generated parts no default was fitted on instead: eight random turned
 parts (``lathe-<seed>``: fastfeat.datasets.lathe_mesh) and four random prisms (``prism-<seed>``:
@@ -131,6 +135,14 @@ def load_model(model, points):
     return v, f
 
 
+def misregister(points, shift):
+    """Shift a random half of ``points`` (in place) by ``shift`` (input units) along one random
+    direction, the same for every cloud: two overlapping scans registered that far apart."""
+    direction = np.random.default_rng(5).normal(size=3)
+    half = np.random.default_rng(1).random(points.shape[0]) < 0.5
+    points[half] += shift * direction / np.linalg.norm(direction)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--points", type=int, default=50_000)
@@ -159,9 +171,14 @@ def main():
                     help="also score method='robust' with open_boundaries=True (row robust+boundaries)")
     ap.add_argument("--quantize", type=float, default=0.0,
                     help="round coordinates to multiples of this many mean spacings (LAS-style; 0: off)")
+    ap.add_argument("--misregister", type=float, default=0.0,
+                    help="shift a random half of the points by this many mean spacings (two scans "
+                         "registered apart; 0: off)")
     args = ap.parse_args()
     if not (args.quantize >= 0.0):
         ap.error(f"--quantize must be >= 0, got {args.quantize}")
+    if not (args.misregister >= 0.0):
+        ap.error(f"--misregister must be >= 0, got {args.misregister}")
     if not (0.0 <= args.outliers <= 1.0):
         ap.error(f"--outliers must be a fraction in [0, 1], got {args.outliers}")
     models = [x for m in args.models.split(",") if m for x in GROUPS.get(m, [m])]
@@ -180,6 +197,8 @@ def main():
             if args.quantize > 0.0:
                 step = args.quantize * s.spacing
                 s.points[:] = np.round(s.points / step) * step
+            if args.misregister > 0.0:
+                misregister(s.points, args.misregister * s.spacing)
             for method, (sc, f1b, rmse) in evaluate(s, args.band, args.open_boundaries).items():
                 rows.append((model, noise, method, sc, f1b, rmse))
                 print(f"{model:>12} noise {noise:<4} {method:<17} F1 {sc['f1']:.3f}  best {f1b:.3f}  "
