@@ -822,6 +822,8 @@ def denoise_points(spts, rows, k, sigma=0.0, reach=False, local=False, only=None
     if wanted is not None:
         wanted[reads[0]] = True
     fits = np.empty((n if shift else 0, 7), np.float32)  # 28 bytes a point while it runs
+    if reads is not None:  # planes not fitted read NaN: nothing may depend on them
+        fits[:] = np.nan
     gate = SHIFT_GATE * sigma * sigma
     straddlers = []  # (points, their rows, tolerances) of each chunk, for the second pass: no second query
     kept = []  # with local: every chunk's rows

@@ -108,7 +108,7 @@ def test_denoising_a_subset_moves_it_as_the_whole_cloud_does(shift, local):
     rest = np.setdiff1d(np.arange(s.points.shape[0]), want)
     assert np.abs(full[rest]).max() > 0.0 and not part[rest].any() and np.isinf(part_reach[rest]).all()
     if shift:  # the crease test moved some of them onto a neighbour's plane, which was fitted for them
-        _, plain = naive.denoise(s.points, k)
+        plain, _, _ = denoise_points(s.points, rows, k)
         assert (np.abs(full[want] - plain[want]).max(axis=1) > 1e-6 * s.spacing).any()
 
 
