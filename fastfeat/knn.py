@@ -104,7 +104,12 @@ class NeighborSearch:
         Returns ``(idx int32 (m, width), d2 float64 (m, width), count int64 (m,))``.
         """
         if self._cached is not None and width <= self._cached[0]:
-            _, idx, d2, count = self._cached
+            full, idx, d2, count = self._cached
+            if width == full and query.size and query[-1] - query[0] + 1 == query.size \
+                    and (query.size == 1 or (np.diff(query) == 1).all()):
+                # a chunk of the growth (consecutive points, the full width): views, not copies
+                s, e = int(query[0]), int(query[-1]) + 1
+                return idx[s:e], d2[s:e], count[s:e].copy()
             return (np.ascontiguousarray(idx[query, :width]), np.ascontiguousarray(d2[query, :width]),
                     np.minimum(count[query], width))
         if (self.order is None or query.shape[0] == 0 or width + 1 > self.n

@@ -56,15 +56,20 @@ def test_cached_rows_are_the_queried_rows(name):
     spts = np.ascontiguousarray(pts[order.perm])
     cached = NeighborSearch(spts, order)
     cached.cache_rows(64)
-    q = np.flatnonzero(np.arange(len(spts)) % 3 == 1)  # a sample, like the noise estimate's
-    for width in (8, 16, 29, 64):
-        ref = NeighborSearch(spts, order).rows(q, width)
-        got = list(cached.rows(q, width))
-        if name == "stacked":  # which copies of a point fill a row is not specified: they are identical
-            got[0], ref = spts[got[0]], (spts[ref[0]],) + ref[1:]
-        for a, b in zip(got, ref):
-            assert a.flags.c_contiguous and a.dtype == b.dtype
-            np.testing.assert_array_equal(a, b)
+    sample = np.flatnonzero(np.arange(len(spts)) % 3 == 1)  # a sample, like the noise estimate's
+    chunk = np.arange(7, 407)  # consecutive points, as the growth asks: served as views at full width
+    swapped = chunk.copy()
+    swapped[[1, 2]] = swapped[[2, 1]]  # the same span, out of order: a copy in that order
+    for q in (sample, chunk, swapped, chunk[:1]):
+        for width in (8, 16, 29, 64):
+            ref = NeighborSearch(spts, order).rows(q, width)
+            got = list(cached.rows(q, width))
+            if name == "stacked":  # which copies of a point fill a row is not specified: they are identical
+                got[0], ref = spts[got[0]], (spts[ref[0]],) + ref[1:]
+            for a, b in zip(got, ref):
+                assert a.flags.c_contiguous and a.dtype == b.dtype
+                np.testing.assert_array_equal(a, b)
+    q = sample
     wider = cached.rows(q[:5], 65)  # wider than the cache: a query
     np.testing.assert_array_equal(wider[0], NeighborSearch(spts).rows(q[:5], 65)[0])
 
