@@ -101,12 +101,13 @@ class NeighborSearch:
     def rows(self, query: np.ndarray, width: int):
         """Neighbour rows of ``query`` (indices into the cloud), ``width`` wide.
 
-        Returns ``(idx int32 (m, width), d2 float64 (m, width), count int64 (m,))``.
+        Returns ``(idx int32 (m, width), d2 float64 (m, width), count int64 (m,))``. Rows of
+        consecutive points at the full width of the cached rows (:meth:`cache_rows`) are views of
+        them: read them, never write into them.
         """
         if self._cached is not None and width <= self._cached[0]:
             full, idx, d2, count = self._cached
-            if width == full and query.size and query[-1] - query[0] + 1 == query.size \
-                    and (query.size == 1 or (np.diff(query) == 1).all()):
+            if width == full and query.size and (np.diff(query) == 1).all():
                 # a chunk of the growth (consecutive points, the full width): views, not copies
                 s, e = int(query[0]), int(query[-1]) + 1
                 return idx[s:e], d2[s:e], count[s:e].copy()
