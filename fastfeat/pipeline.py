@@ -826,7 +826,7 @@ def denoise_points(spts, rows, k, sigma=0.0, reach=False, local=False, only=None
         fits[:] = np.nan
     gate = SHIFT_GATE * sigma * sigma
     straddlers = []  # (points, their rows, tolerances) of each chunk, for the second pass: no second query
-    kept = []  # with local: every chunk's rows
+    kept = []  # with local, over the whole cloud: every chunk's rows
     for start in range(0, fit.size, CHUNK):
         q = fit[start:start + CHUNK]
         idx, d2, cnt = rows(q, k)
@@ -836,12 +836,13 @@ def denoise_points(spts, rows, k, sigma=0.0, reach=False, local=False, only=None
         if reach:
             reach2[q] = np.where(cnt >= k, d2[:, k - 1], np.inf)
         if local:
-            kept.append((q, idx, cnt))
+            if reads is None:  # a subset reads its own, smaller sets of rows below
+                kept.append((q, idx, cnt))
         elif shift:
             mine = fits[q, 6] > gate if wanted is None else (fits[q, 6] > gate) & wanted[q]
             mine = np.flatnonzero(mine)
             straddlers.append((q[mine], idx[mine], cnt[mine], np.full(mine.size, SHIFT_TOL * sigma)))
-    if kept and reads is not None:  # the lower quartiles pooled at reads[1], the straddlers picked at reads[0]
+    if local and reads is not None:  # the lower quartiles pooled at reads[1], the straddlers picked at reads[0]
         straddlers = _local_straddlers(fits[:, 6], [_rows_of(rows, reads[1], k)], [_rows_of(rows, reads[0], k)], k)
     elif kept:
         straddlers = _local_straddlers(fits[:, 6], kept, kept, k)
