@@ -956,7 +956,7 @@ def noise_values(spts, q, idx, d2, cnt, k, k_min):
     ks = min(NOISE_K_SMALL, k)
     out = np.empty((4, q.size))
     for row, kk in zip(out, (k, ks)):
-        quadric_variance(spts, q, idx, cnt, kk, row)
+        quadric_variance(spts, q, idx, cnt, kk, row, None)  # every argument given: one compile
     out[2] = np.maximum(_eigenvalues_at(spts, q, idx, d2, cnt, ks)[:, 0], 0.0) / ks
     line = np.empty(q.size, np.bool_)
     along_line(spts, q, idx, cnt, min(k_min, idx.shape[1]), PLANE_MIN_SPREAD, line)
@@ -1089,7 +1089,7 @@ def _eigenvalues_at(spts, q, idx, d2, cnt, k):
     """
     m = q.size
     out = (np.empty(m), np.empty(m, np.int32), np.empty(m, np.bool_), np.empty((m, 3)), np.empty((m, 3)))
-    grow(spts, q, idx, d2, cnt, k, k, 1, 2.0, 0, True, 0.0, *out, 0, 1.0, np.empty(0, np.bool_))
+    grow(spts, q, idx, d2, cnt, k, k, 1, 2.0, 0, True, 0.0, *out, 0, 1.0, np.empty(0, np.bool_), None)
     return out[4]
 
 
