@@ -1,3 +1,4 @@
+import inspect
 import os
 from pathlib import Path
 
@@ -12,6 +13,21 @@ settings.register_profile("dev", max_examples=30, deadline=None)
 settings.load_profile("ci" if os.environ.get("CI") else "dev")
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+
+
+def full_call(kernel, *args, **kwargs):
+    """Call a Numba kernel with every argument given: its defaults filled in, a float default
+    as a float.
+
+    Numba compiles a kernel once per set of omitted arguments, so tests that each leave out
+    different ones compiled ``plane_distance`` 14 times in one cold run (50 s); the pipeline
+    passes them all, and a test called this way reuses its compiled code.
+    """
+    sig = inspect.signature(kernel.py_func)
+    bound = sig.bind(*args, **kwargs)
+    bound.apply_defaults()
+    return kernel(*(float(v) if isinstance(p.default, float) and type(v) is int else v
+                    for v, p in zip(bound.args, sig.parameters.values())))
 
 
 def shared_file(name):

@@ -4,6 +4,7 @@ import numpy as np
 from hypothesis import given, strategies as st
 
 import naive
+from conftest import full_call
 from fastfeat.kernels.grow import BLOCK, grow
 
 
@@ -33,8 +34,8 @@ def test_k_stop_equals_the_test_at_every_size(angle, noise, seed, k_step, center
     n = len(pts)
     outs = (np.empty(n), np.empty(n, np.int32), np.empty(n, bool), np.empty((n, 3)), np.empty((n, 3)))
     scatter = np.empty(n, bool)
-    grow(pts, np.arange(n), idx.astype(np.int32), d2, np.full(n, k_max), k_min, k_max, k_step, threshold,
-         0 if kind == "a/c" else 1, center_mean, 0.0, *outs, BLOCK + 3, 0.3, scatter)
+    full_call(grow, pts, np.arange(n), idx.astype(np.int32), d2, np.full(n, k_max), k_min, k_max, k_step, threshold,
+              0 if kind == "a/c" else 1, center_mean, 0.0, *outs, BLOCK + 3, 0.3, scatter)
     np.testing.assert_array_equal(outs[1], k_stop)
     np.testing.assert_array_equal(outs[2], fired)
     np.testing.assert_array_equal(outs[0], radius)

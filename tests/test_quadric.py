@@ -6,7 +6,7 @@ from hypothesis import given, settings, strategies as st
 
 import fastfeat
 import naive
-from conftest import small_clouds
+from conftest import full_call, small_clouds
 from fastfeat.kernels.quadric import quadric_variance
 
 CLOUDS = small_clouds()
@@ -14,13 +14,13 @@ CLOUDS = small_clouds()
 
 def _rows(pts, k):
     idx, _ = fastfeat.neighbors(pts, k - 1)
-    return np.arange(len(pts)), idx.astype(np.int64), np.full(len(pts), k - 1)
+    return np.arange(len(pts)), idx.astype(np.int32), np.full(len(pts), k - 1)  # the pipeline's dtype: one compile
 
 
 def _reading(pts, k):
     pts = np.ascontiguousarray(pts, np.float64)
     out = np.empty(len(pts))
-    quadric_variance(pts, *_rows(pts, k), k, out)
+    full_call(quadric_variance, pts, *_rows(pts, k), k, out)
     return out
 
 
@@ -95,8 +95,8 @@ def test_quadric_variance_is_invariant_to_rotation_and_translation(ax, az, shift
     k = 12
     rows = _rows(pts, k)  # the same neighbours for both (ties could order them apart)
     a, b = np.empty(len(pts)), np.empty(len(pts))
-    quadric_variance(pts, *rows, k, a)
-    quadric_variance(np.ascontiguousarray(moved), *rows, k, b)
+    full_call(quadric_variance, pts, *rows, k, a)
+    full_call(quadric_variance, np.ascontiguousarray(moved), *rows, k, b)
     assert np.allclose(a, b, rtol=1e-6, atol=1e-9)
 
 
@@ -110,8 +110,8 @@ def test_quadric_variance_of_displaced_points_reads_the_moved_cloud(seed, scale,
     k = 12
     rows = _rows(pts, k)
     got, want = np.empty(len(pts)), np.empty(len(pts))
-    quadric_variance(pts, *rows, k, got, disp)
+    full_call(quadric_variance, pts, *rows, k, got, disp)
     # the moved cloud relative to its first point: the reference loses no digits to the shift
     moved = np.ascontiguousarray((pts - pts[0]) + disp.astype(np.float64))
-    quadric_variance(moved, *rows, k, want)
+    full_call(quadric_variance, moved, *rows, k, want)
     assert np.allclose(got, want, rtol=1e-6, atol=1e-10)

@@ -42,6 +42,7 @@ def test_denoising_keeps_points_on_their_face_like_naive(k):
     s = datasets.sample_mesh(*datasets.cube_mesh(), 4000, seed=7, noise=0.3)
     sigma = 0.3 * s.spacing
     idx, dist = fastfeat.neighbors(s.points, k)
+    idx = idx.astype(np.int32)  # the pipeline's row dtype: its compiled kernels
     disp, _, _ = denoise_points(s.points, lambda q, w: (idx[q, :w], dist[q, :w] ** 2, np.full(q.size, w)), k, sigma)
     _, ref = naive.denoise(s.points, k, sigma)
     _, plain = naive.denoise(s.points, k)
@@ -73,7 +74,7 @@ def test_lone_heavy_tailed_points_take_their_neighbours_plane_like_naive(monkeyp
     idx, dist = fastfeat.neighbors(pts, k)
 
     def rows(q, w):
-        return idx[q, :w], dist[q, :w] ** 2, np.full(q.size, w)
+        return idx[q, :w].astype(np.int32), dist[q, :w] ** 2, np.full(q.size, w)  # the pipeline's dtype
 
     disp, _, _ = denoise_points(pts, rows, k, sigma)
     _, ref = naive.denoise(pts, k, sigma)
@@ -96,7 +97,7 @@ def test_denoising_a_subset_moves_it_as_the_whole_cloud_does(shift, local):
     idx, dist = fastfeat.neighbors(s.points, k)
 
     def rows(q, w):
-        return idx[q, :w], dist[q, :w] ** 2, np.full(q.size, w)
+        return idx[q, :w].astype(np.int32), dist[q, :w] ** 2, np.full(q.size, w)  # the pipeline's dtype
 
     sigma = 0.3 * s.spacing if shift else 0.0
     full, var, reach = denoise_points(s.points, rows, k, sigma, reach=True, local=local)

@@ -7,7 +7,7 @@ import fastfeat
 import naive
 from fastfeat import datasets
 from fastfeat.pipeline import filter_settings
-from conftest import small_clouds
+from conftest import full_call, small_clouds
 
 CLOUDS = small_clouds()
 CASES = [
@@ -160,8 +160,8 @@ def test_plane_distance_kernel_matches_naive(name, tau, far):
     out = np.empty(len(pts))
     sp = np.sqrt(naive.knn(pts, 1)[1]).mean()
     t, fr, frms = tau * sp, far[0] * sp, far[1] * sp
-    plane_distance(pts, np.arange(len(pts)), idx.astype(np.int32), dist ** 2, np.full(len(pts), 30), 8, 30, t,
-                   fr, frms, 0.5, 0.05, out)
+    full_call(plane_distance, pts, np.arange(len(pts)), idx.astype(np.int32), dist ** 2, np.full(len(pts), 30), 8, 30,
+              t, fr, frms, 0.5, 0.05, out)
     ref = naive.plane_distance(pts, 8, 30, t, fr, frms, 0.5, 0.05)
     assert np.allclose(out, ref, rtol=1e-7, atol=1e-12)
     if fr and name == "cube":  # the crease-line estimate fires on the cube's planar faces
@@ -179,8 +179,8 @@ def test_plane_distance_with_company_matches_naive(name, company):
     out = np.empty(len(pts))
     sp = np.sqrt(naive.knn(pts, 1)[1]).mean()
     args = (0.05 * sp, 2.5 * sp, 0.03 * sp, 0.5, 0.05)
-    plane_distance(pts, np.arange(len(pts)), idx.astype(np.int32), dist ** 2, np.full(len(pts), 30), 8, 30,
-                   *args, out, None, company * sp)
+    full_call(plane_distance, pts, np.arange(len(pts)), idx.astype(np.int32), dist ** 2, np.full(len(pts), 30), 8, 30,
+              *args, out, None, company * sp)
     ref = naive.plane_distance(pts, 8, 30, *args, company=company * sp)
     assert np.allclose(out, ref, rtol=1e-7, atol=1e-12)
     if company < 2:  # lone off-plane neighbours there; at 3 spacings every one has company
@@ -224,8 +224,8 @@ def test_plane_distance_tells_a_crease_far_face_from_another_sheet(name):
     idx, dist = fastfeat.neighbors(pts, 64)
     out = np.empty(len(pts))
     args = (0.1, 1.25, 0.015, 0.5, 0.05)  # 0.2 / 2.5 / 0.03 spacings of 0.5
-    plane_distance(pts, np.arange(len(pts)), idx.astype(np.int32), dist ** 2, np.full(len(pts), 64), 8, 64,
-                   *args, out)
+    full_call(plane_distance, pts, np.arange(len(pts)), idx.astype(np.int32), dist ** 2, np.full(len(pts), 64), 8, 64,
+              *args, out)
     assert np.allclose(out, naive.plane_distance(pts, 8, 64, *args), rtol=1e-7, atol=1e-12)
     assert out[q] == pytest.approx(want, abs=0.01)
 
@@ -247,8 +247,8 @@ def test_plane_distance_fits_no_far_face_to_one_scan_line():
         for spread in (0.05, 0.0):  # 0: fit any far face, as before
             out = np.empty(n)
             args = (0.2 * sp, 4.2 * sp, 0.03 * sp, 0.5, spread)
-            plane_distance(s.points, np.arange(n), idx.astype(np.int32), dist ** 2, np.full(n, k), 8, k, *args,
-                           out)
+            full_call(plane_distance, s.points, np.arange(n), idx.astype(np.int32), dist ** 2, np.full(n, k), 8, k,
+                      *args, out)
             lows[spread] = np.count_nonzero(out[far] < sp)
             if n < 5_000 and spread:
                 assert np.allclose(out, naive.plane_distance(s.points, 8, k, *args), rtol=1e-7, atol=1e-12)
@@ -275,7 +275,8 @@ def test_plane_distance_fits_a_far_face_of_scan_lines_a_line_gap_farther(angle):
     idx, dist = fastfeat.neighbors(pts, k)
     args = (0.2, 1.5, 0.05, 0.5, 0.05)  # tau, far radius, far RMS, sin(30 deg), min spread
     out = np.empty(len(pts))
-    plane_distance(pts, np.arange(len(pts)), idx.astype(np.int32), dist ** 2, np.full(len(pts), k), 8, k, *args, out)
+    full_call(plane_distance, pts, np.arange(len(pts)), idx.astype(np.int32), dist ** 2, np.full(len(pts), k), 8, k,
+              *args, out)
     assert np.allclose(out, naive.plane_distance(pts, 8, k, *args, sparse_reach=SPARSE_FACE_REACH),
                        rtol=1e-7, atol=1e-12)
     one_look = naive.plane_distance(pts, 8, k, *args, sparse_reach=1.0)
@@ -318,8 +319,8 @@ def test_plane_distance_angle_correction_matches_naive(name):
     pts, dist, sp, rows = _plane_rows(name)
     args = (0.05 * sp, 2.5 * sp, 0.3 * sp, 0.5, 0.05)
     out, plain = np.empty(len(pts)), np.empty(len(pts))
-    plane_distance(*rows, *args, out, None, 0.0, 0.0, 0, 1.4, 0.4 * sp)
-    plane_distance(*rows, *args, plain, None, 0.0, 0.0, 0, 1.4, 0.0)
+    full_call(plane_distance, *rows, *args, out, None, 0.0, 0.0, 0, 1.4, 0.4 * sp)
+    full_call(plane_distance, *rows, *args, plain, None, 0.0, 0.0, 0, 1.4, 0.0)
     ref = naive.plane_distance(pts, 8, 30, *args, angle_gain=0.4 * sp)
     assert np.allclose(out, ref, rtol=1e-7, atol=1e-12)
     assert (np.abs(out - plain) > 1e-6 * sp).mean() > 0.05  # the correction acts
@@ -338,8 +339,8 @@ def test_plane_fit_area_follows_the_density_like_naive():
     args = (0.2 * sp, 2.5 * sp, 0.03 * sp, 0.5, 0.05)
     out, even = np.empty(len(pts)), np.empty(len(pts))
     rows = (pts, np.arange(len(pts)), idx.astype(np.int32), dist ** 2, np.full(len(pts), 30), 8, 30)
-    plane_distance(*rows, *args, out, None, 0.0, area_r2, 24, 1.4)
-    plane_distance(*rows, *args, even, None, 0.0)
+    full_call(plane_distance, *rows, *args, out, None, 0.0, area_r2, 24, 1.4)
+    full_call(plane_distance, *rows, *args, even, None, 0.0)
     ref = naive.plane_distance(pts, 8, 30, *args, area_r2=area_r2, k_ref=24, dense=1.4)
     assert np.allclose(out, ref, rtol=1e-7, atol=1e-12)
     dense = area_r2 / dist[:, 23] ** 2 >= 1.4
@@ -364,8 +365,8 @@ def test_plane_distance_sampling_gap_matches_naive():
     for far in ((0.0, 0.0), (2.5 * sp, 0.03 * sp)):
         args = (0.2 * sp, *far, 0.5, 0.05)
         out, plain = np.empty(len(pts)), np.empty(len(pts))
-        plane_distance(*rows, *args, out, None, 0.0, area_r2, 24, 1.4, 0.0, sp)
-        plane_distance(*rows, *args, plain, None, 0.0, area_r2, 24, 1.4, 0.0, 0.0)
+        full_call(plane_distance, *rows, *args, out, None, 0.0, area_r2, 24, 1.4, 0.0, sp)
+        full_call(plane_distance, *rows, *args, plain, None, 0.0, area_r2, 24, 1.4, 0.0, 0.0)
         ref = naive.plane_distance(pts, 8, 30, *args, area_r2=area_r2, k_ref=24, dense=1.4, gap=sp)
         assert np.allclose(out, ref, rtol=1e-7, atol=1e-12)
         grown = out > plain + 1e-12
@@ -383,15 +384,15 @@ def test_plane_distance_with_a_minimum_rise_matches_naive(name):
     args = (0.05 * sp, 2.5 * sp, 0.03 * sp, 0.5, 0.05)
     out, plain = np.empty(len(pts)), np.empty(len(pts))
     rise = np.tan(np.radians(8.0))
-    plane_distance(*rows, *args, out, None, 1.0 * sp, 0.0, 0, 1.4, 0.0, 0.0, 1.2, rise)
-    plane_distance(*rows, *args, plain, None, 1.0 * sp)
+    full_call(plane_distance, *rows, *args, out, None, 1.0 * sp, 0.0, 0, 1.4, 0.0, 0.0, 1.2, rise)
+    full_call(plane_distance, *rows, *args, plain, None, 1.0 * sp)
     ref = naive.plane_distance(pts, 8, 30, *args, company=1.0 * sp, rise=rise)
     assert np.allclose(out, ref, rtol=1e-7, atol=1e-12)
     assert (np.abs(out - plain) > 1e-9).mean() > 0.01
     # without the crease line (which another nearest neighbour may place nearer) h only grows
     near = (0.05 * sp, 0.0, 0.0, 0.5, 0.05)
-    plane_distance(*rows, *near, out, None, 1.0 * sp, 0.0, 0, 1.4, 0.0, 0.0, 1.2, rise)
-    plane_distance(*rows, *near, plain, None, 1.0 * sp)
+    full_call(plane_distance, *rows, *near, out, None, 1.0 * sp, 0.0, 0, 1.4, 0.0, 0.0, 1.2, rise)
+    full_call(plane_distance, *rows, *near, plain, None, 1.0 * sp)
     assert np.all(out >= plain - 1e-12) and (out > plain + 1e-9).mean() > 0.01
 
 
@@ -408,8 +409,8 @@ def test_a_lone_point_off_the_plane_is_no_crease():
     q = np.arange(len(flat))
     args = (pts, q, idx[q].astype(np.int32), dist[q] ** 2, np.full(len(q), 64), 8, 64, 0.2, 2.5, 0.03, 0.5, 0.05)
     alone, accompanied = np.empty(len(q)), np.empty(len(q))
-    plane_distance(*args, alone, None, 0.0)
-    plane_distance(*args, accompanied, None, 3.0)
+    full_call(plane_distance, *args, alone, None, 0.0)
+    full_call(plane_distance, *args, accompanied, None, 3.0)
     inner = np.all((flat[:, :2] > 6) & (flat[:, :2] < 33), axis=1)  # clear of the grid's border
     assert (alone[inner] < 2.5).sum() >= 3 * 12  # rings around each lone point
     assert (accompanied[inner] < 2.5).sum() == 0
@@ -428,15 +429,15 @@ def test_plane_distance_on_moved_points_matches_naive():
     disp = (rng.normal(size=pts.shape) * 0.2 * sp).astype(np.float32)
     idx, dist = fastfeat.neighbors(pts, 30)
     out = np.empty(len(pts))
-    plane_distance(pts, np.arange(len(pts)), idx.astype(np.int32), dist ** 2, np.full(len(pts), 30), 8, 30,
-                   0.1 * sp, 2.5 * sp, 0.3 * sp, 0.5, 0.05, out, disp)
+    full_call(plane_distance, pts, np.arange(len(pts)), idx.astype(np.int32), dist ** 2, np.full(len(pts), 30), 8, 30,
+              0.1 * sp, 2.5 * sp, 0.3 * sp, 0.5, 0.05, out, disp)
     moved = pts + disp.astype(np.float64)
     ref = naive.plane_distance(moved, 8, 30, 0.1 * sp, 2.5 * sp, 0.3 * sp, 0.5, 0.05, rows_from=pts)
     assert np.allclose(out, ref, rtol=1e-7, atol=1e-12)
     # the moved points' own distances, not the rows': a moved copy with the rows' d2 differs
     stale = np.empty(len(pts))
-    plane_distance(moved, np.arange(len(pts)), idx.astype(np.int32), dist ** 2, np.full(len(pts), 30), 8, 30,
-                   0.1 * sp, 2.5 * sp, 0.3 * sp, 0.5, 0.05, stale)
+    full_call(plane_distance, moved, np.arange(len(pts)), idx.astype(np.int32), dist ** 2, np.full(len(pts), 30), 8, 30,
+              0.1 * sp, 2.5 * sp, 0.3 * sp, 0.5, 0.05, stale)
     assert not np.allclose(stale, ref, rtol=1e-7, atol=1e-12)
 
 
@@ -451,13 +452,13 @@ def test_plane_distance_has_no_plane_along_a_line():
     idx, dist = fastfeat.neighbors(pts, 30)
     q = np.arange(len(pts))
     out = np.empty(len(pts))
-    plane_distance(pts, q, idx.astype(np.int32), dist ** 2, np.full(len(pts), 30), 8, 30, 0.02, 2.5, 0.003,
-                   0.5, 0.05, out)
+    full_call(plane_distance, pts, q, idx.astype(np.int32), dist ** 2, np.full(len(pts), 30), 8, 30, 0.02, 2.5, 0.003,
+              0.5, 0.05, out)
     np.testing.assert_array_equal(out, dist[:, -1])
     np.testing.assert_allclose(out, naive.plane_distance(pts, 8, 30, 0.02, 2.5, 0.003, 0.5, 0.05), rtol=1e-12)
     loose = np.empty(len(pts))  # without the guard the noisy "plane" of a line is left everywhere
-    plane_distance(pts, q, idx.astype(np.int32), dist ** 2, np.full(len(pts), 30), 8, 30, 0.02, 2.5, 0.003,
-                   0.5, 0.0, loose)
+    full_call(plane_distance, pts, q, idx.astype(np.int32), dist ** 2, np.full(len(pts), 30), 8, 30, 0.02, 2.5, 0.003,
+              0.5, 0.0, loose)
     assert (loose < out).mean() > 0.5
 
 
@@ -479,15 +480,15 @@ def test_crease_line_estimate_on_a_dihedral():
     out = np.empty(len(sel))
     base = np.empty(len(sel))
     args = (pts, sel, idx[sel].astype(np.int32), dist[sel] ** 2, np.full(len(sel), 64), 8, 64, 0.2)
-    plane_distance(*args, 2.5, 0.03, 0.5, 0.05, out)
-    plane_distance(*args, 0.0, 0.0, 0.5, 0.05, base)
+    full_call(plane_distance, *args, 2.5, 0.03, 0.5, 0.05, out)
+    full_call(plane_distance, *args, 0.0, 0.0, 0.5, 0.05, base)
     truth = -pts[sel, 0]
     assert np.abs(out - truth).max() < 0.05
     assert np.median(base - truth) > 0.2
     # the angle correction: h moves by the gain times (40 - 65) degrees, the fitted angle of a clean
     # dihedral being its own
     moved = np.empty(len(sel))
-    plane_distance(*args, 2.5, 0.03, 0.5, 0.05, moved, None, 0.0, 0.0, 0, 1.4, 0.5)
+    full_call(plane_distance, *args, 2.5, 0.03, 0.5, 0.05, moved, None, 0.0, 0.0, 0, 1.4, 0.5)
     np.testing.assert_allclose(moved - out, 0.5 * np.radians(40.0 - 65.0), atol=1e-3)
 
 
@@ -500,8 +501,8 @@ def test_plane_distance_trimmed_fit_matches_naive(name):
     sp = np.sqrt(naive.knn(pts, 1)[1]).mean()
     args = (0.05 * sp, 2.5 * sp, 0.03 * sp, 0.5, 0.05)
     out = np.empty(len(pts))
-    plane_distance(pts, np.arange(len(pts)), idx.astype(np.int32), dist ** 2, np.full(len(pts), 30), 8, 30,
-                   *args, out, None, 0.0, 0.0, 0, 1.4, 0.0, 0.0, 1.2, 0.0, None, 25, 0.0, 0.0, 0.0, 0.0, 3.0)
+    full_call(plane_distance, pts, np.arange(len(pts)), idx.astype(np.int32), dist ** 2, np.full(len(pts), 30), 8, 30,
+              *args, out, None, 0.0, 0.0, 0, 1.4, 0.0, 0.0, 1.2, 0.0, None, 25, 0.0, 0.0, 0.0, 0.0, 3.0)
     ref = naive.plane_distance(pts, 8, 30, *args, trim=3.0)
     assert np.allclose(out, ref, rtol=1e-7, atol=1e-12)
     if name == "cube":  # beside its edges some plane neighbours lie on the next face
@@ -526,9 +527,9 @@ def test_trimmed_plane_fit_reads_less_short_beside_a_crease():
     short = []
     for trim in (0.0, 3.0):
         out = np.empty(len(sel))
-        plane_distance(pts, sel, idx[sel].astype(np.int32), dist[sel] ** 2, np.full(len(sel), 64), 8, 64, 0.2 * sp,
-                       0.0, 0.0, 0.5, 0.05, out, None, 0.0, 0.0, 0, 1.4, 0.0, 0.0, 1.2, np.tan(np.radians(8.0)),
-                       None, 25, 0.0, 0.0, 0.0, 0.0, trim)
+        full_call(plane_distance, pts, sel, idx[sel].astype(np.int32), dist[sel] ** 2, np.full(len(sel), 64), 8, 64,
+                  0.2 * sp, 0.0, 0.0, 0.5, 0.05, out, None, 0.0, 0.0, 0, 1.4, 0.0, 0.0, 1.2, np.tan(np.radians(8.0)),
+                  None, 25, 0.0, 0.0, 0.0, 0.0, trim)
         short.append(np.mean(out < truth[sel] - 0.5 * sp))
     assert len(sel) > 150 and short[0] > 0.2 and short[1] < 0.75 * short[0], short
 
@@ -564,8 +565,8 @@ def test_scatter_from_the_growth_sums_equals_its_own_pass(name, k_max, moved):
     folded = np.empty(len(pts), bool)
     disp = (np.random.default_rng(1).normal(0.0, 0.3 * dist[:, 0].mean(), (len(pts), 3)).astype(np.float32)
             if moved else None)
-    grow(pts, q, idx.astype(np.int32), d2, cnt, params.k_min, k_max, 1, 0.1, 0, False, 0.0, *outs, 32, 0.3, folded,
-         disp)
+    full_call(grow, pts, q, idx.astype(np.int32), d2, cnt, params.k_min, k_max, 1, 0.1, 0, False, 0.0, *outs, 32, 0.3,
+              folded, disp)
     sep = scatter_mask(np.ascontiguousarray(pts, np.float64), q, idx.astype(np.int32), d2, cnt, params)
     np.testing.assert_array_equal(folded, sep)
     if name == "volume":
@@ -583,8 +584,8 @@ def test_plane_distance_local_tolerance_matches_naive(name, per_sigma):
     var = naive.plane_variance(pts, 8).astype(np.float32)  # as the pipeline keeps it
     t, fr, frms = 0.05 * sp, 2.5 * sp, 0.03 * sp
     out = np.empty(len(pts))
-    plane_distance(pts, np.arange(len(pts)), idx.astype(np.int32), dist ** 2, np.full(len(pts), 30), 8, 30, t, fr,
-                   frms, 0.5, 0.05, out, local_var=var, local_n=25, tau_per_sigma=per_sigma, rms_per_sigma=1.2)
+    full_call(plane_distance, pts, np.arange(len(pts)), idx.astype(np.int32), dist ** 2, np.full(len(pts), 30), 8, 30,
+              t, fr, frms, 0.5, 0.05, out, local_var=var, local_n=25, tau_per_sigma=per_sigma, rms_per_sigma=1.2)
     v64 = var.astype(np.float64)
     tau = naive.local_tolerance(pts, v64, 25, t, per_sigma)
     ref = naive.plane_distance(pts, 8, 30, tau, fr, naive.local_tolerance(pts, v64, 25, frms, 1.2), 0.5, 0.05,
@@ -625,8 +626,8 @@ def test_plane_distance_two_faces_matches_naive(shape, floor):
         sp = 1.0  # the grid's step, not the noisy points' mean spacing
     args = (0.3 * sp, 2.5 * sp, 0.15 * sp, 0.5, 0.05)
     out, plain = np.empty(len(pts)), np.empty(len(pts))
-    plane_distance(*rows, *args, out, None, 3.0 * sp, two_faces=0.5, two_faces_floor=floor * sp)
-    plane_distance(*rows, *args, plain, None, 3.0 * sp)
+    full_call(plane_distance, *rows, *args, out, None, 3.0 * sp, two_faces=0.5, two_faces_floor=floor * sp)
+    full_call(plane_distance, *rows, *args, plain, None, 3.0 * sp)
     ref = naive.plane_distance(pts, 8, 64, *args, company=3.0 * sp, two_faces=0.5, two_faces_floor=floor * sp)
     assert np.allclose(out, ref, rtol=1e-7, atol=1e-12)
     assert (out <= plain).all()  # never more than without
@@ -648,13 +649,13 @@ def test_two_faces_find_a_rounded_crease_and_leave_curved_faces():
     pts, dist, sp, rows = _plane_rows_of(pts, 64)
     args = (0.3, 2.5, 0.15, 0.5, 0.05)
     out, plain = np.empty(len(pts)), np.empty(len(pts))
-    plane_distance(*rows, *args, out, None, 3.0, two_faces=0.5)
-    plane_distance(*rows, *args, plain, None, 3.0)
+    full_call(plane_distance, *rows, *args, out, None, 3.0, two_faces=0.5)
+    full_call(plane_distance, *rows, *args, plain, None, 3.0)
     on = (np.abs(x) < 0.5) & (np.abs(pts[:, 1]) < 9)
     assert np.median(plain[on]) > 1.3
     assert np.median(out[on]) < 0.5
     floored = np.empty(len(pts))
-    plane_distance(*rows, *args, floored, None, 3.0, two_faces=0.5, two_faces_floor=0.3)
+    full_call(plane_distance, *rows, *args, floored, None, 3.0, two_faces=0.5, two_faces_floor=0.3)
     assert (floored <= out).all() and (floored[on] < 0.5).mean() > (out[on] < 0.5).mean() + 0.05
     for radius in (3.0, 6.0, 10.0):
         n_t = int(round(2 * np.pi * radius))
@@ -663,10 +664,10 @@ def test_two_faces_find_a_rounded_crease_and_leave_curved_faces():
         cyl = cyl + np.random.default_rng(1).normal(0.0, 0.05, cyl.shape)
         cyl, _, _, rows = _plane_rows_of(cyl, 64)
         a, b = np.empty(len(cyl)), np.empty(len(cyl))
-        plane_distance(*rows, *args, a, None, 3.0, two_faces=0.5)
-        plane_distance(*rows, *args, b, None, 3.0)
+        full_call(plane_distance, *rows, *args, a, None, 3.0, two_faces=0.5)
+        full_call(plane_distance, *rows, *args, b, None, 3.0)
         np.testing.assert_array_equal(a, b)
-        plane_distance(*rows, *args, a, None, 3.0, two_faces=0.5, two_faces_floor=0.3)
+        full_call(plane_distance, *rows, *args, a, None, 3.0, two_faces=0.5, two_faces_floor=0.3)
         if radius < 8:
             np.testing.assert_array_equal(a, b)
         else:
@@ -697,7 +698,8 @@ def _edge_kernel(pts, q, idx, dist, args, boundary=0.0):
 
     k = idx.shape[1]
     out = np.empty(len(q))
-    plane_distance(pts, q, idx.astype(np.int32), dist ** 2, np.full(len(q), k), 8, k, *args, out, boundary=boundary)
+    full_call(plane_distance, pts, q, idx.astype(np.int32), dist ** 2, np.full(len(q), k), 8, k, *args, out,
+              boundary=boundary)
     return out
 
 
