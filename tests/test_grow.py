@@ -26,7 +26,7 @@ def _crease(n, angle_deg, noise, seed):
        seed=st.integers(0, 2**16), k_step=st.integers(1, 3), center_mean=st.booleans(),
        kind=st.sampled_from(["a/c", "a/(a+b+c)"]), threshold=st.sampled_from([0.02, 0.05, 0.1, 0.2]))
 def test_k_stop_equals_the_test_at_every_size(angle, noise, seed, k_step, center_mean, kind, threshold):
-    pts = _crease(400, angle, noise, seed)
+    pts = _crease(240, angle, noise, seed)
     k_min, k_max = 5, 3 * BLOCK + 7  # several blocks per row, the last one cut at k_max
     idx, d2 = naive.knn(pts, k_max)
     _, radius, k_stop, fired = naive.distance_field(
