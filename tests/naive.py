@@ -20,8 +20,9 @@ def knn(points, k):
         d = p - p[i]
         dist2 = d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] + d[:, 2] * d[:, 2]
         others = np.delete(np.arange(n), i)
-        # every point as near as the k-th nearest (ties included) holds the first k in the order
-        near = others[dist2[others] <= np.partition(dist2[others], k - 1)[k - 1]]
+        near = others
+        if 0 < k < others.size:  # those as near as the k-th nearest (ties too) hold the first k
+            near = others[dist2[others] <= np.partition(dist2[others], k - 1)[k - 1]]
         o = np.lexsort((p[near, 2], p[near, 1], p[near, 0], dist2[near]))
         idx[i] = near[o[:k]]
         d2[i] = dist2[idx[i]]
