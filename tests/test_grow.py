@@ -44,3 +44,25 @@ def test_k_stop_equals_the_test_at_every_size(angle, noise, seed, k_step, center
     ev = np.linalg.eigvalsh(np.einsum("nki,nkj->nij", d, d))
     sure = np.abs(np.maximum(ev[:, 0], 0) - 0.3 * ev[:, 2]) > 1e-9 * ev[:, 2]
     np.testing.assert_array_equal(scatter[sure], (np.maximum(ev[:, 0], 0) > 0.3 * ev[:, 2])[sure])
+
+
+def test_zero_displacements_read_as_none():
+    """The kernels' moved-points path (``disp``, the denoised cloud) with every displacement 0
+    gives what the points as given give: the same rows, sizes, radii, normals and estimates."""
+    from fastfeat.kernels.plane import plane_distance
+    from fastfeat.kernels.quadric import quadric_variance
+
+    pts = _crease(300, 100.0, 0.1, 5)
+    n, k = len(pts), 24
+    idx, d2 = naive.knn(pts, k)
+    rows = (pts, np.arange(n), idx.astype(np.int32), d2, np.full(n, k))
+    got = []
+    for disp in (None, np.zeros((n, 3), np.float32)):
+        outs = (np.empty(n), np.empty(n, np.int32), np.empty(n, bool), np.empty((n, 3)), np.empty((n, 3)))
+        scatter, h, var = np.empty(n, bool), np.empty(n), np.empty(n)
+        full_call(grow, *rows, 5, k, 1, 0.1, 0, False, 0.0, *outs, 12, 0.3, scatter, disp)
+        full_call(plane_distance, *rows, 8, k, 0.05, 0.5, 0.01, 0.5, 0.05, h, disp)
+        full_call(quadric_variance, pts, rows[1], rows[2], rows[4], 12, var, disp)
+        got.append((*outs, scatter, h, var))
+    for a, b in zip(*got):
+        np.testing.assert_array_equal(a, b)
