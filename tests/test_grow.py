@@ -48,7 +48,8 @@ def test_k_stop_equals_the_test_at_every_size(angle, noise, seed, k_step, center
 
 def test_zero_displacements_read_as_none():
     """The kernels' moved-points path (``disp``, the denoised cloud) with every displacement 0
-    gives what the points as given give: the same rows, sizes, radii, normals and estimates."""
+    gives what the points as given give: the same sizes, radii, normals, eigenvalues, scatter
+    flags, plane distances and noise readings."""
     from fastfeat.kernels.plane import plane_distance
     from fastfeat.kernels.quadric import quadric_variance
 

@@ -72,9 +72,10 @@ def test_lone_heavy_tailed_points_take_their_neighbours_plane_like_naive(monkeyp
     z[lone] = 8 * sigma * rng.choice([-1, 1], lone.size)
     pts = np.column_stack([rng.random((n, 2)), z])
     idx, dist = fastfeat.neighbors(pts, k)
+    idx = idx.astype(np.int32)  # the pipeline's row dtype: its compiled kernels
 
     def rows(q, w):
-        return idx[q, :w].astype(np.int32), dist[q, :w] ** 2, np.full(q.size, w)  # the pipeline's dtype
+        return idx[q, :w], dist[q, :w] ** 2, np.full(q.size, w)
 
     disp, _, _ = denoise_points(pts, rows, k, sigma)
     _, ref = naive.denoise(pts, k, sigma)
@@ -95,9 +96,10 @@ def test_denoising_a_subset_moves_it_as_the_whole_cloud_does(shift, local):
     s = datasets.sample_mesh(*datasets.box_cylinder_mesh(), 6000, seed=3, noise=0.3, noise_model="range")
     k = 10
     idx, dist = fastfeat.neighbors(s.points, k)
+    idx = idx.astype(np.int32)  # the pipeline's row dtype: its compiled kernels
 
     def rows(q, w):
-        return idx[q, :w].astype(np.int32), dist[q, :w] ** 2, np.full(q.size, w)  # the pipeline's dtype
+        return idx[q, :w], dist[q, :w] ** 2, np.full(q.size, w)
 
     sigma = 0.3 * s.spacing if shift else 0.0
     full, var, reach = denoise_points(s.points, rows, k, sigma, reach=True, local=local)
