@@ -1300,10 +1300,11 @@ def _unpermute(perm, *arrays):
         return arrays
     out = []
     for a in arrays:
-        b = np.empty_like(a)
-        if a.dtype == np.float64:  # the large outputs: in parallel
-            scatter_back(a, perm, b)
+        if a.dtype == np.float64:  # the large outputs: in parallel, as C-ordered rows (one compiled kernel)
+            b = np.empty(a.shape, np.float64)
+            scatter_back(np.ascontiguousarray(a).reshape(a.shape[0], -1), perm, b.reshape(a.shape[0], -1))
         else:
+            b = np.empty_like(a)
             b[perm] = a
         out.append(b)
     return tuple(out)

@@ -137,6 +137,13 @@ def gather_points(points, perm, out):
 
 @njit(parallel=True, cache=True)
 def scatter_back(values, perm, out):
-    """``out[perm] = values`` in parallel (``perm`` a permutation, rows of any width)."""
+    """``out[perm] = values`` in parallel for (N, W) rows (``perm`` a permutation; a 1-D array as
+    its (N, 1) view).  Element by element: a row slice's assignment took 3-4 s to compile."""
+    w = values.shape[1]
     for i in prange(perm.shape[0]):
-        out[perm[i]] = values[i]
+        r = perm[i]
+        if w == 1:  # a column alone (the loop over one ran 2.6x slower)
+            out[r, 0] = values[i, 0]
+        else:
+            for j in range(w):
+                out[r, j] = values[i, j]

@@ -1,8 +1,9 @@
-"""The parallel radix sort behind the Morton order equals numpy's stable argsort."""
+"""The parallel radix sort behind the Morton order equals numpy's stable argsort; the results
+scattered back from that order equal numpy's fancy assignment."""
 import numpy as np
 from hypothesis import given, settings, strategies as st
 
-from fastfeat.kernels.order import radix_argsort
+from fastfeat.kernels.order import radix_argsort, scatter_back
 
 
 @settings(max_examples=60, deadline=None)
@@ -20,3 +21,16 @@ def test_radix_argsort_large_random():
     codes = np.random.default_rng(0).integers(0, 2 ** 63, 200_003, dtype=np.uint64)
     codes[::7] = codes[3]
     np.testing.assert_array_equal(radix_argsort(codes, 8)[0], np.argsort(codes, kind="stable"))
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(1, 500), st.sampled_from([1, 2, 3, 5]), st.integers(0, 2 ** 16))
+def test_scatter_back_is_fancy_assignment(n, width, seed):
+    rng = np.random.default_rng(seed)
+    perm = rng.permutation(n).astype(np.int32)
+    values = rng.random((n, width))
+    out = np.full((n, width), np.nan)
+    scatter_back(values, perm, out)
+    want = np.empty_like(values)
+    want[perm] = values
+    np.testing.assert_array_equal(out, want)
