@@ -814,7 +814,7 @@ def denoise_points(spts, rows, k, sigma=0.0, reach=False, local=False, only=None
     n = spts.shape[0]
     shift = sigma > 0.0
     local = local and shift
-    reads = None if only is None else _denoise_reads(rows, k, only, int(shift) + int(local))
+    reads, read_rows = (None, None) if only is None else _denoise_reads(rows, k, only, int(shift) + int(local))
     fit = np.arange(n) if reads is None else reads[-1]
     out = np.empty((n, 3), np.float32)
     reach2 = np.empty(n, np.float64) if reach else None
@@ -843,7 +843,7 @@ def denoise_points(spts, rows, k, sigma=0.0, reach=False, local=False, only=None
             mine = np.flatnonzero(mine)
             straddlers.append((q[mine], idx[mine], cnt[mine], np.full(mine.size, SHIFT_TOL * sigma)))
     if local and reads is not None:  # the lower quartiles pooled at reads[1], the straddlers picked at reads[0]
-        straddlers = _local_straddlers(fits[:, 6], [_rows_of(rows, reads[1], k)], [_rows_of(rows, reads[0], k)], k)
+        straddlers = _local_straddlers(fits[:, 6], [read_rows[1]], [read_rows[0]], k)
     elif kept:
         straddlers = _local_straddlers(fits[:, 6], kept, kept, k)
     del kept
@@ -864,18 +864,19 @@ def denoise_points(spts, rows, k, sigma=0.0, reach=False, local=False, only=None
 
 def _denoise_reads(rows, k, only, hops):
     """The points whose planes the displacements of ``only`` read, as a list: ``only`` (sorted,
-    unique), then that set with every member's ``k``-row added, ``hops`` times."""
-    sets = [np.unique(np.asarray(only, np.int64))]
+    unique), then that set with every member's ``k``-row added, ``hops`` times; and the rows
+    queried on the way, ``(points, rows, counts)`` of every set but the last."""
+    sets, queried = [np.unique(np.asarray(only, np.int64))], []
     for _ in range(hops):
-        _, idx, cnt = _rows_of(rows, sets[-1], k)
-        sets.append(np.union1d(sets[-1], idx[np.arange(idx.shape[1]) < cnt[:, None]]))
-    return sets
+        idx, _, cnt = rows(sets[-1], k)
+        queried.append((sets[-1], idx, cnt))
+        sets.append(np.union1d(sets[-1], row_members(idx, cnt)))
+    return sets, queried
 
 
-def _rows_of(rows, q, k):
-    """``(q, neighbour rows, counts)`` of points ``q`` from the row source ``rows`` (``k`` wide)."""
-    idx, _, cnt = rows(q, k)
-    return q, idx, cnt
+def row_members(idx, cnt):
+    """The indices in the valid part of each neighbour row (row i's first ``cnt[i]``), flat."""
+    return idx[np.arange(idx.shape[1]) < cnt[:, None]]
 
 
 def _local_straddlers(var, low_rows, kept, k):

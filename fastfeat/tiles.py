@@ -43,7 +43,7 @@ from fastfeat.pipeline import (NOISE_K, NoiseReading, PlaneTolerance, SpacingSum
                                _raw_distance, _Timer,
                                filter_hops, sample_distances, filter_stage, classify, noise_sample, noise_statistic,
                                noise_values, reads_noise_sample, resolve_threshold, noise_width, scatter_mask,
-                               scatter_width, spacing_skips_scatter, support_hops, supported)
+                               row_members, scatter_width, spacing_skips_scatter, support_hops, supported)
 from fastfeat.result import FeatureResult
 from fastfeat.rowstore import CompactRows
 from fastfeat.sources import ArraySource, open_source
@@ -418,7 +418,7 @@ def noise_left_pass(tile, points, params, g: Globals, threads=None):
         idx, d2, cnt = search.rows(q, grow_width(params))
         used = min(NOISE_K, params.k_max) - 1  # the quadric's neighbours
         # only the samples' quadrics' points are denoised (the same displacements as the whole tile's)
-        read = np.concatenate([q, idx[:, :used][np.arange(min(used, idx.shape[1])) < cnt[:, None]]])
+        read = np.concatenate([q, row_members(idx[:, :used], cnt)])
         disp, _, k_reach2 = denoise_points(spts, search.rows, g.denoise_k, g.denoise_sigma, reach=True,
                                            local=g.local_noise, only=read)
         reach2 = _projected_reach2(np.where(cnt >= used, d2[:, used - 1], np.inf), k_reach2[q], g.local_noise)
