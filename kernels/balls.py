@@ -23,7 +23,7 @@ def in_any_ball(pts, cx, cyz, r2, rmax, out):
     """
     n = pts.shape[0]
     b = cx.shape[0]
-    for i in prange(n):
+    for i in prange(0, n):
         px = pts[i, 0]
         hit = False
         j = lower_bound(cx, px - rmax)  # first centre that can reach px

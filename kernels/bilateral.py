@@ -40,7 +40,7 @@ def bilateral(pts, values, query, nbr, count, sigma_spatial, sigma_range, alpha,
     # (a spacing of 1e-160) and 0 * inf would make the weight NaN; the clamp keeps 1/sigma finite
     inv_s = min(1.0 / sigma_spatial, _FLOAT_MAX)
     inv_r = min(1.0 / sigma_range, _FLOAT_MAX)
-    for r in prange(m):
+    for r in prange(0, m):
         j = query[r]
         px = np.float64(pts[j, 0])
         py = np.float64(pts[j, 1])

@@ -89,7 +89,7 @@ def grow(pts, query, nbr, d2, count, k_min, k_max, k_step, threshold, kind,
         coordinates' magnitude.  None (the default) compiles without it.
     """
     m = query.shape[0]
-    for r in prange(m):
+    for r in prange(0, m):
         q = query[r]
         px, py, pz = point(pts, q)
         kmax = min(k_max, count[r])

@@ -242,7 +242,7 @@ def grid_rows(pts, cell_codes, cell_start, level, lo, fine, queries, width,
         biggest = max(biggest, cell_start[c + 1] - cell_start[c])
     cap = 27 * biggest + 1
     nblocks, per = row_blocks(m)
-    for b in prange(nblocks):
+    for b in prange(0, nblocks):
         bd = np.empty(cap, np.float64)
         bi = np.empty(cap, np.int64)
         td = np.empty(cap, np.float64)
@@ -311,9 +311,11 @@ def grid_rows(pts, cell_codes, cell_start, level, lo, fine, queries, width,
                 t2 = prev_r + np.sqrt(ddx * ddx + ddy * ddy + ddz * ddz)
                 tau_safe = t2 * t2 * (1.0 + 1e-12)
                 tau = min(tau_safe, prev_r * prev_r * guess2)
-            size = 0
+            # np.int64, not 0: a variable first typed as the literal 0 compiles every sort it reaches
+            # once more, for Literal[int](0) (numba types calls before it unifies the variable)
+            size = np.int64(0)
             for attempt in range(3):
-                size = 0
+                size = np.int64(0)
                 for t in range(nr):
                     if tau < np.inf and _box_d2(corner, t, cw, px, py, pz) > tau:
                         continue  # the whole cell lies beyond the bound
@@ -387,7 +389,7 @@ def count_cells(codes, shift):
         return 0
     nblocks, per = row_blocks(n)
     counts = np.zeros(nblocks, np.int64)
-    for b in prange(nblocks):
+    for b in prange(0, nblocks):
         c = 0
         for i in range(max(1, b * per), min(n, (b + 1) * per)):
             if (codes[i] >> shift) != (codes[i - 1] >> shift):

@@ -27,7 +27,7 @@ def line_projection(pts, nbr, dist, radius, out):
         neighbourhood's largest principal axis (the point itself where it has no neighbour
         within ``radius``).
     """
-    for r in prange(pts.shape[0]):
+    for r in prange(0, pts.shape[0]):
         px, py, pz = pts[r, 0], pts[r, 1], pts[r, 2]
         n = 1.0
         s00 = s01 = s02 = s11 = s12 = s22 = sx = sy = sz = 0.0

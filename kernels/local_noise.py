@@ -39,7 +39,7 @@ def pooled_quantiles(var, query, nbr, count, n, frac, out):
     neighbours: fewer where the row is shorter), into ``out`` by row."""
     m = query.shape[0]
     nblocks, per = row_blocks(m)
-    for b in prange(nblocks):
+    for b in prange(0, nblocks):
         scratch = np.empty(n, np.float64)
         for r in range(b * per, min(m, (b + 1) * per)):
             out[r] = pooled_quantile(var, query[r], nbr, r, min(n, count[r] + 1), frac, scratch)

@@ -34,7 +34,7 @@ def grid_coords(points, lo, cell):
     n = points.shape[0]
     out = np.empty((n, 3), dtype=np.int32)  # 21 bits fit; half the memory of int64
     inv = 1.0 / cell
-    for i in prange(n):
+    for i in prange(0, n):
         for d in range(3):
             out[i, d] = fine_cell(np.float64(points[i, d]), lo[d], inv)
     return out
@@ -45,7 +45,7 @@ def morton_codes(grid):
     """63-bit Morton codes of integer grid cells (x in the lowest bit of each triple)."""
     n = grid.shape[0]
     out = np.empty(n, dtype=np.uint64)
-    for i in prange(n):
+    for i in prange(0, n):
         out[i] = (_spread21(np.uint64(grid[i, 0])) | (_spread21(np.uint64(grid[i, 1])) << np.uint64(1))
                   | (_spread21(np.uint64(grid[i, 2])) << np.uint64(2)))
     return out
@@ -86,7 +86,7 @@ def radix_argsort(codes, blocks):
     hist = np.zeros((nb, _RADIX), dtype=np.int64)
     for shift in range(0, 64, _RADIX_BITS):
         sh = np.uint64(shift)
-        for b in prange(nb):
+        for b in prange(0, nb):
             lo = b * n // nb
             hi = (b + 1) * n // nb
             for d in range(_RADIX):
@@ -107,7 +107,7 @@ def radix_argsort(codes, blocks):
                 total += c
         if same:
             continue
-        for b in prange(nb):
+        for b in prange(0, nb):
             lo = b * n // nb
             hi = (b + 1) * n // nb
             for i in range(lo, hi):
@@ -128,7 +128,7 @@ def gather_points(points, perm, out):
     numpy, whose large allocations ask the kernel for huge pages (fewer TLB misses in
     every later pass over the sorted points)."""
     m = perm.shape[0]
-    for i in prange(m):
+    for i in prange(0, m):
         j = perm[i]
         out[i, 0] = points[j, 0]
         out[i, 1] = points[j, 1]
@@ -140,7 +140,7 @@ def scatter_back(values, perm, out):
     """``out[perm] = values`` in parallel for (N, W) rows (``perm`` a permutation; a 1-D array as
     its (N, 1) view).  Element by element: a row slice's assignment took 3-4 s to compile."""
     w = values.shape[1]
-    for i in prange(perm.shape[0]):
+    for i in prange(0, perm.shape[0]):
         r = perm[i]
         if w == 1:  # a column alone (the loop over one ran 2.6x slower)
             out[r, 0] = values[i, 0]

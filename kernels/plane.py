@@ -222,7 +222,7 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, 
     m = query.shape[0]
     # rows in blocks, each with scratch for its rows' moved offsets (no allocation per row)
     nblocks, per = row_blocks(m)
-    for b in prange(nblocks):
+    for b in prange(0, nblocks):
         off = np.empty((nbr.shape[1], 5), np.float64)
         pool = np.empty(local_n, np.float64)
         reach = np.empty(EDGE_DIRECTIONS, np.float64)
@@ -287,8 +287,9 @@ def _row_distance(pts, query, nbr, d2, count, r, k_plane, k_max, tau, far_radius
     if not b > min_spread * c:  # neighbours along a line (a scan line): no tangent plane to leave
         return np.sqrt(best)
     company2 = company * company
-    bj = -1  # the nearest off-plane neighbour, if it is not on another sheet
-    bs = -1  # ... if it is
+    # np.int64, not -1: a literal would compile _far_face once more for Literal[int](-1)
+    bj = np.int64(-1)  # the nearest off-plane neighbour, if it is not on another sheet
+    bs = np.int64(-1)  # ... if it is
     for j in range(kmax):
         off[j, 4] = off[j, 0] * nx + off[j, 1] * ny + off[j, 2] * nz  # offset from p along the normal
     for j in range(kmax):
@@ -529,7 +530,7 @@ def _two_faces(off, kmax, nx, ny, nz, off0, tau, bj, face, far_radius, far_rms, 
     ux = off[bj, 0] - off[bj, 4] * nx
     uy = off[bj, 1] - off[bj, 4] * ny
     uz = off[bj, 2] - off[bj, 4] * nz
-    b2 = -1
+    b2 = np.int64(-1)  # not a literal -1 (see _row_distance)
     best2 = np.inf
     for j in range(kmax):
         along = off[j, 4]
@@ -600,7 +601,7 @@ def project_to_plane(pts, query, nbr, count, k, out, fits, lone=0.0, plane_var=0
     """
     m = query.shape[0]
     keep = fits.shape[0] > 0
-    for r in prange(m):
+    for r in prange(0, m):
         q = query[r]
         px, py, pz = point(pts, q)
         kk = min(k, count[r])
@@ -664,7 +665,7 @@ def shift_projection(pts, query, nbr, count, k, fits, tol, out):
     overwritten where a neighbour's plane is chosen.
     """
     m = query.shape[0]
-    for r in prange(m):
+    for r in prange(0, m):
         q = query[r]
         px, py, pz = point(pts, q)
         best = fits[q, 6]
@@ -708,7 +709,7 @@ def inplane_nearest(pts, query, nbr, d2, count, k, out):
         The in-plane distance (input units); 0 for a row without a neighbour at a
         non-zero distance (duplicates are skipped).
     """
-    for r in prange(query.shape[0]):
+    for r in prange(0, query.shape[0]):
         kk = min(k, count[r])
         px, py, pz = point(pts, query[r])
         mx, my, mz, nx, ny, nz, a, b, c = _fit_plane(pts, None, nbr, r, px, py, pz, 0.0, 0.0, 0.0, kk)
@@ -739,7 +740,7 @@ def along_line(pts, query, nbr, count, k, min_spread, out):
     min_spread : float
     out : (m,) bool array
     """
-    for r in prange(query.shape[0]):
+    for r in prange(0, query.shape[0]):
         px, py, pz = point(pts, query[r])
         a, b, c = _fit_plane(pts, None, nbr, r, px, py, pz, 0.0, 0.0, 0.0, min(k, count[r]))[6:]
         out[r] = c > 0.0 and not b > min_spread * c

@@ -39,7 +39,7 @@ def quadric_variance(pts, query, nbr, count, k, out, disp=None):
     disp : (N, 3) float32 array, optional
         Displacements: the fits are to the moved points ``pts + disp`` (the denoised cloud).
     """
-    for r in prange(query.shape[0]):
+    for r in prange(0, query.shape[0]):
         out[r] = _row_variance(pts, disp, query, nbr, count, r, k)
 
 

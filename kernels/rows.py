@@ -66,7 +66,7 @@ def prepare_rows(pts, query, cand, width, exhaustive, out_idx, out_d2, out_count
     """
     m, L = cand.shape
     npts = pts.shape[0]
-    for r in prange(m):
+    for r in prange(0, m):
         q = query[r]
         px, py, pz = point(pts, q)
         n = 0

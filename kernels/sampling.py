@@ -54,14 +54,14 @@ def _row_hash(bits, i):
 @njit(parallel=True, cache=True)
 def hash_below(bits, limit, out):
     """``out[i]``: whether row ``i``'s coordinate hash (:func:`_row_hash`) is below ``limit``."""
-    for i in prange(bits.shape[0]):
+    for i in prange(0, bits.shape[0]):
         out[i] = _row_hash(bits, i) < limit
 
 
 @njit(parallel=True, cache=True)
 def row_hashes(bits, out):
     """``out[i]``: row ``i``'s coordinate hash (:func:`_row_hash`)."""
-    for i in prange(bits.shape[0]):
+    for i in prange(0, bits.shape[0]):
         out[i] = _row_hash(bits, i)
 
 

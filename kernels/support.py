@@ -24,7 +24,7 @@ def marked_neighbours(query, nbr, count, mask, need, out):
     out : (N,) bool array
         Written at ``query`` only.
     """
-    for r in prange(query.shape[0]):
+    for r in prange(0, query.shape[0]):
         c = 0
         j = 0
         while c < need and j < count[r]:
@@ -54,7 +54,7 @@ def neighbour_max(query, nbr, count, level, top, out):
     out : (N,) uint8 array
         Written at ``query`` only.
     """
-    for r in prange(query.shape[0]):
+    for r in prange(0, query.shape[0]):
         v = level[query[r]]
         j = 0
         while v < top and j < count[r]:

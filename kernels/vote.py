@@ -19,7 +19,7 @@ def majority(flags, query, nbr, count, out):
     out : (m,) bool array
     """
     m = query.shape[0]
-    for r in prange(m):
+    for r in prange(0, m):
         j = query[r]
         s = np.int64(flags[j])
         for t in range(count[r]):
