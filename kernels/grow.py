@@ -196,10 +196,10 @@ def grow(pts, query, nbr, d2, count, k_min, k_max, k_step, threshold, kind,
         if sk > 0:
             if disp is not None:  # the test reads the points as given: their sums afresh (the row is in cache)
                 t00, t01, t02, t11, t12, t22, tx, ty, tz = add_moments(
-                    pts, None, nbr, r, 0, sk, px, py, pz, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+                    pts, None, nbr, r, np.int64(0), sk, px, py, pz, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
             elif sk > stop:  # the growth stopped first: carry its sums on to size sk
                 t00, t01, t02, t11, t12, t22, tx, ty, tz = add_moments(
                     pts, disp, nbr, r, stop, sk, px, py, pz, qdx, qdy, qdz, s00, s01, s02, s11, s12, s22, sx, sy, sz)
-            m00, m01, m02, m11, m12, m22 = _centered(t00, t01, t02, t11, t12, t22, tx, ty, tz, sk, True)
+            m00, m01, m02, m11, m12, m22 = _centered(t00, t01, t02, t11, t12, t22, tx, ty, tz, sk, np.bool_(True))
             a, b, cc = eigvalsh3(m00, m01, m02, m11, m12, m22)
             out_scatter[r] = max(a, 0.0) > scatter_t * cc

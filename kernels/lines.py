@@ -114,7 +114,7 @@ def prune_spurs(n, u, v, length, min_length, alive):
     for leaf in range(n):
         if deg[leaf] != 1:
             continue
-        node, prev, total = leaf, -1, 0.0
+        node, prev, total = leaf, np.int64(-1), 0.0  # not a literal -1: see fastfeat.kernels
         while True:
             nxt = _next_edge(start, adj, alive, node, prev)
             if nxt < 0:  # walked a whole chain to another leaf: not a spur
@@ -126,7 +126,7 @@ def prune_spurs(n, u, v, length, min_length, alive):
             if deg[node] >= 3 or total >= min_length:
                 break
         if total < min_length:  # cut the spur's edges, walking it again
-            node, prev = leaf, -1
+            node, prev = leaf, np.int64(-1)
             while deg[node] < 3 or node == leaf:
                 nxt = _next_edge(start, adj, alive, node, prev)
                 if nxt < 0:

@@ -59,7 +59,7 @@ def _fit_plane(pts, disp, nbr, r, px, py, pz, qdx, qdy, qdz, kp):
     (moved by ``disp`` where given, see :func:`fastfeat.kernels.moments.moved_offset`)."""
     # moments about p, then about the mean of p and its neighbours
     s00, s01, s02, s11, s12, s22, sx, sy, sz = add_moments(
-        pts, disp, nbr, r, 0, kp, px, py, pz, qdx, qdy, qdz, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        pts, disp, nbr, r, np.int64(0), kp, px, py, pz, qdx, qdy, qdz, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     mx, my, mz, a, b, c, nx, ny, nz = _plane_of_sums(s00, s01, s02, s11, s12, s22, sx, sy, sz, kp + 1.0)
     return mx, my, mz, nx, ny, nz, a, b, c
 
@@ -607,7 +607,7 @@ def project_to_plane(pts, query, nbr, count, k, out, fits, lone=0.0, plane_var=0
         kk = min(k, count[r])
         # moments about p: p's own offset is 0, so the same sums without p are the neighbours' alone
         s00, s01, s02, s11, s12, s22, sx, sy, sz = add_moments(
-            pts, None, nbr, r, 0, kk, px, py, pz, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+            pts, None, nbr, r, np.int64(0), kk, px, py, pz, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         mx, my, mz, a, b, c, nx, ny, nz = _plane_of_sums(s00, s01, s02, s11, s12, s22, sx, sy, sz, kk + 1.0)
         off = mx * nx + my * ny + mz * nz  # the plane's offset from p along the normal
         dof = kk

@@ -4,9 +4,12 @@ import subprocess
 import sys
 import time
 
+import numpy as np
 import pytest
+from numba.core import types
 
-from fastfeat import jitcache
+import fastfeat
+from fastfeat import datasets, jitcache
 
 
 def test_every_kernel_saves_its_cache_under_the_lock():
@@ -51,3 +54,39 @@ def test_a_process_saving_a_kernel_waits_for_the_one_holding_the_lock(tmp_path):
     assert child.returncode == 0, err
     assert out.strip() == "(2.0, 3.0, 4.0)"
     assert os.path.exists(index)
+
+
+
+def _plain(t):
+    """A Numba argument type with literal values and unsigned 64-bit integers read as the plain
+    signed type (types.unliteral; uint64 -> int64)."""
+    t = types.unliteral(t)
+    return types.int64 if t == types.uint64 else t
+
+
+def test_no_kernel_compiles_twice_for_an_unsigned_or_literal_argument():
+    """A helper reached by a one-argument prange's index (unsigned in the parallel body) or by
+    a constant where the same argument is elsewhere a variable compiles once more for that type
+    (see fastfeat.kernels): 10 of a cold first detect's 62-70 s until session 33.  Checks every
+    kernel this process compiled (the suite's earlier tests', and the paths run here: clean,
+    denoised, noise that differs across the cloud, open boundaries, feature lines)."""
+    v, f = datasets.generated_mesh("cube")
+    for noise in (0.0, 0.3):
+        s = datasets.sample_mesh(v, f, 3000, noise=noise, seed=1)
+        res = fastfeat.detect(s.points, open_boundaries=True)
+        fastfeat.feature_lines(s.points, res.is_feature, res.spacing)
+    rough = s.points[:, :1] > 0  # half the cube noisier than the other
+    fastfeat.detect(s.points + np.random.default_rng(0).normal(0.0, 0.5 * res.spacing, s.points.shape) * rough)
+    compiled = [k for k in jitcache.kernel_dispatchers() if k.stats.cache_misses]
+    if not compiled:
+        pytest.skip("every kernel came from the on-disk cache: nothing was typed in this process "
+                    "(a fresh clone or NUMBA_CACHE_DIR compiles them)")
+    twice = []
+    for k in compiled:
+        seen = {}
+        for sig in k.overloads:
+            plain = tuple(_plain(t) for t in sig)
+            if plain in seen:
+                twice.append(f"{k.__module__}.{k.__name__}: {seen[plain]} and {sig}")
+            seen[plain] = sig
+    assert twice == []
