@@ -17,6 +17,7 @@ from numba import njit, prange
 from .eig3 import (approx_normal3, eigvalsh3, ratio_at_most, ratio_from_eigvals, rayleigh_at_most,
                    smallest_eigvec3)
 from .moments import add_moments, add_offset, moved_offset, point, query_disp
+from .rows import row_blocks
 
 
 @njit(cache=True)
@@ -89,7 +90,20 @@ def grow(pts, query, nbr, d2, count, k_min, k_max, k_step, threshold, kind,
         coordinates' magnitude.  None (the default) compiles without it.
     """
     m = query.shape[0]
-    for r in prange(0, m):
+    nblocks, per = row_blocks(m)
+    for b in prange(0, nblocks):
+        _grow_rows(pts, query, nbr, d2, count, k_min, k_max, k_step, threshold, kind, center_mean, deriv_weight,
+                   out_radius, out_kstop, out_fired, out_normal, out_eig, scatter_k, scatter_t, out_scatter, disp,
+                   b * per, min(m, (b + 1) * per))
+
+
+@njit(cache=True)
+def _grow_rows(pts, query, nbr, d2, count, k_min, k_max, k_step, threshold, kind, center_mean, deriv_weight,
+               out_radius, out_kstop, out_fired, out_normal, out_eig, scatter_k, scatter_t, out_scatter, disp, r0, r1):
+    """:func:`grow` of the rows ``r0 .. r1 - 1``: a plain function, so Numba's parallel passes see a
+    one-line loop body (they took 4-5 s to compile the whole growth inside it), called once a
+    block of rows (once a row, passing its 21 arguments cost ~8% of the growth)."""
+    for r in range(r0, r1):
         q = query[r]
         px, py, pz = point(pts, q)
         kmax = min(k_max, count[r])

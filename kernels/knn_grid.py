@@ -243,142 +243,150 @@ def grid_rows(pts, cell_codes, cell_start, level, lo, fine, queries, width,
     cap = 27 * biggest + 1
     nblocks, per = row_blocks(m)
     for b in prange(0, nblocks):
-        bd = np.empty(cap, np.float64)
-        bi = np.empty(cap, np.int64)
-        td = np.empty(cap, np.float64)
-        ti = np.empty(cap, np.int64)
-        slot = np.empty(cap + 1, np.int64)
-        ranges = np.empty((27, 2), np.int64)
-        corner = np.empty((27, 3), np.float64)  # each block cell's lower corner
-        stack = np.empty((64, 2), np.int64)
-        nr = 0
-        crowded = False
-        pcx = -1
-        pcy = -1
-        pcz = -1
-        prev_r = np.inf
-        qx = 0.0
-        qy = 0.0
-        qz = 0.0
-        r0 = b * per
-        r1 = min(m, r0 + per)
-        for r in range(r0, r1):
-            q = queries[r]
-            px = pts[q, 0]
-            py = pts[q, 1]
-            pz = pts[q, 2]
-            cx = fine_cell(px, lo[0], inv_fine) >> shift
-            cy = fine_cell(py, lo[1], inv_fine) >> shift
-            cz = fine_cell(pz, lo[2], inv_fine) >> shift
-            if cx != pcx or cy != pcy or cz != pcz:
-                # runs of the 3x3x3 block around the query's cell
-                nr = 0
-                for t in range(27):
-                    x = cx + t % 3 - 1
-                    y = cy + (t // 3) % 3 - 1
-                    z = cz + t // 9 - 1
-                    if x < 0 or y < 0 or z < 0 or x >= ncell or y >= ncell or z >= ncell:
-                        continue
-                    code = (_spread21(np.uint64(x)) | (_spread21(np.uint64(y)) << np.uint64(1))
-                            | (_spread21(np.uint64(z)) << np.uint64(2)))
-                    c = _find_cell(cell_codes, code)
-                    if c >= 0:
-                        ranges[nr, 0] = cell_start[c]
-                        ranges[nr, 1] = cell_start[c + 1]
-                        corner[nr, 0] = lo[0] + x * cw
-                        corner[nr, 1] = lo[1] + y * cw
-                        corner[nr, 2] = lo[2] + z * cw
-                        nr += 1
-                pcx, pcy, pcz = cx, cy, cz
-                total = 0
-                for t in range(nr):
-                    total += ranges[t, 1] - ranges[t, 0]
-                crowded = total > 32 * width + 1024
-            if crowded:
-                # a very dense block: the kd-tree is cheaper than scanning it per query
-                out_count[r] = 0
-                out_ok[r] = False
-                prev_r = np.inf
-                continue
-            # any tau with >= width candidates inside is exact; try a tight guess first,
-            # then the triangle bound, then everything
-            tau = np.inf
-            tau_safe = np.inf
-            if prev_r < np.inf:
-                ddx = px - qx
-                ddy = py - qy
-                ddz = pz - qz
-                t2 = prev_r + np.sqrt(ddx * ddx + ddy * ddy + ddz * ddz)
-                tau_safe = t2 * t2 * (1.0 + 1e-12)
-                tau = min(tau_safe, prev_r * prev_r * guess2)
-            # np.int64, not 0: a variable first typed as the literal 0 compiles every sort it reaches
-            # once more, for Literal[int](0) (numba types calls before it unifies the variable)
+        _grid_block(pts, cell_codes, cell_start, lo, queries, width, out_idx, out_d2, out_count, out_ok,
+                    b * per, min(m, (b + 1) * per), cap, guess2, inv_fine, shift, ncell, cw)
+
+
+@njit(cache=True)
+def _grid_block(pts, cell_codes, cell_start, lo, queries, width, out_idx, out_d2, out_count, out_ok, r0, r1, cap,
+                guess2, inv_fine, shift, ncell, cw):
+    """:func:`grid_rows` of the rows ``r0 .. r1 - 1``, with scratch for ``cap`` candidates (a
+    plain function: Numba's parallel passes then see a one-line loop body, which compiles in a
+    fraction of the time)."""
+    bd = np.empty(cap, np.float64)
+    bi = np.empty(cap, np.int64)
+    td = np.empty(cap, np.float64)
+    ti = np.empty(cap, np.int64)
+    slot = np.empty(cap + 1, np.int64)
+    ranges = np.empty((27, 2), np.int64)
+    corner = np.empty((27, 3), np.float64)  # each block cell's lower corner
+    stack = np.empty((64, 2), np.int64)
+    nr = 0
+    crowded = False
+    pcx = -1
+    pcy = -1
+    pcz = -1
+    prev_r = np.inf
+    qx = 0.0
+    qy = 0.0
+    qz = 0.0
+    for r in range(r0, r1):
+        q = queries[r]
+        px = pts[q, 0]
+        py = pts[q, 1]
+        pz = pts[q, 2]
+        cx = fine_cell(px, lo[0], inv_fine) >> shift
+        cy = fine_cell(py, lo[1], inv_fine) >> shift
+        cz = fine_cell(pz, lo[2], inv_fine) >> shift
+        if cx != pcx or cy != pcy or cz != pcz:
+            # runs of the 3x3x3 block around the query's cell
+            nr = 0
+            for t in range(27):
+                x = cx + t % 3 - 1
+                y = cy + (t // 3) % 3 - 1
+                z = cz + t // 9 - 1
+                if x < 0 or y < 0 or z < 0 or x >= ncell or y >= ncell or z >= ncell:
+                    continue
+                code = (_spread21(np.uint64(x)) | (_spread21(np.uint64(y)) << np.uint64(1))
+                        | (_spread21(np.uint64(z)) << np.uint64(2)))
+                c = _find_cell(cell_codes, code)
+                if c >= 0:
+                    ranges[nr, 0] = cell_start[c]
+                    ranges[nr, 1] = cell_start[c + 1]
+                    corner[nr, 0] = lo[0] + x * cw
+                    corner[nr, 1] = lo[1] + y * cw
+                    corner[nr, 2] = lo[2] + z * cw
+                    nr += 1
+            pcx, pcy, pcz = cx, cy, cz
+            total = 0
+            for t in range(nr):
+                total += ranges[t, 1] - ranges[t, 0]
+            crowded = total > 32 * width + 1024
+        if crowded:
+            # a very dense block: the kd-tree is cheaper than scanning it per query
+            out_count[r] = 0
+            out_ok[r] = False
+            prev_r = np.inf
+            continue
+        # any tau with >= width candidates inside is exact; try a tight guess first,
+        # then the triangle bound, then everything
+        tau = np.inf
+        tau_safe = np.inf
+        if prev_r < np.inf:
+            ddx = px - qx
+            ddy = py - qy
+            ddz = pz - qz
+            t2 = prev_r + np.sqrt(ddx * ddx + ddy * ddy + ddz * ddz)
+            tau_safe = t2 * t2 * (1.0 + 1e-12)
+            tau = min(tau_safe, prev_r * prev_r * guess2)
+        # np.int64, not 0: a variable first typed as the literal 0 compiles every sort it reaches
+        # once more, for Literal[int](0) (numba types calls before it unifies the variable)
+        size = np.int64(0)
+        for attempt in range(3):
             size = np.int64(0)
-            for attempt in range(3):
-                size = np.int64(0)
-                for t in range(nr):
-                    if tau < np.inf and _box_d2(corner, t, cw, px, py, pz) > tau:
-                        continue  # the whole cell lies beyond the bound
-                    for j in range(ranges[t, 0], ranges[t, 1]):
-                        ddx = pts[j, 0] - px
-                        ddy = pts[j, 1] - py
-                        ddz = pts[j, 2] - pz
-                        d2 = ddx * ddx + ddy * ddy + ddz * ddz
-                        # written always, kept by the count: no branch to mispredict (cap >= the block)
-                        bd[size] = d2
-                        bi[size] = j
-                        size += (d2 <= tau) & (j != q)
-                if size >= width or tau == np.inf:
-                    break
-                tau = tau_safe if tau < tau_safe else np.inf
-            if tau == np.inf and size > 2 * width:
-                # no bound yet (a block's first query, or after a row left to the kd-tree): the
-                # width-th smallest d2 is one, and keeps every pair the row can hold
-                for t in range(size):
-                    td[t] = bd[t]
-                tau = _kth_smallest(td, size, width - 1)
-                kept = 0
-                for t in range(size):
-                    if bd[t] <= tau:
-                        bd[kept] = bd[t]
-                        bi[kept] = bi[t]
-                        kept += 1
-                size = kept
-            if size > 1:
-                if 0.0 < tau < np.inf:
-                    _bucket_sort(bd, bi, size, tau, pts, slot, td, ti, stack)
-                else:
-                    _sort_pairs(bd, bi, size, pts, stack)
-            keep = min(size, width)
-            for t in range(keep):
-                out_idx[r, t] = bi[t]
-                out_d2[r, t] = bd[t]
-            for t in range(keep, width):
-                out_idx[r, t] = -1
-                out_d2[r, t] = np.inf
-            out_count[r] = keep
-            # radius proven complete: distance from q to the block's faces (a face on
-            # the grid's edge has nothing beyond it)
-            cov = np.inf
-            for a in range(3):
-                ca = (cx, cy, cz)[a]
-                pa = (px, py, pz)[a]
-                low = lo[a] + (ca - 1) * cw
-                high = lo[a] + (ca + 2) * cw
-                if ca - 1 >= 0:
-                    cov = min(cov, pa - low)
-                if ca + 1 < ncell:
-                    cov = min(cov, high - pa)
-            cov = cov * (1.0 - 1e-9) - 1e-9 * cw
-            ok = keep == width and cov > 0.0 and bd[width - 1] < cov * cov
-            out_ok[r] = ok
-            if ok:
-                prev_r = np.sqrt(bd[width - 1])
-                qx = px
-                qy = py
-                qz = pz
+            for t in range(nr):
+                if tau < np.inf and _box_d2(corner, t, cw, px, py, pz) > tau:
+                    continue  # the whole cell lies beyond the bound
+                for j in range(ranges[t, 0], ranges[t, 1]):
+                    ddx = pts[j, 0] - px
+                    ddy = pts[j, 1] - py
+                    ddz = pts[j, 2] - pz
+                    d2 = ddx * ddx + ddy * ddy + ddz * ddz
+                    # written always, kept by the count: no branch to mispredict (cap >= the block)
+                    bd[size] = d2
+                    bi[size] = j
+                    size += (d2 <= tau) & (j != q)
+            if size >= width or tau == np.inf:
+                break
+            tau = tau_safe if tau < tau_safe else np.inf
+        if tau == np.inf and size > 2 * width:
+            # no bound yet (a block's first query, or after a row left to the kd-tree): the
+            # width-th smallest d2 is one, and keeps every pair the row can hold
+            for t in range(size):
+                td[t] = bd[t]
+            tau = _kth_smallest(td, size, width - 1)
+            kept = 0
+            for t in range(size):
+                if bd[t] <= tau:
+                    bd[kept] = bd[t]
+                    bi[kept] = bi[t]
+                    kept += 1
+            size = kept
+        if size > 1:
+            if 0.0 < tau < np.inf:
+                _bucket_sort(bd, bi, size, tau, pts, slot, td, ti, stack)
             else:
-                prev_r = np.inf
+                _sort_pairs(bd, bi, size, pts, stack)
+        keep = min(size, width)
+        for t in range(keep):
+            out_idx[r, t] = bi[t]
+            out_d2[r, t] = bd[t]
+        for t in range(keep, width):
+            out_idx[r, t] = -1
+            out_d2[r, t] = np.inf
+        out_count[r] = keep
+        # radius proven complete: distance from q to the block's faces (a face on
+        # the grid's edge has nothing beyond it)
+        cov = np.inf
+        for a in range(3):
+            ca = (cx, cy, cz)[a]
+            pa = (px, py, pz)[a]
+            low = lo[a] + (ca - 1) * cw
+            high = lo[a] + (ca + 2) * cw
+            if ca - 1 >= 0:
+                cov = min(cov, pa - low)
+            if ca + 1 < ncell:
+                cov = min(cov, high - pa)
+        cov = cov * (1.0 - 1e-9) - 1e-9 * cw
+        ok = keep == width and cov > 0.0 and bd[width - 1] < cov * cov
+        out_ok[r] = ok
+        if ok:
+            prev_r = np.sqrt(bd[width - 1])
+            qx = px
+            qy = py
+            qz = pz
+        else:
+            prev_r = np.inf
 
 
 @njit(parallel=True, cache=True)
