@@ -10,5 +10,7 @@ per argument type.  So parallel loops are written ``prange(0, n)``: a one-argume
 types it, and every helper it reaches compiled twice.  Nor is a constant passed where
 the same argument is elsewhere a variable (``np.int64(0)``, ``np.bool_(True)``; a
 variable's first assignment too): a literal 0 or -1 compiles its own copy of the helper.
-``tests/test_jitcache.py`` checks both.
+``tests/test_jitcache.py`` checks both.  And a large parallel loop's body is a plain
+function called once a block of rows (``row_blocks``): Numba's parallel passes analyse
+whatever the loop holds, and took 4-6 s over the growth's or the grid search's body.
 """

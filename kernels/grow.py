@@ -100,9 +100,8 @@ def grow(pts, query, nbr, d2, count, k_min, k_max, k_step, threshold, kind,
 @njit(cache=True)
 def _grow_rows(pts, query, nbr, d2, count, k_min, k_max, k_step, threshold, kind, center_mean, deriv_weight,
                out_radius, out_kstop, out_fired, out_normal, out_eig, scatter_k, scatter_t, out_scatter, disp, r0, r1):
-    """:func:`grow` of the rows ``r0 .. r1 - 1``: a plain function, so Numba's parallel passes see a
-    one-line loop body (they took 4-5 s to compile the whole growth inside it), called once a
-    block of rows (once a row, passing its 21 arguments cost ~8% of the growth)."""
+    """:func:`grow` of the rows ``r0 .. r1 - 1`` (outside the parallel loop: see
+    :mod:`fastfeat.kernels`; called once a row, passing its 21 arguments cost ~8% of the growth)."""
     for r in range(r0, r1):
         q = query[r]
         px, py, pz = point(pts, q)

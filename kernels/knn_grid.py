@@ -250,9 +250,8 @@ def grid_rows(pts, cell_codes, cell_start, level, lo, fine, queries, width,
 @njit(cache=True)
 def _grid_block(pts, cell_codes, cell_start, lo, queries, width, out_idx, out_d2, out_count, out_ok, r0, r1, cap,
                 guess2, inv_fine, shift, ncell, cw):
-    """:func:`grid_rows` of the rows ``r0 .. r1 - 1``, with scratch for ``cap`` candidates (a
-    plain function: Numba's parallel passes then see a one-line loop body, which compiles in a
-    fraction of the time)."""
+    """:func:`grid_rows` of the rows ``r0 .. r1 - 1``, with scratch for ``cap`` candidates
+    (outside the parallel loop: see :mod:`fastfeat.kernels`)."""
     bd = np.empty(cap, np.float64)
     bi = np.empty(cap, np.int64)
     td = np.empty(cap, np.float64)
