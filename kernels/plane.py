@@ -310,9 +310,9 @@ def _row_distance(pts, query, nbr, d2, count, r, k_plane, k_max, tau, far_radius
     h = np.sqrt(best)
     nearest = best < cap2  # h is an off-plane neighbour's distance
     if bj >= 0 and far_radius > 0.0:
-        face = _far_face(off, kmax, off0, tau, bj, far_radius, min_spread)
+        face = _far_face(off, kmax, off0, tau, bj, far_radius, min_spread, np.bool_(False))
         if face[0] == 0 or (face[0] < 5 and not rough):  # along a line, or too few: look farther
-            face = _far_face(off, kmax, off0, tau, bj, SPARSE_FACE_REACH * far_radius, min_spread)
+            face = _far_face(off, kmax, off0, tau, bj, SPARSE_FACE_REACH * far_radius, min_spread, np.bool_(False))
         line, angle, flat = _crease_line(face, nx, ny, nz, off0, far_rms, sin_min)
         if line < h:
             h = line
@@ -326,7 +326,7 @@ def _row_distance(pts, query, nbr, d2, count, r, k_plane, k_max, tau, far_radius
         if angle_gain > 0.0 and angle > ANGLE_FADE:
             h = max(0.0, h + angle_gain * _angle_move(angle))
     if bs >= 0 and far_radius > 0.0:  # a crease's steep far face, or a sheet?
-        steep = _far_face(off, kmax, off0, tau, bs, far_radius, min_spread, True)
+        steep = _far_face(off, kmax, off0, tau, bs, far_radius, min_spread, np.bool_(True))
         line = _crease_line(steep, nx, ny, nz, off0, far_rms, STEEP_FACE_SIN)[0]
         if line < h:
             h = line
@@ -441,7 +441,7 @@ def _dist2(d2, r, j, disp, dx, dy, dz):
 
 
 @njit(cache=True)
-def _far_face(off, kmax, off0, tau, bj, far_radius, min_spread, steep=False):
+def _far_face(off, kmax, off0, tau, bj, far_radius, min_spread, steep):
     """Plane of the off-plane, not-another-sheet neighbours (with ``steep``, those more than 45
     degrees off the plane too) within ``far_radius`` of neighbour ``bj`` (``off``: the
     neighbours' offsets from p, squared distances and offsets along p's normal; ``off0``: the
@@ -550,7 +550,7 @@ def _two_faces(off, kmax, nx, ny, nz, off0, tau, bj, face, far_radius, far_rms, 
     if b2 < 0:
         return np.inf
     n1, c1x, c1y, c1z, a1, f1x, f1y, f1z = face
-    n2, c2x, c2y, c2z, a2, f2x, f2y, f2z = _far_face(off, kmax, off0, tau, b2, far_radius, min_spread)
+    n2, c2x, c2y, c2z, a2, f2x, f2y, f2z = _far_face(off, kmax, off0, tau, b2, far_radius, min_spread, np.bool_(False))
     if not _planar(n2, a2, far_rms):
         return np.inf
     c = f1x * f2x + f1y * f2y + f1z * f2z
