@@ -55,6 +55,27 @@ _RADIX_BITS = 11
 _RADIX = 1 << _RADIX_BITS
 
 
+@njit(cache=True)
+def _count_digits(keys, sh, hist, b, lo, hi):
+    """Row ``b`` of ``hist``: how many of ``keys[lo:hi]`` have each digit at bit ``sh``."""
+    for d in range(_RADIX):
+        hist[b, d] = 0
+    for i in range(lo, hi):
+        hist[b, (keys[i] >> sh) & np.uint64(_RADIX - 1)] += 1
+
+
+@njit(cache=True)
+def _scatter_digits(keys, perm, sh, hist, b, lo, hi, keys2, perm2):
+    """Move ``keys[lo:hi]`` and ``perm[lo:hi]`` to the slots ``hist[b]`` gives their digits
+    (advancing them): the stable scatter of one radix pass."""
+    for i in range(lo, hi):
+        d = (keys[i] >> sh) & np.uint64(_RADIX - 1)
+        j = hist[b, d]
+        hist[b, d] = j + 1
+        keys2[j] = keys[i]
+        perm2[j] = perm[i]
+
+
 @njit(parallel=True, cache=True)
 def radix_argsort(codes, blocks):
     """Stable argsort of uint64 ``codes`` (least-significant-digit radix sort, 11-bit digits).
@@ -87,12 +108,7 @@ def radix_argsort(codes, blocks):
     for shift in range(0, 64, _RADIX_BITS):
         sh = np.uint64(shift)
         for b in prange(0, nb):
-            lo = b * n // nb
-            hi = (b + 1) * n // nb
-            for d in range(_RADIX):
-                hist[b, d] = 0
-            for i in range(lo, hi):
-                hist[b, (keys[i] >> sh) & np.uint64(_RADIX - 1)] += 1
+            _count_digits(keys, sh, hist, b, b * n // nb, (b + 1) * n // nb)
         total = 0
         same = False
         for d in range(_RADIX):
@@ -108,14 +124,7 @@ def radix_argsort(codes, blocks):
         if same:
             continue
         for b in prange(0, nb):
-            lo = b * n // nb
-            hi = (b + 1) * n // nb
-            for i in range(lo, hi):
-                d = (keys[i] >> sh) & np.uint64(_RADIX - 1)
-                j = hist[b, d]
-                hist[b, d] = j + 1
-                keys2[j] = keys[i]
-                perm2[j] = perm[i]
+            _scatter_digits(keys, perm, sh, hist, b, b * n // nb, (b + 1) * n // nb, keys2, perm2)
         keys, keys2 = keys2, keys
         perm, perm2 = perm2, perm
     return perm, keys
