@@ -209,7 +209,8 @@ def _grow_rows(pts, query, nbr, d2, count, k_min, k_max, k_step, threshold, kind
         if sk > 0:
             if disp is not None:  # the test reads the points as given: their sums afresh (the row is in cache)
                 t00, t01, t02, t11, t12, t22, tx, ty, tz = add_moments(
-                    pts, None, nbr, r, np.int64(0), sk, px, py, pz, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+                    pts, None, nbr, r, np.int64(0), sk, px, py, pz,
+                    0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
             elif sk > stop:  # the growth stopped first: carry its sums on to size sk
                 t00, t01, t02, t11, t12, t22, tx, ty, tz = add_moments(
                     pts, disp, nbr, r, stop, sk, px, py, pz, qdx, qdy, qdz, s00, s01, s02, s11, s12, s22, sx, sy, sz)

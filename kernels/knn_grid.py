@@ -318,9 +318,7 @@ def _grid_block(pts, cell_codes, cell_start, lo, queries, width, out_idx, out_d2
             t2 = prev_r + np.sqrt(ddx * ddx + ddy * ddy + ddz * ddz)
             tau_safe = t2 * t2 * (1.0 + 1e-12)
             tau = min(tau_safe, prev_r * prev_r * guess2)
-        # np.int64, not 0: a variable first typed as the literal 0 compiles every sort it reaches
-        # once more, for Literal[int](0) (numba types calls before it unifies the variable)
-        size = np.int64(0)
+        size = np.int64(0)  # not a literal 0: see fastfeat.kernels (the sorts compiled twice)
         for attempt in range(3):
             size = np.int64(0)
             for t in range(nr):

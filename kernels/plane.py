@@ -287,7 +287,7 @@ def _row_distance(pts, query, nbr, d2, count, r, k_plane, k_max, tau, far_radius
     if not b > min_spread * c:  # neighbours along a line (a scan line): no tangent plane to leave
         return np.sqrt(best)
     company2 = company * company
-    # np.int64, not -1: a literal would compile _far_face once more for Literal[int](-1)
+    # np.int64, not a literal -1: see fastfeat.kernels
     bj = np.int64(-1)  # the nearest off-plane neighbour, if it is not on another sheet
     bs = np.int64(-1)  # ... if it is
     for j in range(kmax):
