@@ -48,7 +48,7 @@ def main(argv=None):
 
     import fastfeat
     from fastfeat import datasets
-    from fastfeat.pipeline import CHUNK
+    from fastfeat.knn import CHUNK
     from fastfeat.kernels.grow import grow
     from fastfeat.knn import NeighborSearch
     from fastfeat.knn import sorted_search

@@ -23,7 +23,8 @@ def main():
     from fastfeat import datasets
     from fastfeat.kernels.grow import grow
     from fastfeat.knn import sorted_search
-    from fastfeat.pipeline import _sample_estimates, denoise_points
+    from fastfeat.denoise import denoise_points
+    from fastfeat.estimates import sample_estimates
     from fastfeat.threads import using_threads
 
     v, f = datasets.box_cylinder_mesh()
@@ -37,7 +38,7 @@ def main():
             q = np.arange(n)
             idx, d2, cnt = search.rows(q, 64)
             p = fastfeat.Parameters(method="robust")
-            est = _sample_estimates(spts, search.rows, p)
+            est = sample_estimates(spts, search.rows, p)
             k_denoise, sigma = est.denoise_k, est.noise_sigma
             disp = denoise_points(spts, search.rows, k_denoise, sigma)[0] if k_denoise else None
             outs = (np.empty(n), np.empty(n, np.int32), np.empty(n, bool), np.empty((n, 3)), np.empty((n, 3)))

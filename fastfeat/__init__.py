@@ -12,8 +12,10 @@ The public API is a handful of plain functions over numpy arrays::
     res.feature_type == fastfeat.FEATURE_TYPES["scatter"]   # vegetation-like points
     lines = fastfeat.feature_lines(points, res.is_feature, res.spacing)   # polylines
 """
-from fastfeat.pipeline import (FEATURE_TYPES, bilateral_filter, detect, distance_field, extract_features,
-                               resolve_threshold, surface_variation)
+from fastfeat.pipeline import detect, distance_field
+from fastfeat.filtering import bilateral_filter
+from fastfeat.thresholds import extract_features, resolve_threshold
+from fastfeat.eigenfeatures import FEATURE_TYPES, surface_variation
 from fastfeat.knn import neighbors
 from fastfeat.duplicates import NearDuplicateWarning, merge_duplicates
 from fastfeat.thinning import ScanLineWarning, scan_line_gap, thin

@@ -39,7 +39,7 @@ def _add_param_flags(parser):
 
 def _filter_summary(params, res):
     """The bilateral filter's range sigma (mean spacings) and blend as they ran (defaults resolved)."""
-    from fastfeat.pipeline import run_filter_settings
+    from fastfeat.filtering import run_filter_settings
 
     sigma, alpha = run_filter_settings(params, res)
     return {"filter_sigma_range": sigma, "filter_alpha": alpha}
@@ -277,7 +277,7 @@ def _render(args) -> int:
 def _robust_spacing(xyz, threads):
     """The spacing a detect output's lengths were in, where the file does not store it (NPY,
     text, or written by another tool): measured again over every point."""
-    from fastfeat.pipeline import robust_spacing
+    from fastfeat.spacing import robust_spacing
 
     spacing = robust_spacing(xyz, threads=threads)
     if not spacing > 0:

@@ -130,7 +130,7 @@ def _group_labels(tree, pts, tolerance):
 
 def _default_tolerance(tree, pts) -> float:
     """NEAR_DUPLICATE x the median 24th-neighbour distance of the noise sample's points."""
-    from fastfeat.pipeline import NOISE_K, noise_sample
+    from fastfeat.noise import NOISE_K, noise_sample
 
     if pts.shape[0] <= NOISE_K:
         return 0.0

@@ -7,11 +7,13 @@ import numpy as np
 from pykdtree.kdtree import KDTree
 
 from fastfeat.kernels.knn_grid import grid_rows
-from fastfeat.kernels.order import gather_points
+from fastfeat.kernels.order import gather_points, scatter_back
 from fastfeat.kernels.rows import prepare_rows
 from fastfeat.spatial import MortonOrder, finest_level, morton_sort
 from fastfeat.threads import using_threads
 from fastfeat.validate import as_points
+
+CHUNK = 32768  # query points per neighbour chunk: ~20 MB of rows at k_max = 64
 
 # extra candidates asked of the tree so that distance ties at the last kept
 # neighbour can be ordered by coordinates without a second query
@@ -198,6 +200,23 @@ def sorted_search(pts: np.ndarray, width: int | None = None):
     spts = np.empty((pts.shape[0], 3), np.float64)
     gather_points(pts, order.perm, spts)
     return spts, order.perm, NeighborSearch(spts, order)
+
+
+def unpermute(perm, *arrays):
+    """``arrays`` (rows in :func:`sorted_search`'s order) back in the caller's order, as a tuple
+    (``arrays`` themselves where ``perm`` is None)."""
+    if perm is None:
+        return arrays
+    out = []
+    for a in arrays:
+        if a.dtype == np.float64:  # the large outputs: in parallel, as C-ordered rows (one compiled kernel)
+            b = np.empty(a.shape, np.float64)
+            scatter_back(np.ascontiguousarray(a).reshape(a.shape[0], -1), perm, b.reshape(a.shape[0], -1))
+        else:
+            b = np.empty_like(a)
+            b[perm] = a
+        out.append(b)
+    return tuple(out)
 
 
 def table_rows(points: np.ndarray, cand: np.ndarray, width: int):

@@ -137,7 +137,7 @@ class Parameters:
                                                "is the plane estimate, lower under noise (result.threshold "
                                                "says; threshold_unit 'spacing' only)", "Sec. 3, Th")
     # the best threshold against "within b spacings" over b = 1 ... 3 is about Th(2) x (1 + 0.375 (b - 2))
-    # (pipeline.FEATURE_BAND_SLOPE), not b: the filtered h is compressed below 2 spacings and
+    # (thresholds.FEATURE_BAND_SLOPE), not b: the filtered h is compressed below 2 spacings and
     # under noise
     feature_band: float = _p(2.0, "width of the band around sharp edges (mean spacings) the default Th is "
                                   "chosen to flag, the truth convention scored against (benchmarks use 1 to 2): "

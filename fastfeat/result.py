@@ -31,9 +31,9 @@ class DistanceField:
         Mean distance from each point to its nearest neighbour at a non-zero
         distance (exact duplicates do not count), input units.  Method
         'robust' leaves out isolated points, whose nearest neighbour is more
-        than 6x the median distance away (``pipeline.SPACING_CUT``), and those
+        than 6x the median distance away (``spacing.SPACING_CUT``), and those
         the growth's scatter test types volumetric scatter (strays, tree
-        crowns; ``pipeline.spacing_skips_scatter``) unless every point is.
+        crowns; ``spacing.spacing_skips_scatter``) unless every point is.
     """
 
     distance: np.ndarray
@@ -93,7 +93,7 @@ class FeatureResult:
         Whether the plane estimate's tolerances (and the denoising's crease test) followed
         each point's surrounding noise rather than the cloud's median: method 'robust' where
         the noise did not read alike at every sample (see
-        :func:`fastfeat.pipeline.follows_local_noise`).
+        :func:`fastfeat.noise.follows_local_noise`).
     timings : dict
         ``{stage: (wall seconds, cpu seconds)}``, in order: 'order' (validation, Morton sort),
         'noise' (the noise sample), 'denoise' (only where the robust method denoises),
@@ -126,8 +126,8 @@ class FeatureResult:
     def filter_settings(self) -> tuple:
         """``(range sigma in mean spacings, blend alpha)`` the bilateral filter ran with: the
         parameters' ``filter_sigma_range`` and ``filter_alpha``, or their defaults for this cloud's
-        distance estimate and denoising (:func:`fastfeat.pipeline.filter_settings`)."""
-        from fastfeat.pipeline import run_filter_settings
+        distance estimate and denoising (:func:`fastfeat.filtering.filter_settings`)."""
+        from fastfeat.filtering import run_filter_settings
         return run_filter_settings(self.params, self)
 
     def fields(self) -> dict:

@@ -30,7 +30,7 @@ class CompactRows:
     Fill with :meth:`put` in ascending, non-overlapping chunks (or build with
     :meth:`filled`); read by calling the object like a row function,
     ``rows_fn(q, width) -> (idx, None, count)`` for an ascending contiguous
-    ``q`` (the form :func:`fastfeat.pipeline._run_filter` takes), or grow a
+    ``q`` (the form :func:`fastfeat.filtering.run_filter` takes), or grow a
     mask of points by one hop with :meth:`dilate`.
     """
 

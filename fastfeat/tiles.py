@@ -38,12 +38,17 @@ from fastfeat.io.base import atomic_output
 from fastfeat.kernels.balls import in_any_ball
 from fastfeat.knn import neighbors, sorted_search
 from fastfeat.params import Parameters
-from fastfeat.pipeline import (NOISE_K, NoiseReading, PlaneTolerance, SpacingSum, grow_width, left_tolerances,
-                               noise_left_fraction, noise_left_values, sample_globals, denoise_points, _grow_all,
-                               _raw_distance, _Timer,
-                               filter_hops, sample_distances, filter_stage, classify, noise_sample, noise_statistic,
-                               noise_values, reads_noise_sample, resolve_threshold, noise_width, scatter_mask,
-                               row_members, scatter_width, spacing_skips_scatter, support_hops, supported)
+from fastfeat.denoise import denoise_points, row_members
+from fastfeat.eigenfeatures import classify, scatter_mask, scatter_width
+from fastfeat.estimates import reads_noise_sample, sample_globals
+from fastfeat.filtering import filter_hops, filter_stage
+from fastfeat.noise import (NOISE_K, NoiseReading, noise_left_fraction, noise_left_values, noise_sample,
+                            noise_statistic, noise_values, noise_width, sample_distances)
+from fastfeat.pipeline import _grow_all, _Timer, grow_width
+from fastfeat.plane_estimate import PlaneTolerance, left_tolerances
+from fastfeat.spacing import SpacingSum, spacing_skips_scatter
+from fastfeat.support import raw_distance, support_hops, supported
+from fastfeat.thresholds import resolve_threshold
 from fastfeat.result import FeatureResult
 from fastfeat.rowstore import CompactRows
 from fastfeat.sources import ArraySource, open_source
@@ -375,8 +380,8 @@ class Globals:
     denoise_k: int = 0  # plane neighbours of the denoising projection (0 = none)
     denoise_sigma: float = 0.0  # the noise sigma it reads (input units)
     plane: PlaneTolerance = PlaneTolerance()  # 'plane' distance estimate's tolerances
-    spacing_cut: float = math.inf  # nearest distances left out of the mean spacing (pipeline.spacing_cut)
-    local_noise: bool = False  # denoising and plane tolerances follow the local noise (pipeline.follows_local_noise)
+    spacing_cut: float = math.inf  # nearest distances left out of the mean spacing (spacing.spacing_cut)
+    local_noise: bool = False  # denoising and plane tolerances follow the local noise (noise.follows_local_noise)
     spacing: float = 0.0
     max_h: float = 0.0
     threshold: float = 0.0
@@ -407,7 +412,7 @@ def noise_pass(tile, points, params, g: Globals, threads=None):
 
 def noise_left_pass(tile, points, params, g: Globals, threads=None):
     """The noise the denoising left at the tile's hash-picked core points
-    (:func:`fastfeat.pipeline.noise_left_values`): the tile denoised as the grow pass does, each
+    (:func:`fastfeat.noise.noise_left_values`): the tile denoised as the grow pass does, each
     sample's quadric proven to read exact projections (:func:`_projected_reach2`)."""
     xyz, gi = load_tile(tile, points)
     with using_threads(threads):
@@ -474,7 +479,7 @@ def grow_pass(tile, points, params, g: Globals, h_path, threads=None):
     bad = need & (reach2 >= np.maximum(ext, 0.0) ** 2) & (g.total > spts.shape[0])
     if bad.any():
         return _retry(tile, s_gi, spts, reach2, ext, bad)
-    h = supported(_raw_distance(grown, params, g.plane), grown, params, g.plane)  # the zero-set support, as in memory
+    h = supported(raw_distance(grown, params, g.plane), grown, params, g.plane)  # the zero-set support, as in memory
     h_load = np.empty(h.size, dtype=[("h", np.float64), ("scatter", np.bool_)])
     h_load["h"][perm] = h
     h_load["scatter"][perm] = grown.scatter

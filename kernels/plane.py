@@ -165,7 +165,7 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, 
         times the angle between the planes (at most 90 degrees) less 65 degrees, and stays
         >= 0; below 25 degrees the move fades linearly to 0 at 10 (:func:`_angle_move`). Under
         noise the estimate overshoots at gentle creases and falls short at steep ones (see
-        ``fastfeat.pipeline.PLANE_ANGLE_GAIN``).
+        ``fastfeat.plane_estimate.PLANE_ANGLE_GAIN``).
     gap, gap_dense : float, default 0, 1.2
         Where ``gap`` is positive (input units) and ``area_r2`` is given: in a row at least
         ``gap_dense`` times denser than typical (q as above; near creases q reads up to ~1.2
@@ -174,7 +174,7 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, 
         result grows by ``gap`` times (1 - max(1/4, 1/sqrt(q))).  That neighbour lies beyond
         where the surface leaves the plane by about a sampling gap, which shrinks with the
         local spacing: without this a curved face reads nearer a feature where the sampling
-        is denser (see ``fastfeat.pipeline.PLANE_GAP``).
+        is denser (see ``fastfeat.plane_estimate.PLANE_GAP``).
     rise : float, default 0
         Where positive, a neighbour is off the plane only if it also rises above it more steeply
         than this slope as seen from the query: its offset exceeds ``rise`` times its in-plane

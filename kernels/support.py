@@ -1,5 +1,5 @@
 """Marked points over neighbour rows, for the zero-set support of the plane distance estimate
-(:func:`fastfeat.pipeline.supported_distance`): counting them keeps only the seeds that have seed
+(:func:`fastfeat.support.supported_distance`): counting them keeps only the seeds that have seed
 company, the largest level among them dilates seeds and candidates in one pass."""
 from numba import njit, prange
 

@@ -33,7 +33,7 @@ def test_many_spacings():
 def test_spacing_sum_leaves_out_flagged_points_unless_all_are(rows, chunk, cut):
     # the mean spacing: distances within the cut, less the flagged ones (volumetric scatter)
     # unless that leaves none; the same for any chunking
-    from fastfeat.pipeline import SpacingSum
+    from fastfeat.spacing import SpacingSum
     d = np.array([r[0] for r in rows], dtype=np.float64)
     flag = np.array([r[1] for r in rows], dtype=bool)
     s = SpacingSum(cut)

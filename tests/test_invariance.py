@@ -25,9 +25,9 @@ def _same(a, b, scale=1.0):
 
 @pytest.fixture(scope="module")
 def small(cloud):
-    # every point of a cloud this small is in the noise sample (pipeline.NOISE_SAMPLES_MIN); above,
+    # every point of a cloud this small is in the noise sample (fastfeat.noise.NOISE_SAMPLES_MIN); above,
     # the sample is picked by a hash of the coordinates' bits, which scaling and offsets change
-    from fastfeat.pipeline import NOISE_SAMPLES_MIN
+    from fastfeat.noise import NOISE_SAMPLES_MIN
 
     pts = cloud[:NOISE_SAMPLES_MIN]
     return pts, fastfeat.detect(pts, threads=2)

@@ -37,7 +37,7 @@ def test_denoised_growth_matches_naive(noise_model):
 def test_denoising_keeps_points_on_their_face_like_naive(k):
     """Points whose own plane straddles a crease take a neighbour's plane (the naive twin's rule);
     on a noisy cube they end nearer their true face than the plain projection leaves them."""
-    from fastfeat.pipeline import denoise_points
+    from fastfeat.denoise import denoise_points
 
     s = datasets.sample_mesh(*datasets.cube_mesh(), 4000, seed=7, noise=0.3)
     sigma = 0.3 * s.spacing
@@ -60,8 +60,8 @@ def test_denoising_keeps_points_on_their_face_like_naive(k):
 def test_lone_heavy_tailed_points_take_their_neighbours_plane_like_naive(monkeypatch):
     """A point far off its K-plane, and farther than any neighbour (a mixed pixel), moves onto
     its neighbours' plane, not onto the plane it tilted; the kernel follows the naive twin."""
-    from fastfeat import pipeline
-    from fastfeat.pipeline import denoise_points
+    from fastfeat import denoise
+    from fastfeat.denoise import denoise_points
 
     rng = np.random.default_rng(4)
     n, k = 4000, 8
@@ -82,7 +82,7 @@ def test_lone_heavy_tailed_points_take_their_neighbours_plane_like_naive(monkeyp
     assert (np.abs(disp - ref).max(axis=1) <= 1e-5 * spacing).mean() >= 0.999
     off = np.abs(pts[lone, 2] + disp[lone, 2]) / sigma
     assert np.median(off) < 1.0 and (off < 2.0).mean() >= 0.9, np.sort(off)
-    monkeypatch.setattr(pipeline, "DENOISE_LONE", 0.0)  # the plane each one tilted
+    monkeypatch.setattr(denoise, "DENOISE_LONE", 0.0)  # the plane each one tilted
     disp0, _, _ = denoise_points(pts, rows, k, sigma)
     assert np.median(np.abs(pts[lone, 2] + disp0[lone, 2]) / sigma) > 1.5
 
@@ -91,7 +91,7 @@ def test_lone_heavy_tailed_points_take_their_neighbours_plane_like_naive(monkeyp
 def test_denoising_a_subset_moves_it_as_the_whole_cloud_does(shift, local):
     """``only``: the planes the wanted points read are fitted, and nothing else; their displacements
     (and residual variances) are those of the whole cloud's denoising, bit for bit."""
-    from fastfeat.pipeline import denoise_points
+    from fastfeat.denoise import denoise_points
 
     s = datasets.sample_mesh(*datasets.box_cylinder_mesh(), 6000, seed=3, noise=0.3, noise_model="range")
     k = 10
@@ -143,14 +143,14 @@ def test_robust_survives_noise(fandisk_sample):
 
 def _lathe_f1_with_and_without(monkeypatch, noise, knob):
     """F1 on 20,000 points of the turned part lathe_mesh(1) at ``noise`` spacings along the normal,
-    by default and with the pipeline constant ``knob`` set to 0."""
-    import fastfeat.pipeline as pipeline
+    by default and with the plane estimate's constant ``knob`` set to 0."""
+    import fastfeat.plane_estimate as plane_estimate
 
     v, f = datasets.lathe_mesh(1)
     s = datasets.sample_mesh(v, f, 20000, seed=2, noise=noise)
     truth = s.edge_distance <= 2 * s.spacing
     default = f1_score(fastfeat.detect(s.points).is_feature, truth)
-    monkeypatch.setattr(pipeline, knob, 0.0)
+    monkeypatch.setattr(plane_estimate, knob, 0.0)
     return default, f1_score(fastfeat.detect(s.points).is_feature, truth)
 
 
@@ -175,14 +175,14 @@ def test_angle_correction_finds_gentle_creases_under_noise(monkeypatch, fandisk_
     # a convex polyhedron's 35-100 degree creases at 0.4 spacings of noise: without the correction
     # the nearest off-plane neighbour overshoots the gentle ones (F1 0.834 without, 0.866 with it;
     # 0.745 / 0.846 before the two-faces estimate found the points on the rounded creases)
-    import fastfeat.pipeline as pipeline
+    import fastfeat.plane_estimate as plane_estimate
 
     v, f = datasets.convex_polyhedron_mesh(seed=3)
     s = datasets.sample_mesh(v, f, 20000, seed=2, noise=0.4)
     truth = s.edge_distance <= 2 * s.spacing
     corrected = f1_score(fastfeat.detect(s.points).is_feature, truth)
     clean = fastfeat.detect(fandisk_sample.points)
-    monkeypatch.setattr(pipeline, "PLANE_ANGLE_GAIN", 0.0)
+    monkeypatch.setattr(plane_estimate, "PLANE_ANGLE_GAIN", 0.0)
     plain = f1_score(fastfeat.detect(s.points).is_feature, truth)
     assert corrected >= 0.8 and corrected >= plain + 0.02, (corrected, plain)
     # no noise above 0.1 spacings read: no correction, bit for bit
@@ -194,7 +194,7 @@ def test_noise_correlated_over_a_few_spacings_is_what_the_denoising_left(monkeyp
     # plane's tolerances follow the noise read again on the denoised points, or the waves' bumps
     # read as far faces (box with cylinder: F1 0.862 with, 0.641 without; more than 8 spacings
     # from every edge 0.8% flagged, 10.6% without)
-    import fastfeat.pipeline as pipeline
+    import fastfeat.plane_estimate as plane_estimate
 
     s = datasets.sample_mesh(*datasets.box_cylinder_mesh(), 20000, seed=2, noise=0.4, noise_model="wavy",
                              wavelength=5.0)
@@ -202,7 +202,7 @@ def test_noise_correlated_over_a_few_spacings_is_what_the_denoising_left(monkeyp
     lifted = fastfeat.detect(s.points)
     iid = datasets.sample_mesh(*datasets.box_cylinder_mesh(), 20000, seed=2, noise=0.4)
     iid_mask = fastfeat.detect(iid.points).is_feature
-    monkeypatch.setattr(pipeline, "NOISE_LEFT_GAIN", 0.0)
+    monkeypatch.setattr(plane_estimate, "NOISE_LEFT_GAIN", 0.0)
     plain = fastfeat.detect(s.points)
     assert lifted.denoise_neighbors > 0 and lifted.distance_estimate == "plane"
     assert f1_score(lifted.is_feature, truth) >= f1_score(plain.is_feature, truth) + 0.1
@@ -319,7 +319,7 @@ def test_auto_on_real_scans():
 
 
 def test_plane_threshold_follows_the_noise():
-    from fastfeat.pipeline import plane_threshold
+    from fastfeat.thresholds import plane_threshold
     p = fastfeat.Parameters()
     # without a unit from the sample: in mean spacings
     assert plane_threshold(0.0, 1.0) == plane_threshold(0.15, 1.0) == 2.15
@@ -337,7 +337,7 @@ def test_plane_threshold_follows_the_noise():
 
 
 def test_threshold_spacing_tells_jitter_from_sampling():
-    from fastfeat.pipeline import threshold_spacing
+    from fastfeat.thresholds import threshold_spacing
     assert threshold_spacing(0.0, 0.0, 1.0) == threshold_spacing(0.1, 1.0, 0.0) == 0.0  # nothing read
     # in-plane jitter (isotropic noise) clumps an even sample: the density spacing, up to what
     # the noise explains (0.4 spacings: 1 + 1.05 x 0.35)
@@ -437,17 +437,17 @@ def test_denser_sampling_does_not_turn_curved_faces_into_features(monkeypatch):
     # fandisk with a 30x density ratio, clean: where the sampling is denser the nearest off-plane
     # neighbour sits a smaller sampling gap past where a curved face leaves the plane; without the
     # gap term 17% of the densest fifth's points far (> 6 spacings) from any crease were flagged
-    import fastfeat.pipeline as pipeline
+    from fastfeat import plane_estimate, support
 
     v, f = datasets.load_mesh(__import__("conftest").shared_file("fandisk.off"))
     s = datasets.sample_mesh(v, f, 40000, seed=0, density_ratio=30.0)
     truth = s.edge_distance <= 2 * s.spacing
     nn = fastfeat.neighbors(s.points, 1)[1][:, 0]
     far_dense = (s.edge_distance > 6 * s.spacing) & (nn <= np.quantile(nn, 0.2))
-    monkeypatch.setattr(pipeline, "PLANE_RISE", 0.0)  # the gap alone (the minimum rise helps there too,
-    monkeypatch.setattr(pipeline, "SUPPORT_SEED", 0.0)  # and so does the zero-set support)
+    monkeypatch.setattr(plane_estimate, "PLANE_RISE", 0.0)  # the gap alone (the minimum rise helps there too,
+    monkeypatch.setattr(support, "SUPPORT_SEED", 0.0)  # and so does the zero-set support)
     r = fastfeat.detect(s.points)
-    monkeypatch.setattr(pipeline, "PLANE_GAP", 0.0)
+    monkeypatch.setattr(plane_estimate, "PLANE_GAP", 0.0)
     plain = fastfeat.detect(s.points)
     assert r.is_feature[far_dense].mean() < 0.07 < 0.12 < plain.is_feature[far_dense].mean()
     assert f1_score(r.is_feature, truth) > f1_score(plain.is_feature, truth) + 0.04
@@ -456,16 +456,16 @@ def test_denser_sampling_does_not_turn_curved_faces_into_features(monkeypatch):
 def test_a_gentle_bend_is_no_crease_on_clean_clouds(monkeypatch):
     # a turned part whose profile turns by 25 degrees twice (no sharp edge at 30): without the
     # minimum rise the plane estimate reads the bends as creases
-    import fastfeat.pipeline as pipeline
+    from fastfeat import plane_estimate, support
 
     v, f = datasets.lathe_mesh(seed=2)
     s = datasets.sample_mesh(v, f, 30000, seed=0)
     bends = datasets.sample_mesh(v, f, 30000, seed=0, angle=20.0).edge_distance
     gentle = (bends <= 2 * s.spacing) & (s.edge_distance > 4 * s.spacing)
     truth = s.edge_distance <= 2 * s.spacing
-    monkeypatch.setattr(pipeline, "SUPPORT_SEED", 0.0)  # the rise alone (the zero-set support helps too)
+    monkeypatch.setattr(support, "SUPPORT_SEED", 0.0)  # the rise alone (the zero-set support helps too)
     r = fastfeat.detect(s.points)
-    monkeypatch.setattr(pipeline, "PLANE_RISE", 0.0)
+    monkeypatch.setattr(plane_estimate, "PLANE_RISE", 0.0)
     plain = fastfeat.detect(s.points)
     assert gentle.sum() > 1000
     assert r.is_feature[gentle].mean() < 0.05 < 0.07 < plain.is_feature[gentle].mean()
@@ -474,7 +474,7 @@ def test_a_gentle_bend_is_no_crease_on_clean_clouds(monkeypatch):
 
 
 def test_lattice_steps_find_las_rounding_and_nothing_else():
-    from fastfeat.pipeline import lattice_steps, rounding_sigma
+    from fastfeat.noise import lattice_steps, rounding_sigma
     rng = np.random.default_rng(3)
     cont = rng.random((5000, 3)) * 100
     np.testing.assert_array_equal(lattice_steps(cont), 0.0)
@@ -535,14 +535,14 @@ def test_a_rasters_grid_is_sampling_not_rounding():
 def test_a_stray_point_fires_no_feature(monkeypatch):
     # the paper's h = 0 where the test fires at k_min is also what a stray does: among a surface
     # point's 8 neighbours it lifts a/c over T, and in open space it fires among the strays around it
-    from fastfeat import pipeline
+    from fastfeat import support
 
     v, f = datasets.cube_mesh()
     s = datasets.sample_mesh(v, f, 20_000, seed=5, outliers=0.03)
     truth = s.edge_distance <= 2 * s.spacing
     beside = ~s.outlier & ~truth & s.outlier[KDTree(s.points).query(s.points, k=9)[1][:, 1:]].any(axis=1)
     res = fastfeat.detect(s.points)
-    monkeypatch.setattr(pipeline, "FIRST_FIRE_UNITS", 0.0)  # the paper's rule
+    monkeypatch.setattr(support, "FIRST_FIRE_UNITS", 0.0)  # the paper's rule
     every = fastfeat.detect(s.points)
     assert beside.sum() > 300
     assert res.is_feature[beside].mean() < 0.7 * every.is_feature[beside].mean()  # 0.26 vs 0.47
@@ -552,7 +552,7 @@ def test_a_stray_point_fires_no_feature(monkeypatch):
     clean = datasets.sample_mesh(v, f, 20_000, seed=5)
     monkeypatch.undo()
     zero = fastfeat.detect(clean.points).distance == 0
-    monkeypatch.setattr(pipeline, "FIRST_FIRE_UNITS", 0.0)
+    monkeypatch.setattr(support, "FIRST_FIRE_UNITS", 0.0)
     zero_every = fastfeat.detect(clean.points).distance == 0
     assert zero_every.sum() > 500 and np.all(zero <= zero_every) and zero.sum() >= 0.95 * zero_every.sum()
 

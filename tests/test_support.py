@@ -1,4 +1,4 @@
-"""The plane estimate's zero-set support (pipeline.supported_distance): a small h needs points
+"""The plane estimate's zero-set support (fastfeat.support.supported_distance): a small h needs points
 of the feature (h near 0) within two row hops, else it is the growth's radius."""
 import math
 
@@ -8,7 +8,7 @@ from hypothesis import given, settings, strategies as st
 
 import fastfeat
 import naive
-from fastfeat import datasets, pipeline
+from fastfeat import datasets, pipeline, support
 from fastfeat.metrics import mask_scores
 
 
@@ -26,7 +26,7 @@ def test_support_matches_naive(n, k, hops, seed, company, lone_cap, data):
     count = np.full(n, k, np.int64)
     if data.draw(st.booleans()):  # a seed per point, as the local sparseness scales it
         seed = seed * rng.uniform(1.0, 3.0, n)
-    got = pipeline.supported_distance(h.copy(), radius, (nbr, count), seed, hops, company, lone_cap)
+    got = support.supported_distance(h.copy(), radius, (nbr, count), seed, hops, company, lone_cap)
     assert np.array_equal(got, naive.supported_distance(nbr, h, radius, seed, hops, company, lone_cap))
     assert np.all(got >= h)
 
@@ -41,7 +41,7 @@ def test_seed_sparseness_matches_naive(n, width, k, area, dup, data):
         pts[1] = pts[0]  # a repeated point: a zero distance in the row
     width = min(width, n - 1)
     _, d2 = naive.knn(pts, width)
-    got = pipeline.seed_sparseness(d2, np.full(n, width), k, area)
+    got = support.seed_sparseness(d2, np.full(n, width), k, area)
     assert got.dtype == np.float32
     want = naive.seed_sparseness(pts, min(k, width), area) if width else np.ones(n)
     assert np.allclose(got, want, rtol=1e-6)
@@ -51,7 +51,7 @@ def test_support_reads_only_each_rows_count():
     # row 0 lists point 2 but counts one neighbour: only point 1 is read
     h = np.array([1.5, 1.5, 0.0])
     nbr = np.array([[1, 2], [0, 2], [1, 0]])
-    got = pipeline.supported_distance(h.copy(), np.full(3, 9.0), (nbr, np.array([1, 2, 2])), 0.5, 1)
+    got = support.supported_distance(h.copy(), np.full(3, 9.0), (nbr, np.array([1, 2, 2])), 0.5, 1)
     assert got.tolist() == [9.0, 1.5, 0.0]
 
 
@@ -59,10 +59,10 @@ def test_a_lone_seed_has_no_company():
     # points 0-1 read h 0, point 3 alone; rows of one neighbour: 0 <-> 1, 2 -> 3, 3 -> 2
     h = np.array([0.0, 0.0, 1.5, 0.0])
     nbr = np.array([[1], [0], [3], [2]])
-    got = pipeline.supported_distance(h.copy(), np.full(4, 9.0), (nbr, np.ones(4, np.int64)), 0.5, 1, 1)
+    got = support.supported_distance(h.copy(), np.full(4, 9.0), (nbr, np.ones(4, np.int64)), 0.5, 1, 1)
     assert got.tolist() == [0.0, 0.0, 9.0, 9.0]  # 3 is no seed, so neither it nor 2 is supported
     # with a cap, points that reach only the lone candidate rise to min(radius, cap x seed)
-    got = pipeline.supported_distance(h.copy(), np.full(4, 9.0), (nbr, np.ones(4, np.int64)), 0.5, 1, 1, 3.0)
+    got = support.supported_distance(h.copy(), np.full(4, 9.0), (nbr, np.ones(4, np.int64)), 0.5, 1, 1, 3.0)
     assert got.tolist() == [0.0, 0.0, 1.5, 1.5]
 
 
@@ -83,7 +83,7 @@ def test_fillets_are_not_read_as_creases(filleted, monkeypatch):
     truth = s.edge_distance <= 2 * s.spacing
     with_support = fastfeat.detect(s.points)
     field = fastfeat.distance_field(s.points)  # the stage on its own: the same h
-    monkeypatch.setattr(pipeline, "SUPPORT_SEED", 0.0)  # the rule off
+    monkeypatch.setattr(support, "SUPPORT_SEED", 0.0)  # the rule off
     without = fastfeat.detect(s.points)
     far = s.edge_distance > 4 * s.spacing  # the fillets and the walls between them, far from the rims
     assert without.is_feature[far].mean() > 0.02  # the plane estimate alone reads the fillets as creases
@@ -99,7 +99,7 @@ def test_sharp_creases_keep_their_distance(monkeypatch):
     v, f = _prism(0, 20_000)
     s = datasets.sample_mesh(v, f, 20_000, seed=3)
     with_support = fastfeat.detect(s.points)
-    monkeypatch.setattr(pipeline, "SUPPORT_SEED", 0.0)
+    monkeypatch.setattr(support, "SUPPORT_SEED", 0.0)
     without = fastfeat.detect(s.points)
     near = s.edge_distance <= 3 * s.spacing
     assert np.array_equal(with_support.distance[near], without.distance[near])
@@ -110,7 +110,7 @@ def test_radius_estimate_and_the_paper_have_no_support_test(filleted, monkeypatc
     s = filleted
     for kw in ({"method": "paper"}, {"distance_estimate": "radius"}):
         a = fastfeat.detect(s.points, **kw)
-        monkeypatch.setattr(pipeline, "SUPPORT_SEED", 0.0)
+        monkeypatch.setattr(support, "SUPPORT_SEED", 0.0)
         b = fastfeat.detect(s.points, **kw)
         monkeypatch.undo()
         assert np.array_equal(a.distance, b.distance)
@@ -147,7 +147,7 @@ def test_lone_seeds_on_a_fillet_support_nothing(filleted, monkeypatch):
     truth = s.edge_distance <= 2 * s.spacing
     far = s.edge_distance > 4 * s.spacing
     with_company = fastfeat.detect(s.points)
-    monkeypatch.setattr(pipeline, "SUPPORT_COMPANY", 0)
+    monkeypatch.setattr(support, "SUPPORT_COMPANY", 0)
     alone = fastfeat.detect(s.points)
     assert with_company.is_feature[far].mean() < 0.7 * alone.is_feature[far].mean()
     assert mask_scores(with_company.is_feature, truth)["f1"] > mask_scores(alone.is_feature, truth)["f1"] + 0.02

@@ -424,12 +424,13 @@ def test_correlated_noise_left_after_denoising_in_tiles_equals_in_memory():
     # waves of 5 spacings survive the denoising: the plane's tolerances follow the noise it left,
     # read on the denoised noise sample, which tiles read in a pass of their own
     from fastfeat import pipeline
+    from fastfeat.estimates import sample_estimates
     v, f = ds.box_cylinder_mesh()
     pts = ds.sample_mesh(v, f, 40_000, seed=6, noise=0.4, noise_model="wavy", wavelength=5.0).points
     ref = fastfeat.detect(pts)
     assert ref.denoise_neighbors >= 8
     spts, _, rows, search = pipeline._prepare(pts, Parameters(), None, None)
-    est = pipeline._sample_estimates(spts, rows, Parameters())
+    est = sample_estimates(spts, rows, Parameters())
     lifted = pipeline._denoised(spts, rows, search, Parameters(), est, pipeline._Timer())[2]
     assert lifted.plane.tau > 1.2 * est.plane.tau  # the lift is on
     run = detect_tiled(pts, tile_points=5_000)

@@ -6,7 +6,7 @@ from hypothesis import given, settings, strategies as st
 import fastfeat
 import naive
 from fastfeat import datasets
-from fastfeat.pipeline import filter_settings
+from fastfeat.filtering import filter_settings
 from conftest import full_call, small_clouds
 
 CLOUDS = small_clouds()
@@ -514,7 +514,7 @@ def test_trimmed_plane_fit_reads_less_short_beside_a_crease():
     fitted to the point and its 8 nearest neighbours leans towards the wall's points among them,
     and the floor's own points then leave it; refitting without the far ones reads short less."""
     from fastfeat.kernels.plane import plane_distance
-    from fastfeat.pipeline import robust_spacing
+    from fastfeat.spacing import robust_spacing
 
     rng = np.random.default_rng(0)
     n = 20_000
@@ -551,7 +551,7 @@ def test_scatter_from_the_growth_sums_equals_its_own_pass(name, k_max, moved):
     # the growth folds the scatter test into its pass: bit for bit the separate pass over the
     # points as given, also where the growth sees them moved (denoised)
     from fastfeat.kernels.grow import grow
-    from fastfeat.pipeline import scatter_mask
+    from fastfeat.eigenfeatures import scatter_mask
 
     pts = CLOUDS[name]
     params = fastfeat.Parameters(k_max=k_max, k_min=min(8, k_max))
