@@ -98,14 +98,14 @@ def denoise_points(spts, rows, k, sigma=0.0, reach=False, local=False, only=None
     rows' rows' too: :func:`_denoise_reads`), the same values as over the whole cloud; the
     other points' displacements are 0, their reach inf (nothing proven) and their variance NaN.
     A tile's reading of the noise the denoising left needs a few hundred points'
-    (:func:`fastfeat.tiles.noise_left_pass`).
+    (:func:`fastfeat.tile_passes.noise_left_pass`).
 
     Returns the (N, 3) float32 displacements (the moved points are ``spts + disp``; 12 bytes
     a point instead of a 24-byte moved copy), with ``local`` the (N,) float32 residual variance of
     each point's own plane (the noise along its normal where the surface is smooth; else None)
     and, with ``reach``, the squared distance of each point's k-th neighbour (inf where it has
     fewer): a tile proves its projections exact with it (a projection reads the k-rows of the
-    point's k-row, see :func:`fastfeat.tiles.grow_pass`).
+    point's k-row, see :func:`fastfeat.tile_passes.grow_pass`).
     """
     n = spts.shape[0]
     shift = sigma > 0.0

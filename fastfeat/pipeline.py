@@ -33,7 +33,9 @@ from fastfeat.validate import as_neighbor_table, as_points
 _RATIO_KIND = {"a/c": 0, "a/(a+b+c)": 1}
 
 
-class _Timer(dict):
+class StageTimer(dict):
+    """Wall and CPU seconds per named stage: ``with timer.stage(name): ...`` adds to ``timer[name]``."""
+
     @contextmanager
     def stage(self, name):
         w, c = time.perf_counter(), time.process_time()
@@ -245,7 +247,7 @@ def distance_field(points, *, neighbors=None, nn_ptr=None, params: Parameters | 
         spts, perm, rows, search = _prepare(points, params, neighbors, nn_ptr)
         _cache_rows(search, params)
         est = sample_estimates(spts, rows, params)
-        timer = _Timer()
+        timer = StageTimer()
         disp, var, est = _denoised(spts, rows, search, params, est, timer)
         g = _grow_all(spts, rows, params, timer, progress, est.plane, filter_rows=support_active(params, est.plane),
                       disp=disp, spacing_cut=est.spacing_cut, local_var=var)
@@ -296,7 +298,7 @@ def detect(points, *, neighbors=None, nn_ptr=None, params: Parameters | None = N
     """
     params = Parameters.from_kwargs(params, **kwargs)
     points, keep = _finite_rows(points, nonfinite, neighbors)
-    timer = _Timer()
+    timer = StageTimer()
     with using_threads(threads):
         with timer.stage("order"):
             spts, perm, rows, search = _prepare(points, params, neighbors, nn_ptr)

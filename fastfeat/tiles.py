@@ -17,128 +17,37 @@ samples of every tile, the mean spacing is an exactly rounded sum
 threshold is resolved from those before any point is filtered.
 
 Three passes over the tiles: noise (method 'robust' only), growth, filter; a fourth, the noise
-the denoising left (:func:`noise_left_pass`), before the growth where a noisy cloud is denoised.
-The same tile functions run locally (:func:`detect_tiled`) or as tasks on a
-Dask cluster (:mod:`fastfeat.distributed`).
+the denoising left, before the growth where a noisy cloud is denoised (:mod:`fastfeat.tile_passes`;
+the plan in :mod:`fastfeat.tile_plan`, a tile's data in :mod:`fastfeat.tile_data`). The same tile
+functions run locally (:func:`detect_tiled`) or as tasks on a Dask cluster (:mod:`fastfeat.distributed`).
 """
 from __future__ import annotations
 
-import contextlib
-import math
 import os
 import shutil
 import tempfile
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
-from fastfeat.io import InputError, PointFile, check_output, check_storable, same_format
-from fastfeat.io.base import atomic_output
-from fastfeat.kernels.balls import in_any_ball
-from fastfeat.knn import neighbors, sorted_search
-from fastfeat.params import Parameters
-from fastfeat.denoise import denoise_points, row_members
-from fastfeat.eigenfeatures import classify, scatter_mask, scatter_width
 from fastfeat.estimates import reads_noise_sample, sample_globals
-from fastfeat.filtering import filter_hops, filter_stage
-from fastfeat.noise import (NOISE_K, NoiseReading, noise_left_fraction, noise_left_values, noise_sample,
-                            noise_statistic, noise_values, noise_width, sample_distances)
-from fastfeat.pipeline import _grow_all, _Timer, grow_width
-from fastfeat.plane_estimate import PlaneTolerance, left_tolerances
-from fastfeat.spacing import SpacingSum, spacing_skips_scatter
-from fastfeat.support import raw_distance, support_hops, supported
-from fastfeat.thresholds import resolve_threshold
+from fastfeat.io import InputError, PointFile, check_output, check_storable, same_format
+from fastfeat.noise import NoiseReading, noise_statistic
+from fastfeat.params import Parameters
+from fastfeat.pipeline import StageTimer
+from fastfeat.plane_estimate import left_tolerances
 from fastfeat.result import FeatureResult
-from fastfeat.rowstore import CompactRows
-from fastfeat.sources import ArraySource, open_source
-from fastfeat.spatial import coordinate_sample
-from fastfeat.threads import using_threads
+from fastfeat.sources import open_source
+from fastfeat.spacing import SpacingSum, check_extent
+from fastfeat.thresholds import resolve_threshold
+from fastfeat.tile_data import Retry, TileSet
+from fastfeat.tile_passes import Globals, filter_task, grow_task, noise_left_pass, noise_pass
+from fastfeat.tile_plan import (default_memory_limit, estimate_halo, in_memory_bytes, parse_memory, plan_tiles, scan,
+                                tile_points_for)
 
-# peak working set per point loaded into a tile (core, halo and fetched balls), through the CLI:
-# 462 bytes (benchmarks/large.py's town, 30M LAZ at 2 GB: 9 tiles of 3.7M loaded, 1886 MiB; one
-# run 1595), 380 (10M NPY at 1 GB, 6 tiles of 1.9M: 905 MiB); was ~620 until the closure and the
-# filter pass stopped materializing N-wide rows (session 23).  The spread is the heap's: glibc
-# keeps freed chunk-sized arrays resident
-BYTES_PER_POINT = 480
-HALO_ALLOWANCE = 1.15  # loaded / core points the budget plans for (the town: 1.08-1.21)
-BASE_BYTES = 160 * 2 ** 20
-# in memory: fastfeat.detect 161 bytes a point at 10M, 216 at 1M (per-chunk scratch), 190 at 10M
-# denoised (benchmarks/large.py); `fastfeat detect` on a LAZ file, which holds its fields too,
-# 262 at 3M, 289 at 1M (session 23)
-IN_MEMORY_BYTES_PER_POINT = 300
-HIST_CELLS = 256  # histogram cells along the longer side of the x-y extent (tile planning)
-_REL_SAFETY = 1e-9  # a row counts as exact only when its reach is this far inside what was loaded
-
-
-# ---------------------------------------------------------------------------------------------
-# memory budget
-
-def available_memory() -> int:
-    """Bytes the kernel reports available (MemAvailable), or 4 GiB where unknown."""
-    with contextlib.suppress(OSError, ValueError, IndexError):
-        with open("/proc/meminfo") as fh:
-            for line in fh:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    return 4 * 2 ** 30
-
-
-def default_memory_limit() -> int:
-    """Default budget: half the memory available now."""
-    return available_memory() // 2
-
-
-_UNITS = {"": 1, "b": 1, "k": 2 ** 10, "kb": 2 ** 10, "m": 2 ** 20, "mb": 2 ** 20, "g": 2 ** 30,
-          "gb": 2 ** 30, "t": 2 ** 40, "tb": 2 ** 40, "kib": 2 ** 10, "mib": 2 ** 20, "gib": 2 ** 30}
-
-
-def parse_memory(value) -> int:
-    """Bytes from an int or a string such as ``'2GB'``, ``'512M'``, ``'1.5 GiB'``."""
-    if isinstance(value, (int, np.integer)) and not isinstance(value, bool):
-        out = int(value)
-    else:
-        text = str(value).strip().lower().replace(" ", "")
-        num = text.rstrip("kmgtib")
-        unit = text[len(num):]
-        try:
-            out = int(float(num) * _UNITS[unit])
-        except (ValueError, KeyError):
-            raise ValueError(f"memory_limit: cannot read {value!r} as a size (e.g. 2GB, 512MB, 1500000000)") from None
-    if out <= BASE_BYTES:
-        raise ValueError(f"memory_limit must exceed {BASE_BYTES // 2 ** 20} MB (the libraries alone), got {value!r}")
-    return out
-
-
-def tile_points_for(memory_limit: int) -> int:
-    """Most core points per tile under ``memory_limit`` bytes (at least 10,000)."""
-    return max(10_000, int((memory_limit - BASE_BYTES) / BYTES_PER_POINT / HALO_ALLOWANCE))
-
-
-def in_memory_bytes(points: int) -> int:
-    """Peak bytes :func:`fastfeat.detect` is planned to take for ``points`` points in memory."""
-    return BASE_BYTES + IN_MEMORY_BYTES_PER_POINT * int(points)
-
-
-# ---------------------------------------------------------------------------------------------
-# planning
-
-@dataclass
-class Scan:
-    """What one pass over a source learns: counts, bounds, x-y histogram."""
-
-    count: int
-    finite: int
-    lo: np.ndarray
-    hi: np.ndarray
-    hist: np.ndarray
-    xedges: np.ndarray
-    yedges: np.ndarray
-    sample: np.ndarray  # coordinate-hash sample of the finite points (halo estimate)
-
-
-def _finite_mask(xyz):
-    return np.isfinite(xyz).all(axis=1)
+# the memory budget's helpers are part of this module's interface (the CLI and fastfeat.distributed plan with them)
+__all__ = ["detect_tiled", "TiledRun", "in_memory_bytes", "parse_memory", "default_memory_limit", "tile_points_for"]
 
 
 def _new_las(output, src) -> bool:
@@ -158,364 +67,6 @@ def _check_fields_storable(output, src, rows: int) -> None:
     check_storable(output, PointFile(np.zeros_like(xyz), fields, src.path, src))
 
 
-def scan(source, chunk: int, nonfinite: str = "raise") -> Scan:
-    """Count, bound and histogram a source's finite points (two passes over it)."""
-    lo = np.full(3, np.inf)
-    hi = np.full(3, -np.inf)
-    finite = 0
-    for start, xyz in source.chunks(chunk):
-        ok = _finite_mask(xyz)
-        if not ok.all() and nonfinite == "raise":
-            bad = np.flatnonzero(~ok)
-            raise ValueError(f"{source.name} has NaN or infinite coordinates (first at point {start + bad[0]}); "
-                             "pass nonfinite='drop' (--nonfinite drop) to skip such points")
-        if ok.any():
-            lo = np.minimum(lo, xyz[ok].min(axis=0))
-            hi = np.maximum(hi, xyz[ok].max(axis=0))
-        finite += int(ok.sum())
-    ext = max(float(hi[0] - lo[0]), float(hi[1] - lo[1]), 0.0) if finite else 0.0
-    cell = ext / HIST_CELLS if ext > 0 else 1.0
-    gx = max(1, int(math.ceil((hi[0] - lo[0]) / cell))) if finite else 1
-    gy = max(1, int(math.ceil((hi[1] - lo[1]) / cell))) if finite else 1
-    xedges = lo[0] + cell * np.arange(gx + 1) if finite else np.array([0.0, 1.0])
-    yedges = lo[1] + cell * np.arange(gy + 1) if finite else np.array([0.0, 1.0])
-    hist = np.zeros((gx, gy), np.int64)
-    picked = []
-    if finite:
-        frac = HALO_SAMPLE / finite
-        for _, xyz in source.chunks(chunk):
-            xyz = xyz[_finite_mask(xyz)]
-            picked.append(xyz[coordinate_sample(xyz, frac)])
-            ix = np.clip(((xyz[:, 0] - lo[0]) / cell).astype(np.int64), 0, gx - 1)
-            iy = np.clip(((xyz[:, 1] - lo[1]) / cell).astype(np.int64), 0, gy - 1)
-            hist += np.bincount(ix * gy + iy, minlength=gx * gy).reshape(gx, gy)
-    sample = np.concatenate(picked) if picked else np.zeros((0, 3))
-    return Scan(source.count, finite, lo, hi, hist, xedges, yedges, sample)
-
-
-def plan_tiles(sc: Scan, tile_points: int) -> list:
-    """Core boxes ``(x0, x1, y0, y1)`` (half-open, outer sides infinite) of at most
-    ``tile_points`` points each, by splits of the histogram along the longer side.
-
-    A box that needs ``m = ceil(points / tile_points)`` tiles is cut where ``floor(m / 2)``
-    of them fall on one side (the median when m is even), so the plan has about
-    ``points / tile_points`` tiles, not the next power of two (up to twice as many tiles,
-    each half the size the budget allows, and more halo)."""
-    boxes = []
-    stack = [(0, sc.hist.shape[0], 0, sc.hist.shape[1])]
-    while stack:
-        i0, i1, j0, j1 = stack.pop()
-        sub = sc.hist[i0:i1, j0:j1]
-        total = int(sub.sum())
-        if total <= tile_points or (i1 - i0 == 1 and j1 - j0 == 1):
-            boxes.append((i0, i1, j0, j1))
-            continue
-        along_x = (i1 - i0 >= j1 - j0 and i1 - i0 > 1) or j1 - j0 == 1
-        marg = sub.sum(axis=1) if along_x else sub.sum(axis=0)
-        m = -(-total // tile_points)
-        cut = int(np.searchsorted(np.cumsum(marg), total * (m // 2) / m)) + 1
-        cut = min(max(cut, 1), marg.size - 1)
-        if along_x:
-            stack += [(i0, i0 + cut, j0, j1), (i0 + cut, i1, j0, j1)]
-        else:
-            stack += [(i0, i1, j0, j0 + cut), (i0, i1, j0 + cut, j1)]
-    gx, gy = sc.hist.shape
-
-    def edge(edges, i, last):
-        return -np.inf if i == 0 else (np.inf if i == last else float(edges[i]))
-
-    out = [(edge(sc.xedges, i0, gx), edge(sc.xedges, i1, gx), edge(sc.yedges, j0, gy), edge(sc.yedges, j1, gy))
-           for i0, i1, j0, j1 in boxes]
-    return sorted(out, key=lambda b: (b[2], b[0]))
-
-
-HALO_SAMPLE = 50_000  # points picked (by coordinate hash) to measure neighbourhood radii
-HALO_QUANTILE = 0.995
-
-
-def estimate_halo(sc: Scan, params: Parameters, denoise_k: int = 0, local: bool = False) -> float:
-    """A first halo (input units): the 99.5th percentile of the radius holding a point's
-    neighbour row, plus the filter's reach (and, with ``denoise_k`` plane neighbours, the
-    reach of the projections the growth sees, farther with ``local``, whose crease test reads
-    the local noise: see :func:`_projected_reach2`), measured on a coordinate-hash sample.
-
-    In a sample of a fraction f of the cloud, the radius of the (w f)-th neighbour
-    estimates the radius of the w-th in the whole cloud (the density scales by f,
-    whatever the dimension of the scatter).  Only a starting point: tiles verify
-    every row they use and fetch more where needed.
-    """
-    smp = sc.sample
-    if smp.shape[0] < 8:
-        return 0.0
-    f = smp.shape[0] / sc.finite
-    width = max(params.k_max, params.filter_neighbors, scatter_width(params))
-    iters = filter_hops(params) + support_hops(params)
-
-    def radius(k):
-        ks = k * f
-        kk = int(min(max(1, math.ceil(ks)), smp.shape[0] - 1))
-        _, d = neighbors(smp, kk)
-        r = d[:, kk - 1]
-        if ks < 1:  # fewer than one sample neighbour: scale as on a surface
-            r = r * math.sqrt(ks)
-        return float(np.quantile(r, HALO_QUANTILE))
-
-    reach = radius(width) + (iters * radius(max(params.filter_neighbors, 1)) if iters else 0.0)
-    if denoise_k:  # 4r + 3rk, or 8r + 7rk reading the local noise: see _projected_reach2
-        reach += (7.0 if local else 3.0) * (radius(width) + radius(denoise_k))
-    return 1.2 * reach
-
-
-# ---------------------------------------------------------------------------------------------
-# tiles and their data
-
-@dataclass
-class Tile:
-    """One tile: its core box, halo and the extra balls fetched to make its rows exact.
-
-    Attributes
-    ----------
-    index : int
-    box : tuple of 4 floats
-        Core box ``x0 <= x < x1, y0 <= y < y1`` (outer sides infinite).
-    halo : float
-        Points within this x-y distance of the box are loaded too (input units).
-    ball_gi, ball_r : arrays
-        Points (global indices) whose rows needed more than the halo, and the
-        radius around each that has been loaded completely.
-    extra_gi : array
-        Global indices of the points fetched for those balls.
-    files : tuple or None
-        ``(xyz_path, gi_path)`` of the tile's points in a scratch folder (file
-        sources); None for array sources (indices are taken from the array).
-    """
-
-    index: int
-    box: tuple
-    halo: float
-    ball_gi: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
-    ball_r: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    ball_xyz: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
-    extra_gi: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
-    files: tuple | None = None
-
-
-def _in_box(xyz, box, pad):
-    x0, x1, y0, y1 = box
-    return (xyz[:, 0] >= x0 - pad) & (xyz[:, 0] < x1 + pad) & (xyz[:, 1] >= y0 - pad) & (xyz[:, 1] < y1 + pad)
-
-
-def _balls_mask(xyz, tile):
-    if tile.ball_gi.size == 0:
-        return np.zeros(xyz.shape[0], bool)
-    order = np.argsort(tile.ball_xyz[:, 0], kind="stable")
-    c = tile.ball_xyz[order]
-    r = tile.ball_r[order]
-    out = np.empty(xyz.shape[0], np.bool_)
-    in_any_ball(np.ascontiguousarray(xyz, np.float64), np.ascontiguousarray(c[:, 0]), np.ascontiguousarray(c[:, 1:]),
-                r * r, float(r.max()), out)
-    return out
-
-
-def load_tile(tile: Tile, points=None):
-    """``(xyz float64 (m, 3), gi int64 (m,))`` of a tile: box + halo members in point order, then extras."""
-    if tile.files is not None:
-        xyz = np.fromfile(tile.files[0], dtype=np.float64).reshape(-1, 3)
-        gi = np.fromfile(tile.files[1], dtype=np.int64)
-        return xyz, gi
-    member = _in_box(points, tile.box, tile.halo)
-    gi = np.concatenate([np.flatnonzero(member), tile.extra_gi]).astype(np.int64)
-    return np.ascontiguousarray(points[gi], dtype=np.float64), gi
-
-
-def _exterior(xyz, gi, tile):
-    """Per loaded point: a distance within which every point of the cloud has been loaded."""
-    x0, x1, y0, y1 = tile.box
-    h = tile.halo
-    m = np.full(xyz.shape[0], np.inf)
-    for bound, coord, sign in ((x0, 0, 1), (x1, 0, -1), (y0, 1, 1), (y1, 1, -1)):
-        if np.isfinite(bound):
-            edge = bound - h if sign > 0 else bound + h
-            m = np.minimum(m, sign * (xyz[:, coord] - edge))
-    m = np.maximum(m, 0.0)
-    if tile.ball_gi.size:
-        srt = np.argsort(tile.ball_gi, kind="stable")
-        sorted_gi = tile.ball_gi[srt]
-        pos = np.minimum(np.searchsorted(sorted_gi, gi), sorted_gi.size - 1)
-        hit = sorted_gi[pos] == gi
-        m[hit] = np.maximum(m[hit], tile.ball_r[srt][pos[hit]])
-    scale = float(np.abs(xyz).max()) if xyz.size else 1.0
-    return m * (1.0 - _REL_SAFETY) - 8.0 * np.spacing(max(scale, 1.0))
-
-
-@dataclass
-class Retry:
-    """A tile's request: load everything within ``radius`` of these points, then run again."""
-
-    gi: np.ndarray
-    xyz: np.ndarray
-    radius: np.ndarray
-
-
-def _retry(tile, gi, xyz, reach2, ext, mask):
-    r = np.sqrt(reach2[mask])
-    short = ~np.isfinite(r)
-    prev = np.zeros(mask.sum())
-    if tile.ball_gi.size:
-        look = dict(zip(tile.ball_gi.tolist(), tile.ball_r.tolist()))
-        prev = np.array([look.get(int(g), 0.0) for g in gi[mask]])
-    grow_r = np.maximum(2.0 * np.maximum(prev, np.maximum(ext[mask], 0.0)), max(tile.halo, 1e-300))
-    r = np.where(short, grow_r, r * (1.0 + 1e-6) + 8.0 * np.spacing(np.abs(xyz[mask]).max(axis=1) + 1.0))
-    return Retry(gi[mask], xyz[mask], np.maximum(r, prev * (1 + 1e-6)))
-
-
-# ---------------------------------------------------------------------------------------------
-# the tile passes (pure functions of the tile's data and global numbers)
-
-@dataclass
-class Globals:
-    """Numbers every tile needs, computed over the whole cloud."""
-
-    total: int  # finite points in the cloud
-    denoise_k: int = 0  # plane neighbours of the denoising projection (0 = none)
-    denoise_sigma: float = 0.0  # the noise sigma it reads (input units)
-    plane: PlaneTolerance = PlaneTolerance()  # 'plane' distance estimate's tolerances
-    spacing_cut: float = math.inf  # nearest distances left out of the mean spacing (spacing.spacing_cut)
-    local_noise: bool = False  # denoising and plane tolerances follow the local noise (noise.follows_local_noise)
-    spacing: float = 0.0
-    max_h: float = 0.0
-    threshold: float = 0.0
-
-
-def noise_pass(tile, points, params, g: Globals, threads=None):
-    """Per-sample a/k values and nearest distances of the tile's hash-picked core points."""
-    xyz, gi = load_tile(tile, points)
-    with using_threads(threads):
-        spts, perm, search = sorted_search(xyz)
-        s_gi = gi[perm]
-        core = _in_box(spts, tile.box, 0.0)
-        picked = np.zeros(spts.shape[0], bool)
-        picked[noise_sample(spts, g.total)] = True
-        q = np.flatnonzero(picked & core).astype(np.int64)
-        k = min(NOISE_K, params.k_max)
-        w = noise_width(params)
-        idx, d2, cnt = search.rows(q, w)
-        ext = _exterior(spts, s_gi, tile)[q]
-        reach2 = np.where(cnt >= w, d2[:, w - 1], np.inf)
-        bad = (reach2 >= np.maximum(ext, 0.0) ** 2) & (g.total > spts.shape[0])
-        if bad.any():
-            return _retry(tile, s_gi[q], spts[q], reach2, ext, bad)
-        return (noise_values(spts, q, idx, d2, cnt, k, params.k_min),
-                scatter_mask(spts, q, idx, d2, cnt, params),
-                *sample_distances(spts, q, idx, d2, cnt, k), spts[q])
-
-
-def noise_left_pass(tile, points, params, g: Globals, threads=None):
-    """The noise the denoising left at the tile's hash-picked core points
-    (:func:`fastfeat.noise.noise_left_values`): the tile denoised as the grow pass does, each
-    sample's quadric proven to read exact projections (:func:`_projected_reach2`)."""
-    xyz, gi = load_tile(tile, points)
-    with using_threads(threads):
-        spts, perm, search = sorted_search(xyz, grow_width(params))
-        s_gi = gi[perm]
-        core = _in_box(spts, tile.box, 0.0)
-        q = np.flatnonzero(coordinate_sample(spts, noise_left_fraction(g.total)) & core).astype(np.int64)
-        idx, d2, cnt = search.rows(q, grow_width(params))
-        used = min(NOISE_K, params.k_max) - 1  # the quadric's neighbours
-        # only the samples' quadrics' points are denoised (the same displacements as the whole tile's)
-        read = np.concatenate([q, row_members(idx[:, :used], cnt)])
-        disp, _, k_reach2 = denoise_points(spts, search.rows, g.denoise_k, g.denoise_sigma, reach=True,
-                                           local=g.local_noise, only=read)
-        reach2 = _projected_reach2(np.where(cnt >= used, d2[:, used - 1], np.inf), k_reach2[q], g.local_noise)
-        ext = _exterior(spts, s_gi, tile)[q]
-        bad = (reach2 >= np.maximum(ext, 0.0) ** 2) & (g.total > spts.shape[0])
-        if bad.any():
-            return _retry(tile, s_gi[q], spts[q], reach2, ext, bad)
-        return noise_left_values(spts, q, idx, cnt, disp, params)
-
-
-def _projected_reach2(reach2, k_reach2, local):
-    """Squared radius within which everything a point sees of the denoised cloud lies, from its
-    row's squared reach ``reach2`` and its k-th neighbour's ``k_reach2``, with r and rk their roots.
-    A row neighbour j lies within r of p, and j's k-th neighbour within rk(j) <= r + rk(p) of j (p
-    and p's k-row are that close to j); j's projection may take the plane of any c in its k-row (c
-    within 2r + rk of p), fitted to c's k-row, within rk(c) <= |c - p| + rk of c: 4r + 3rk. With
-    ``local`` whether j straddles depends on the planes of the k-rows of j's k-row too (two hops from
-    j: c, then e within |e - p| <= 4r + 3rk), each fitted to e's k-row, within rk(e) <= |e - p| + rk
-    of e: 8r + 7rk."""
-    r, rk = np.sqrt(reach2), np.sqrt(k_reach2)
-    return ((8.0 * r + 7.0 * rk) if local else (4.0 * r + 3.0 * rk)) ** 2
-
-
-def _closure(g, core, iterations):
-    need = core
-    for _ in range(iterations):
-        need = g.f_rows.dilate(need)
-    return need
-
-
-def grow_pass(tile, points, params, g: Globals, h_path, threads=None):
-    """Grow every loaded point; verify the rows the core's outputs need; keep h of the loaded points.
-
-    Returns a :class:`Retry` or ``dict`` of the core points' outputs (by global index).
-    ``h`` of every loaded point (load order) is saved to ``h_path`` for the filter pass.
-    """
-    xyz, gi = load_tile(tile, points)
-    with using_threads(threads):
-        spts, perm, search = sorted_search(xyz, grow_width(params))
-        s_gi = gi[perm]
-        disp = var = k_reach2 = None
-        if g.denoise_k:
-            disp, var, k_reach2 = denoise_points(spts, search.rows, g.denoise_k, g.denoise_sigma, reach=True,
-                                                 local=g.local_noise)
-        grown = _grow_all(spts, search.rows, params, _Timer(), None, g.plane, reach=True, disp=disp,
-                          local_var=var)
-    core = _in_box(spts, tile.box, 0.0)
-    need = _closure(grown, core, filter_hops(params) + support_hops(params))
-    ext = _exterior(spts, s_gi, tile)
-    reach2 = grown.reach2
-    if k_reach2 is not None:
-        reach2 = _projected_reach2(reach2, k_reach2, g.local_noise)
-    bad = need & (reach2 >= np.maximum(ext, 0.0) ** 2) & (g.total > spts.shape[0])
-    if bad.any():
-        return _retry(tile, s_gi, spts, reach2, ext, bad)
-    h = supported(raw_distance(grown, params, g.plane), grown, params, g.plane)  # the zero-set support, as in memory
-    h_load = np.empty(h.size, dtype=[("h", np.float64), ("scatter", np.bool_)])
-    h_load["h"][perm] = h
-    h_load["scatter"][perm] = grown.scatter
-    with atomic_output(h_path) as tmp:
-        np.save(tmp, h_load)
-    c = np.flatnonzero(core)
-    return {"gi": s_gi[c], "distance": h[c], "radius": grown.radius[c], "k_stop": grown.k_stop[c],
-            "fired": grown.fired[c], "normal": grown.normal[c], "eigenvalues": grown.eig[c],
-            "nn_dist": grown.nn_dist[c], "nn_left_out": grown.scatter[c] & spacing_skips_scatter(params),
-            "loaded": int(spts.shape[0])}
-
-
-def filter_pass(tile, points, params, g: Globals, h_path, threads=None):
-    """Filtered h and the feature mask of the tile's core points (by global index)."""
-    xyz, gi = load_tile(tile, points)
-    h_load = np.load(h_path)
-    with using_threads(threads):
-        spts, perm, search = sorted_search(xyz)
-        s_gi = gi[perm]
-        core = _in_box(spts, tile.box, 0.0)
-        vals = h_load["h"][perm]  # a fresh array: fancy indexing copies
-        if params.replace_zeros:
-            vals[vals == 0.0] = -g.max_h
-        scatter = h_load["scatter"][perm]
-        if filter_hops(params):
-            nf = params.filter_neighbors
-            rows = CompactRows.filled(search.rows, spts.shape[0], nf)  # ~34 bytes a point, as in memory
-            filtered, scatter = filter_stage(spts, vals, (rows, nf), params, g.spacing, scatter,
-                                             plane=g.plane.active, denoised=g.denoise_k > 0)
-        else:
-            filtered = vals
-    c = np.flatnonzero(core)
-    is_feature, feature_type = classify(filtered[c], g.threshold, scatter[c])
-    return {"gi": s_gi[c], "filtered": filtered[c], "is_feature": is_feature, "feature_type": feature_type}
-
-
 # ---------------------------------------------------------------------------------------------
 # executors: the same passes locally or on a cluster
 
@@ -528,88 +79,6 @@ class LocalExecutor:
     def run(self, fn, tiles, points, *args):
         for t in tiles:
             yield t, fn(t, points, *args, threads=self.threads)
-
-
-# ---------------------------------------------------------------------------------------------
-# building tile data
-
-class TileSet:
-    """Tiles of a source plus their data (scratch files for file sources)."""
-
-    def __init__(self, source, boxes, halo, scratch, chunk):
-        self.source = source
-        self.scratch = scratch
-        self.chunk = chunk
-        self.points = source.points if isinstance(source, ArraySource) else None
-        self.tiles = [Tile(i, b, halo) for i, b in enumerate(boxes)]
-        if self.points is None:
-            self._distribute()
-
-    def _distribute(self):
-        folder = os.path.join(self.scratch, "tiles")
-        os.makedirs(folder, exist_ok=True)
-        handles = []
-        for t in self.tiles:
-            t.files = (os.path.join(folder, f"t{t.index:05d}.xyz"), os.path.join(folder, f"t{t.index:05d}.gi"))
-            handles.append((open(t.files[0], "wb"), open(t.files[1], "wb")))
-        try:
-            for start, xyz in self.source.chunks(self.chunk):
-                gi = np.arange(start, start + xyz.shape[0], dtype=np.int64)
-                for t, (fx, fg) in zip(self.tiles, handles):
-                    m = _in_box(xyz, t.box, t.halo)
-                    if m.any():
-                        fx.write(np.ascontiguousarray(xyz[m]).tobytes())
-                        fg.write(gi[m].tobytes())
-        finally:
-            for fx, fg in handles:
-                fx.close()
-                fg.close()
-
-    def add_balls(self, requests: dict):
-        """Load, for each tile in ``requests`` (index -> Retry), every point within its balls."""
-        for i, req in requests.items():
-            t = self.tiles[i]
-            order = {int(g): k for k, g in enumerate(t.ball_gi.tolist())}
-            gi = t.ball_gi.tolist()
-            r = t.ball_r.tolist()
-            c = [tuple(v) for v in t.ball_xyz.tolist()]
-            for g_, x_, r_ in zip(req.gi.tolist(), req.xyz.tolist(), req.radius.tolist()):
-                if g_ in order:
-                    r[order[g_]] = max(r[order[g_]], r_)
-                else:
-                    order[g_] = len(gi)
-                    gi.append(g_)
-                    r.append(r_)
-                    c.append(tuple(x_))
-            t.ball_gi = np.array(gi, np.int64)
-            t.ball_r = np.array(r)
-            t.ball_xyz = np.array(c, np.float64).reshape(-1, 3)
-        found = {i: [] for i in requests}
-        for start, xyz in self.source.chunks(self.chunk):
-            for i in requests:
-                t = self.tiles[i]
-                m = _balls_mask(xyz, t) & ~_in_box(xyz, t.box, t.halo) & _finite_mask(xyz)
-                if m.any():
-                    found[i].append(start + np.flatnonzero(m))
-        for i, parts in found.items():
-            t = self.tiles[i]
-            new = np.concatenate(parts) if parts else np.zeros(0, np.int64)
-            new = new[~np.isin(new, t.extra_gi)]
-            if t.files is not None and new.size:
-                xyz_new = self._gather(new)
-                with open(t.files[0], "ab") as fx, open(t.files[1], "ab") as fg:
-                    fx.write(np.ascontiguousarray(xyz_new).tobytes())
-                    fg.write(new.astype(np.int64).tobytes())
-            t.extra_gi = np.concatenate([t.extra_gi, new]).astype(np.int64)
-
-    def _gather(self, gi):
-        out = np.empty((gi.size, 3))
-        srt = np.argsort(gi)
-        sg = gi[srt]
-        for start, xyz in self.source.chunks(self.chunk):
-            lo, hi = np.searchsorted(sg, [start, start + xyz.shape[0]])
-            out[srt[lo:hi]] = xyz[sg[lo:hi] - start]
-        return out
 
 
 def run_pass(executor, tileset, fn, *args, on_result):
@@ -842,7 +311,7 @@ def detect_tiled(source, *, output=None, memory_limit=None, tile_points: int | N
         raise ValueError(f"tile_points must be a positive integer, got {tile_points!r}")
     chunk = int(chunk or max(100_000, min(4_000_000, tile_points // 2)))
     executor = executor or LocalExecutor(threads)
-    timer = _Timer()  # {stage: (wall s, cpu s of this process)}
+    timer = StageTimer()  # {stage: (wall s, cpu s of this process)}
 
     def since(name, start):
         timer[name] = (time.perf_counter() - start[0], time.process_time() - start[1])
@@ -922,15 +391,13 @@ def detect_tiled(source, *, output=None, memory_limit=None, tile_points: int | N
             tick(t, res)
 
         t0 = (time.perf_counter(), time.process_time())
-        rounds["grow"] = run_pass(executor, tileset, _grow_task, params, g, h_paths, on_result=keep_grow)
+        rounds["grow"] = run_pass(executor, tileset, grow_task, params, g, h_paths, on_result=keep_grow)
         since("grow", t0)
         nn_sum = SpacingSum(g.spacing_cut)  # the same exactly rounded mean as in memory, streamed
         for a, left_out in sink.nn_values():
             nn_sum.add(a, left_out)
         spacing = nn_sum.value()
-        if not spacing > 0.0:
-            raise ValueError("points: all points coincide (no two distinct positions within any "
-                             "neighbourhood); there is no surface to analyse")
+        check_extent(spacing)
         g.spacing = spacing
         g.max_h = float(sink.max_radius)
         g.threshold = resolve_threshold(params, spacing, g.max_h, g.plane.active, g.plane.default_threshold)
@@ -941,7 +408,7 @@ def detect_tiled(source, *, output=None, memory_limit=None, tile_points: int | N
             sink.put(res)
             tick(t, res)
 
-        rounds["filter"] = run_pass(executor, tileset, _filter_task, params, g, h_paths, on_result=keep_filter)
+        rounds["filter"] = run_pass(executor, tileset, filter_task, params, g, h_paths, on_result=keep_filter)
         since("filter", t0)
         t0 = (time.perf_counter(), time.process_time())
         result = None
@@ -972,11 +439,3 @@ def detect_tiled(source, *, output=None, memory_limit=None, tile_points: int | N
                         output=None if output is None else os.fspath(output))
     finally:
         shutil.rmtree(base, ignore_errors=True)
-
-
-def _grow_task(tile, points, params, g, h_paths, threads=None):
-    return grow_pass(tile, points, params, g, h_paths[tile.index], threads=threads)
-
-
-def _filter_task(tile, points, params, g, h_paths, threads=None):
-    return filter_pass(tile, points, params, g, h_paths[tile.index], threads=threads)

@@ -10,7 +10,8 @@ import fastfeat.datasets as ds
 from fastfeat.io import InputError, read_points
 from fastfeat.io.metadata import read_metadata, result_metadata
 from fastfeat.params import Parameters
-from fastfeat.tiles import detect_tiled, parse_memory, plan_tiles, scan, tile_points_for
+from fastfeat.tile_plan import plan_tiles, scan
+from fastfeat.tiles import detect_tiled, parse_memory, tile_points_for
 from fastfeat.sources import ArraySource
 
 FIELDS = ("distance", "filtered", "is_feature", "feature_type", "k_stop", "normal", "eigenvalues")
@@ -391,13 +392,13 @@ def test_cli_runs_in_memory_exactly_while_the_in_memory_model_fits(tmp_path):
     # tiles' per-loaded-point model, which is larger
     import argparse
 
-    from fastfeat import tiles
+    from fastfeat import tile_plan, tiles
     from fastfeat.cli import _use_tiles
 
     src = tmp_path / "in.laz"
     _write_las(src, np.random.default_rng(3).random((20_000, 3)) * 100, [0, 0, 0])
     need = tiles.in_memory_bytes(20_000)
-    assert need < tiles.BASE_BYTES + tiles.BYTES_PER_POINT * 20_000
+    assert need < tile_plan.BASE_BYTES + tile_plan.BYTES_PER_POINT * 20_000
 
     def tiled(limit):
         return _use_tiles(argparse.Namespace(tile_points=None, input=str(src), memory_limit=str(limit)))
@@ -431,7 +432,7 @@ def test_correlated_noise_left_after_denoising_in_tiles_equals_in_memory():
     assert ref.denoise_neighbors >= 8
     spts, _, rows, search = pipeline._prepare(pts, Parameters(), None, None)
     est = sample_estimates(spts, rows, Parameters())
-    lifted = pipeline._denoised(spts, rows, search, Parameters(), est, pipeline._Timer())[2]
+    lifted = pipeline._denoised(spts, rows, search, Parameters(), est, pipeline.StageTimer())[2]
     assert lifted.plane.tau > 1.2 * est.plane.tau  # the lift is on
     run = detect_tiled(pts, tile_points=5_000)
     assert run.tiles >= 6 and run.rounds["noise_left"] >= 1
