@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from fastfeat.kernels.local_noise import pooled_quantiles
-from fastfeat.kernels.plane import project_to_plane, shift_projection
+from fastfeat.kernels.projection import project_to_plane, shift_projection
 from fastfeat.knn import CHUNK
 
 
@@ -81,14 +81,14 @@ SHIFT_TOL = 2.2
 
 def denoise_points(spts, rows, k, sigma=0.0, reach=False, local=False, only=None):
     """How far every point moves along its normal onto the plane fitted to it and its ``k``
-    nearest neighbours (:func:`fastfeat.kernels.plane.project_to_plane`), in processing order.
+    nearest neighbours (:func:`fastfeat.kernels.projection.project_to_plane`), in processing order.
 
     With the noise ``sigma`` (input units; 0: off), a lone point farther than DENOISE_LONE
     sigma off its plane and than each of its neighbours takes its neighbours' plane alone
     (a heavy-tailed point: the plane it tilted would keep it off the surface), and a point
     whose own plane fits worse than the noise explains (it straddles a crease) is projected
     instead onto the best-fitting of its ``k`` neighbours' planes that it lies within 2.2 sigma of
-    (:func:`fastfeat.kernels.plane.shift_projection`); their rows are kept from the first pass
+    (:func:`fastfeat.kernels.projection.shift_projection`); their rows are kept from the first pass
     for the second (4k + 16 bytes a straddling point while it runs) rather than queried again.
     With ``local``, sigma is each point's surroundings' instead (:func:`_local_straddlers`;
     every row is kept while it runs).

@@ -8,7 +8,7 @@ from typing import NamedTuple
 import numpy as np
 
 from fastfeat.eigenfeatures import row_eigenvalues, scatter_mask, scatter_width
-from fastfeat.kernels.plane import along_line, inplane_nearest
+from fastfeat.kernels.planefit import along_line, inplane_nearest
 from fastfeat.kernels.quadric import quadric_variance
 from fastfeat.plane_estimate import PLANE_MIN_SPREAD
 from fastfeat.spacing import nearest_distinct
@@ -141,7 +141,7 @@ def noise_values(spts, q, idx, d2, cnt, k, k_min):
     of a coarsely sampled curved face is not read as noise, QUADRIC_NOISE), the plane's a/k at
     NOISE_K_SMALL (about the mean, clipped at 0), whose spread tells whether the samples read alike,
     and 1 where the point and its ``k_min`` nearest neighbours lie along a line (no tangent plane for
-    the plane estimate: :func:`fastfeat.kernels.plane.along_line`), else 0."""
+    the plane estimate: :func:`fastfeat.kernels.planefit.along_line`), else 0."""
     ks = min(NOISE_K_SMALL, k)
     out = np.empty((4, q.size))
     for row, kk in zip(out, (k, ks)):

@@ -85,7 +85,7 @@ def grow(pts, query, nbr, d2, count, k_min, k_max, k_step, threshold, kind,
         while the row is in cache.
     disp : (N, 3) float32 array, optional
         Per-point displacement (the denoising projection, see
-        :func:`fastfeat.kernels.plane.project_to_plane`): offsets are taken as
+        :func:`fastfeat.kernels.projection.project_to_plane`): offsets are taken as
         ``(pts[c] - pts[q]) + (disp[c] - disp[q])``, small numbers whatever the
         coordinates' magnitude.  None (the default) compiles without it.
     """

@@ -1,14 +1,16 @@
-"""Tangent planes fitted to a point and its nearest neighbours: a finer distance
-estimate (:func:`plane_distance`) and a denoising projection (:func:`project_to_plane`)."""
+"""The 'plane' distance estimate (:func:`plane_distance`): h from the tangent plane of a point and
+its nearest neighbours, where its neighbourhood leaves the plane, the far face's crease line or
+two faces' intersection, and the edge of the sampled surface."""
 import math
 
 import numpy as np
 from numba import njit, prange
 
-from .eig3 import plane_eigh3
 from .local_noise import pooled_quantile
 from .rows import row_blocks
-from .moments import about_mean, add_moments, add_offset, moved_offset, offset, point, query_disp
+from .moments import add_offset, moved_offset, point, query_disp
+from .planefit import plane_of_sums, tangent_axes
+
 
 # the angle correction of plane_distance (radians): h moves by the gain times the angle between the
 # planes (at most ANGLE_HIGH) less ANGLE_REF; below ANGLE_LOW the move fades linearly to 0 at
@@ -51,27 +53,6 @@ SPARSE_FACE_REACH = 2.0
 EDGE_DIRECTIONS = 16
 _EDGE_COS = np.cos(np.arange(EDGE_DIRECTIONS) * (2.0 * np.pi / EDGE_DIRECTIONS))
 _EDGE_SIN = np.sin(np.arange(EDGE_DIRECTIONS) * (2.0 * np.pi / EDGE_DIRECTIONS))
-
-
-@njit(cache=True)
-def _fit_plane(pts, disp, nbr, r, px, py, pz, qdx, qdy, qdz, kp):
-    """Mean (relative to p) and unit normal of p and its first ``kp`` neighbours in row ``r``
-    (moved by ``disp`` where given, see :func:`fastfeat.kernels.moments.moved_offset`)."""
-    # moments about p, then about the mean of p and its neighbours
-    s00, s01, s02, s11, s12, s22, sx, sy, sz = add_moments(
-        pts, disp, nbr, r, np.int64(0), kp, px, py, pz, qdx, qdy, qdz, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-    mx, my, mz, a, b, c, nx, ny, nz = _plane_of_sums(s00, s01, s02, s11, s12, s22, sx, sy, sz, kp + 1.0)
-    return mx, my, mz, nx, ny, nz, a, b, c
-
-
-@njit(cache=True)
-def _plane_of_sums(s00, s01, s02, s11, s12, s22, sx, sy, sz, n):
-    """From the raw sums of n offsets (products and coordinates): their mean, the eigenvalues
-    ``a <= b <= c`` of the scatter about it (``a``: the squared residual of the plane fit,
-    summed) and the plane's unit normal."""
-    mx, my, mz, m00, m01, m02, m11, m12, m22 = about_mean(s00, s01, s02, s11, s12, s22, sx, sy, sz, n)
-    a, b, cc, nx, ny, nz = plane_eigh3(m00, m01, m02, m11, m12, m22)
-    return mx, my, mz, a, b, cc, nx, ny, nz
 
 
 @njit(parallel=True, cache=True)
@@ -268,7 +249,7 @@ def _row_distance(pts, query, nbr, d2, count, r, k_plane, k_max, tau, far_radius
     for j in range(kp):
         s00, s01, s02, s11, s12, s22, sx, sy, sz = add_offset(s00, s01, s02, s11, s12, s22, sx, sy, sz,
                                                               off[j, 0], off[j, 1], off[j, 2])
-    mx, my, mz, a, b, c, nx, ny, nz = _plane_of_sums(s00, s01, s02, s11, s12, s22, sx, sy, sz, kp + 1.0)
+    mx, my, mz, a, b, c, nx, ny, nz = plane_of_sums(s00, s01, s02, s11, s12, s22, sx, sy, sz, kp + 1.0)
     off0 = mx * nx + my * ny + mz * nz  # the plane's offset from p along the normal
     for _ in range(TRIM_PASSES if trim > 0.0 else 0):
         s00 = s01 = s02 = s11 = s12 = s22 = sx = sy = sz = 0.0
@@ -280,7 +261,7 @@ def _row_distance(pts, query, nbr, d2, count, r, k_plane, k_max, tau, far_radius
                                                                       off[j, 0], off[j, 1], off[j, 2])
         if n_in == kp or n_in < TRIM_KEEP:
             break
-        mx, my, mz, a, b, c, nx, ny, nz = _plane_of_sums(s00, s01, s02, s11, s12, s22, sx, sy, sz, n_in + 1.0)
+        mx, my, mz, a, b, c, nx, ny, nz = plane_of_sums(s00, s01, s02, s11, s12, s22, sx, sy, sz, n_in + 1.0)
         off0 = mx * nx + my * ny + mz * nz
     best = off[kmax - 1, 3] if kmax > 0 else 0.0
     cap2 = best
@@ -339,17 +320,6 @@ def _row_distance(pts, query, nbr, d2, count, r, k_plane, k_max, tau, far_radius
         if edge < limit and edge < h:
             h = edge
     return h
-
-
-@njit(cache=True)
-def tangent_axes(nx, ny, nz):
-    """Unit in-plane axes ``(u, v)`` across the unit normal n: an orthonormal pair, u built from
-    n's two largest components (well conditioned for any n), v = n x u."""
-    ux, uy, uz = (0.0, -nz, ny) if abs(nx) <= min(abs(ny), abs(nz)) else (
-        (-nz, 0.0, nx) if abs(ny) <= abs(nz) else (-ny, nx, 0.0))
-    inv = 1.0 / np.sqrt(ux * ux + uy * uy + uz * uz)
-    ux, uy, uz = ux * inv, uy * inv, uz * inv
-    return ux, uy, uz, ny * uz - nz * uy, nz * ux - nx * uz, nx * uy - ny * ux
 
 
 @njit(cache=True)
@@ -467,7 +437,7 @@ def _far_face(off, kmax, off0, tau, bj, far_radius, min_spread, steep):
         cnt += 1
     if cnt < 5:
         return cnt, 0.0, 0.0, 0.0, np.inf, 0.0, 0.0, 1.0
-    mx, my, mz, a, b, cc, fx, fy, fz = _plane_of_sums(s00, s01, s02, s11, s12, s22, sx, sy, sz, float(cnt))
+    mx, my, mz, a, b, cc, fx, fy, fz = plane_of_sums(s00, s01, s02, s11, s12, s22, sx, sy, sz, float(cnt))
     # along a line (one scan line beyond a crease), which any plane through it fits; a thin strip
     # that spreads across by more than the noise (a few Poisson-disk points) still fixes its plane
     if not (b > min_spread * cc or b > cnt * (LINE_WIDTH * tau) ** 2):
@@ -569,178 +539,3 @@ def _two_faces(off, kmax, nx, ny, nz, off0, tau, bj, face, far_radius, far_rms, 
     if abs(along) > gap_tol:
         return np.inf
     return np.sqrt(max(x * x + y * y + z * z - along * along, 0.0))
-
-
-@njit(parallel=True, cache=True)
-def project_to_plane(pts, query, nbr, count, k, out, fits, lone=0.0, plane_var=0.0):
-    """How far each query point moves along its normal onto the plane fitted to it and
-    its first ``k`` neighbours (about their mean): the noise along the normal shrinks
-    by about the square root of ``k + 1``.  The moved point is ``pts[q] + out[r]``.
-    A point farther than ``lone`` from that plane and farther than any of its neighbours
-    moves onto the plane of its neighbours alone, where their residual variance is at most
-    ``plane_var`` (0: never).
-
-    Parameters
-    ----------
-    pts : (N, 3) float array
-    query : (m,) int array
-    nbr : (m, W) int array
-        Sorted neighbour rows (self excluded).
-    count : (m,) int array
-        Valid neighbours per row (at most ``k`` are used).
-    k : int
-        Neighbours fitting the plane.
-    out : (m, 3) float32 (or float64)
-        Displacement vectors (a fraction of the noise each: float32 keeps them
-        to ~1e-8 of the noise and halves the memory of a moved copy).
-    fits : (N, 7) float32 array, or a (0, 7) one
-        Where it holds a row per point, each query's plane is kept in it, by
-        point index, for :func:`shift_projection`: the mean's offset from the
-        point, the unit normal, and the residual variance of the fit
-        (:func:`_residual_variance`).
-    """
-    m = query.shape[0]
-    keep = fits.shape[0] > 0
-    for r in prange(0, m):
-        q = query[r]
-        px, py, pz = point(pts, q)
-        kk = min(k, count[r])
-        # moments about p: p's own offset is 0, so the same sums without p are the neighbours' alone
-        s00, s01, s02, s11, s12, s22, sx, sy, sz = add_moments(
-            pts, None, nbr, r, np.int64(0), kk, px, py, pz, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-        mx, my, mz, a, b, c, nx, ny, nz = _plane_of_sums(s00, s01, s02, s11, s12, s22, sx, sy, sz, kk + 1.0)
-        off = mx * nx + my * ny + mz * nz  # the plane's offset from p along the normal
-        dof = kk
-        if lone > 0.0 and kk >= 5 and abs(off) > lone and _farthest(pts, nbr, r, kk, px, py, pz, mx, my, mz,
-                                                                    nx, ny, nz, abs(off)):
-            # p lies off its own plane by more than the noise's tail, and farthest: refitted without it
-            # (a heavy-tailed point tilts no plane it projects onto), where they fit one
-            tx, ty, tz, ta, tb, tc, tnx, tny, tnz = _plane_of_sums(s00, s01, s02, s11, s12, s22, sx, sy, sz,
-                                                                   float(kk))
-            if _residual_variance(ta, kk - 1) <= plane_var:
-                mx, my, mz, a, nx, ny, nz = tx, ty, tz, ta, tnx, tny, tnz
-                off = mx * nx + my * ny + mz * nz
-                dof = kk - 1
-        out[r, 0] = off * nx
-        out[r, 1] = off * ny
-        out[r, 2] = off * nz
-        if keep:
-            fits[q, 0] = mx
-            fits[q, 1] = my
-            fits[q, 2] = mz
-            fits[q, 3] = nx
-            fits[q, 4] = ny
-            fits[q, 5] = nz
-            fits[q, 6] = _residual_variance(a, dof)
-
-
-@njit(cache=True)
-def _farthest(pts, nbr, r, kk, px, py, pz, mx, my, mz, nx, ny, nz, own):
-    """Whether no neighbour of row ``r`` lies farther than ``own`` from the plane (mean and
-    normal relative to p)."""
-    for j in range(kk):
-        dx, dy, dz = offset(pts, nbr[r, j], px, py, pz)
-        if abs((dx - mx) * nx + (dy - my) * ny + (dz - mz) * nz) > own:
-            return False
-    return True
-
-
-@njit(cache=True)
-def _residual_variance(a, k):
-    """Noise variance along the normal read from a plane fitted to a point and ``k``
-    neighbours: the residual sum of squares ``a`` over its k + 1 - 3 degrees of freedom."""
-    return max(a, 0.0) / max(k - 2, 1)
-
-
-@njit(parallel=True, cache=True)
-def shift_projection(pts, query, nbr, count, k, fits, tol, out):
-    """Project each query point onto the best-fitting plane among its own and its first ``k``
-    neighbours' (:func:`project_to_plane` with ``fits``): the smallest residual variance among the
-    planes it lies within ``tol[r]`` of (input units, per row), its own if none fits better.
-
-    For the points whose own plane straddles a crease (the caller picks them by
-    their residual variance): a neighbour's plane that lies wholly on one face keeps the
-    point on that face instead of rounding the crease off.  ``out`` (m, 3)
-    holds the query's own projection (:func:`project_to_plane`) and is
-    overwritten where a neighbour's plane is chosen.
-    """
-    m = query.shape[0]
-    for r in prange(0, m):
-        q = query[r]
-        px, py, pz = point(pts, q)
-        best = fits[q, 6]
-        e = 0.0
-        bc = -1
-        for j in range(min(k, count[r])):
-            c = nbr[r, j]
-            if fits[c, 6] < best:
-                dx, dy, dz = offset(pts, c, px, py, pz)  # c from p
-                # height of c's plane over p along c's normal
-                ec = (dx + fits[c, 0]) * fits[c, 3] + (dy + fits[c, 1]) * fits[c, 4] + (dz + fits[c, 2]) * fits[c, 5]
-                if abs(ec) <= tol[r]:
-                    best = fits[c, 6]
-                    e = ec
-                    bc = c
-        if bc >= 0:
-            out[r, 0] = e * fits[bc, 3]
-            out[r, 1] = e * fits[bc, 4]
-            out[r, 2] = e * fits[bc, 5]
-
-
-@njit(parallel=True, cache=True)
-def inplane_nearest(pts, query, nbr, d2, count, k, out):
-    """Distance from each query point to its nearest neighbour measured in its tangent plane
-    (fitted to it and its first ``k`` neighbours, about their mean): the nearest-neighbour
-    spacing with the offsets along the normal, which noise along the normal inflates, taken out.
-
-    Parameters
-    ----------
-    pts : (N, 3) float array
-    query : (m,) int array
-    nbr : (m, W) int array
-        Sorted neighbour rows (self excluded).
-    d2 : (m, W) float array
-        Their squared distances.
-    count : (m,) int array
-        Valid neighbours per row (at most ``k`` are used).
-    k : int
-        Neighbours fitting the plane, and searched for the nearest.
-    out : (m,) float64 array
-        The in-plane distance (input units); 0 for a row without a neighbour at a
-        non-zero distance (duplicates are skipped).
-    """
-    for r in prange(0, query.shape[0]):
-        kk = min(k, count[r])
-        px, py, pz = point(pts, query[r])
-        mx, my, mz, nx, ny, nz, a, b, c = _fit_plane(pts, None, nbr, r, px, py, pz, 0.0, 0.0, 0.0, kk)
-        best = np.inf
-        for j in range(kk):
-            if d2[r, j] > 0.0:
-                dx, dy, dz = offset(pts, nbr[r, j], px, py, pz)
-                z = dx * nx + dy * ny + dz * nz
-                best = min(best, max(dx * dx + dy * dy + dz * dz - z * z, 0.0))
-        out[r] = math.sqrt(best) if best < np.inf else 0.0
-
-
-@njit(parallel=True, cache=True)
-def along_line(pts, query, nbr, count, k, min_spread, out):
-    """Whether each query point and its first ``k`` neighbours lie along a line: the plane
-    estimate's first tangent-plane fit (about their mean) has a middle eigenvalue at most
-    ``min_spread`` times a non-zero largest one (:func:`plane_distance` finds no plane there).
-
-    Parameters
-    ----------
-    pts : (N, 3) float array
-    query : (m,) int array
-    nbr : (m, W) int array
-        Sorted neighbour rows (self excluded).
-    count : (m,) int array
-        Valid neighbours per row (at most ``k`` are used).
-    k : int
-    min_spread : float
-    out : (m,) bool array
-    """
-    for r in prange(0, query.shape[0]):
-        px, py, pz = point(pts, query[r])
-        a, b, c = _fit_plane(pts, None, nbr, r, px, py, pz, 0.0, 0.0, 0.0, min(k, count[r]))[6:]
-        out[r] = c > 0.0 and not b > min_spread * c

@@ -4,7 +4,7 @@ import numpy as np
 from numba import njit, prange
 
 from .moments import moved_offset, point, query_disp
-from .plane import _fit_plane, tangent_axes
+from .planefit import fit_plane, tangent_axes
 
 MIN_POINTS = 10  # fewer points leave the six-term fit under 4 degrees of freedom: the plane's reading
 
@@ -50,7 +50,7 @@ def _row_variance(pts, disp, query, nbr, count, r, k):
     qdx, qdy, qdz = query_disp(disp, q)
     n = min(k - 1, count[r]) + 1
     # the points' plane (offsets from p, p itself at 0), as the plane estimate fits it
-    mx, my, mz, nx, ny, nz, a, b, c = _fit_plane(pts, disp, nbr, r, px, py, pz, qdx, qdy, qdz, n - 1)
+    mx, my, mz, nx, ny, nz, a, b, c = fit_plane(pts, disp, nbr, r, px, py, pz, qdx, qdy, qdz, n - 1)
     plane = max(a, 0.0) / k
     if n < MIN_POINTS or not b > 1e-6 * c or not c > 0.0:
         return plane

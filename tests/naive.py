@@ -239,7 +239,7 @@ def plane_distance(points, k_plane, k_max, tau, far_radius=0.0, far_rms=0.0, sin
 
 
 def tangent_axes(n):
-    """The in-plane unit axes (u, v) kernels.plane.tangent_axes builds across the unit normal n."""
+    """The in-plane unit axes (u, v) kernels.planefit.tangent_axes builds across the unit normal n."""
     if abs(n[0]) <= min(abs(n[1]), abs(n[2])):
         u = np.array([0.0, -n[2], n[1]])
     elif abs(n[1]) <= abs(n[2]):

@@ -108,7 +108,7 @@ def test_normals_are_smallest_eigenvectors():
 
 @pytest.mark.parametrize("name", ["cube", "box_cylinder_noisy", "wavy_grid", "volume"])
 def test_inplane_nearest_matches_naive(name):
-    from fastfeat.kernels.plane import inplane_nearest
+    from fastfeat.kernels.planefit import inplane_nearest
     pts = CLOUDS[name]
     idx, d2 = naive.knn(pts, 24)
     out = np.empty(len(pts))
@@ -119,7 +119,7 @@ def test_inplane_nearest_matches_naive(name):
 
 
 def test_inplane_nearest_edge_cases():
-    from fastfeat.kernels.plane import inplane_nearest
+    from fastfeat.kernels.planefit import inplane_nearest
     # duplicates are skipped, a row of nothing but duplicates reads 0; short rows use what they have
     pts = np.array([[0.0, 0, 0], [0, 0, 0], [0, 0, 0], [1, 0, 0], [0, 2, 0], [3, 3, 0]])
     idx = np.array([[1, 2, 3, 4], [0, 2, 3, 4], [0, 1, 0, 0]])
@@ -288,7 +288,7 @@ def test_plane_distance_fits_a_far_face_of_scan_lines_a_line_gap_farther(angle):
 
 @pytest.mark.parametrize("ratio", [1.0, 4.0, 6.0])
 def test_along_line_matches_eigvalsh(ratio):
-    from fastfeat.kernels.plane import along_line
+    from fastfeat.kernels.planefit import along_line
 
     v, f = datasets.cube_mesh()
     pts = datasets.sample_mesh(v, f, 3_000, sampling="scanlines", line_ratio=ratio, seed=2).points
