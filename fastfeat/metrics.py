@@ -50,7 +50,18 @@ def mask_scores(mask, truth) -> dict:
 
 
 def f1_score(mask, truth) -> float:
-    """F1 of a mask against the truth (see :func:`mask_scores`)."""
+    """F1 of a mask against the truth (see :func:`mask_scores`).
+
+    Parameters
+    ----------
+    mask, truth : (N,) bool arrays
+        Predicted and true feature points.
+
+    Returns
+    -------
+    float
+        2 TP / (2 TP + FP + FN); 1 where both are empty.
+    """
     return mask_scores(mask, truth)["f1"]
 
 

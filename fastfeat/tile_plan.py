@@ -50,7 +50,18 @@ _UNITS = {"": 1, "b": 1, "k": 2 ** 10, "kb": 2 ** 10, "m": 2 ** 20, "mb": 2 ** 2
 
 
 def parse_memory(value) -> int:
-    """Bytes from an int or a string such as ``'2GB'``, ``'512M'``, ``'1.5 GiB'``."""
+    """A memory budget in bytes.
+
+    Parameters
+    ----------
+    value : int or str
+        Bytes, or a size such as ``'2GB'``, ``'512M'``, ``'1.5 GiB'`` (k/M/G/T are powers of 1024).
+
+    Returns
+    -------
+    int
+        Bytes; more than BASE_BYTES (160 MiB, what the libraries take), else a ValueError.
+    """
     if isinstance(value, (int, np.integer)) and not isinstance(value, bool):
         out = int(value)
     else:
@@ -67,12 +78,35 @@ def parse_memory(value) -> int:
 
 
 def tile_points_for(memory_limit: int) -> int:
-    """Most core points per tile under ``memory_limit`` bytes (at least 10,000)."""
+    """Most core points per tile under a memory budget.
+
+    Parameters
+    ----------
+    memory_limit : int
+        Bytes (see :func:`parse_memory`).
+
+    Returns
+    -------
+    int
+        Core points per tile, at least 10,000 (BYTES_PER_POINT per loaded point, HALO_ALLOWANCE
+        loaded per core point, above BASE_BYTES).
+    """
     return max(10_000, int((memory_limit - BASE_BYTES) / BYTES_PER_POINT / HALO_ALLOWANCE))
 
 
 def in_memory_bytes(points: int) -> int:
-    """Peak bytes :func:`fastfeat.detect` is planned to take for ``points`` points in memory."""
+    """Peak bytes :func:`fastfeat.detect` is planned to take in memory.
+
+    Parameters
+    ----------
+    points : int
+        Points in the cloud.
+
+    Returns
+    -------
+    int
+        BASE_BYTES plus IN_MEMORY_BYTES_PER_POINT (300) a point.
+    """
     return BASE_BYTES + IN_MEMORY_BYTES_PER_POINT * int(points)
 
 

@@ -87,7 +87,22 @@ def _read_ply(path):
 
 
 def face_normals(vertices, faces):
-    """Unit normals and areas of triangles (zero normal for degenerate faces)."""
+    """Unit normals and areas of triangles.
+
+    Parameters
+    ----------
+    vertices : (V, 3) float array
+        Vertex coordinates (any unit).
+    faces : (F, 3) int array
+        Vertex indices of each triangle, counter-clockwise seen from outside.
+
+    Returns
+    -------
+    normals : (F, 3) float64
+        Unit normals (zero for degenerate faces).
+    areas : (F,) float64
+        Areas, in the vertices' unit squared.
+    """
     a, b, c = (vertices[faces[:, i]] for i in range(3))
     cr = np.cross(b - a, c - a)
     norm = np.linalg.norm(cr, axis=1)
@@ -243,7 +258,18 @@ def distance_to_segments(points, a, b, return_index: bool = False):
 
 
 def mean_spacing(points) -> float:
-    """Mean nearest-neighbour distance of a cloud (input units)."""
+    """Mean nearest-neighbour distance of a cloud (exact kNN, duplicates counted as 0).
+
+    Parameters
+    ----------
+    points : (N, 3) array_like
+        Coordinates, N >= 2.
+
+    Returns
+    -------
+    float
+        The mean distance, in the points' unit.
+    """
     pts = np.ascontiguousarray(points, dtype=np.float64)
     d, _ = KDTree(pts).query(pts, k=2)
     return float(d[:, 1].mean())

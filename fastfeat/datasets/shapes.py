@@ -9,7 +9,17 @@ import numpy as np
 
 
 def cube_mesh(size: float = 1.0):
-    """Axis-aligned cube [0, size]^3 as 8 vertices and 12 outward triangles."""
+    """Axis-aligned cube [0, size]^3 as 8 vertices and 12 outward triangles.
+
+    Parameters
+    ----------
+    size : float, default 1.0
+        Edge length.
+
+    Returns
+    -------
+    (vertices (8, 3) float64, faces (12, 3) int64)
+    """
     v = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], dtype=np.float64) * size
     quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
     f = [(q[0], q[1], q[2]) for q in quads] + [(q[0], q[2], q[3]) for q in quads]
@@ -20,7 +30,20 @@ def box_cylinder_mesh(segments: int = 64, radius: float = 0.5, height: float = 0
     """A 2 x 2 x 1 box with a cylinder standing on its top face (closed CAD-like surface).
 
     Sharp edges: the box's 12 edges, the cylinder's top rim and the concave
-    ring where it meets the box.  ``segments`` must be a multiple of 4.
+    ring where it meets the box.
+
+    Parameters
+    ----------
+    segments : int, default 64
+        Facets around the cylinder; a multiple of 4.
+    radius : float, default 0.5
+        Cylinder radius (the box is 2 wide).
+    height : float, default 0.6
+        Cylinder height above the box's top face.
+
+    Returns
+    -------
+    (vertices (V, 3) float64, faces (F, 3) int64)
     """
     if segments % 4:
         raise ValueError(f"segments must be a multiple of 4, got {segments}")
@@ -349,8 +372,19 @@ GENERATED = ("box_cylinder", "cube", "convex", "lathe", "prism")
 def generated_mesh(name: str, seed: int = 0):
     """A generated CAD shape by name: 'box_cylinder', 'cube', or one of the random families
     'convex' (a convex polyhedron with 12 faces, :func:`convex_polyhedron_mesh`), 'lathe' (a
-    turned part, :func:`lathe_mesh`) and 'prism' (an extruded star polygon, :func:`prism_mesh`),
-    whose member ``seed`` picks."""
+    turned part, :func:`lathe_mesh`) and 'prism' (an extruded star polygon, :func:`prism_mesh`).
+
+    Parameters
+    ----------
+    name : str
+        One of :data:`GENERATED`.
+    seed : int, default 0
+        The member of a random family ('convex', 'lathe', 'prism'); ignored for the others.
+
+    Returns
+    -------
+    (vertices (V, 3) float64, faces (F, 3) int64)
+    """
     if name == "cube":
         return cube_mesh()
     if name == "box_cylinder":
