@@ -125,7 +125,7 @@ def _denoised(spts, rows, search, params, est, timer):
     return disp, var, est._replace(sample=None)
 
 
-def _grow_all(spts, rows, params, timer, progress=None, plane=None, reach=False, filter_rows=True,
+def grow_all(spts, rows, params, timer, progress=None, plane=None, reach=False, filter_rows=True,
               disp=None, spacing_cut=math.inf, local_var=None):
     """Grow every point of ``spts`` (processing order).  ``disp``: float32 displacements the
     growth sees the points moved by (denoised, see :func:`fastfeat.denoise.denoise_points`;
@@ -249,7 +249,7 @@ def distance_field(points, *, neighbors=None, nn_ptr=None, params: Parameters | 
         est = sample_estimates(spts, rows, params)
         timer = StageTimer()
         disp, var, est = _denoised(spts, rows, search, params, est, timer)
-        g = _grow_all(spts, rows, params, timer, progress, est.plane, filter_rows=support_active(params, est.plane),
+        g = grow_all(spts, rows, params, timer, progress, est.plane, filter_rows=support_active(params, est.plane),
                       disp=disp, spacing_cut=est.spacing_cut, local_var=var)
         del disp, var
     h = supported(raw_distance(g, params, est.plane), g, params, est.plane)
@@ -307,7 +307,7 @@ def detect(points, *, neighbors=None, nn_ptr=None, params: Parameters | None = N
         with timer.stage("noise"):
             est = sample_estimates(spts, rows, params)
         disp, var, est = _denoised(spts, rows, search, params, est, timer)
-        g = _grow_all(spts, rows, params, timer, progress, est.plane, disp=disp, spacing_cut=est.spacing_cut,
+        g = grow_all(spts, rows, params, timer, progress, est.plane, disp=disp, spacing_cut=est.spacing_cut,
                       local_var=var)
         rows = search = disp = var = None  # the search (Morton codes, cell tables) is not needed past the growth
         h = raw_distance(g, params, est.plane)

@@ -15,7 +15,7 @@ from fastfeat.io.base import atomic_output
 from fastfeat.knn import sorted_search
 from fastfeat.noise import NOISE_K, noise_left_fraction, noise_left_values, noise_sample, noise_values, noise_width, \
     sample_distances
-from fastfeat.pipeline import StageTimer, _grow_all, grow_width
+from fastfeat.pipeline import StageTimer, grow_all, grow_width
 from fastfeat.plane_estimate import PlaneTolerance
 from fastfeat.rowstore import CompactRows
 from fastfeat.spacing import spacing_skips_scatter
@@ -120,7 +120,7 @@ def grow_pass(tile, points, params, g: Globals, h_path, threads=None):
         if g.denoise_k:
             disp, var, k_reach2 = denoise_points(spts, search.rows, g.denoise_k, g.denoise_sigma, reach=True,
                                                  local=g.local_noise)
-        grown = _grow_all(spts, search.rows, params, StageTimer(), None, g.plane, reach=True, disp=disp,
+        grown = grow_all(spts, search.rows, params, StageTimer(), None, g.plane, reach=True, disp=disp,
                           local_var=var)
     core = in_box(spts, tile.box, 0.0)
     need = _closure(grown, core, filter_hops(params) + support_hops(params))
