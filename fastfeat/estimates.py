@@ -89,7 +89,6 @@ def sample_globals(params, nv, nn_sample, rk2_sample, inplane_sample, coords=Non
         surface = (nn_sample <= cut) if scatter is None else (nn_sample <= cut) & ~scatter
         th = plane_threshold(small * sample_spacing, sample_spacing, mean_spacing(inplane_sample[surface]),
                              density)
-        left = sigma * (1.0 / math.sqrt(k + 1) if k else 1.0)
-        plane = plane_tolerance(sample_spacing, density, left, small, k, area_r2, th, local,
+        plane = plane_tolerance(sample_spacing, density, sigma, small, k, area_r2, th, local,
                                 **support_lengths(sample_spacing, density))
     return SampleEstimates(k, sigma if params.method == "robust" else 0.0, plane, cut, local)

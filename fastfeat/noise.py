@@ -83,13 +83,18 @@ def noise_left_values(spts, q, idx, cnt, disp, params):
     points) of the points moved by ``disp``, on their rows ``idx`` / ``cnt`` (sorted, at least
     NOISE_K - 1 wide where the cloud has them)."""
     out = np.empty(q.size)
-    quadric_variance(spts, q, idx, cnt, min(NOISE_K, params.k_max), out, disp)
+    quadric_variance(spts, q, idx, cnt, noise_k(params), out, disp)
     return out
+
+
+def noise_k(params):
+    """Neighbours of the noise readings (and of the plane estimate's fit area): NOISE_K, at most k_max."""
+    return min(NOISE_K, params.k_max)
 
 
 def noise_width(params):
     """Neighbours per row of the noise sample."""
-    return max(min(NOISE_K, params.k_max), scatter_width(params))
+    return max(noise_k(params), scatter_width(params))
 
 
 def read_noise_sample(spts, rows, params):
@@ -106,7 +111,7 @@ def read_noise_sample(spts, rows, params):
     in-memory runs pick the same points.
     """
     q = noise_sample(spts)
-    k = min(NOISE_K, params.k_max)
+    k = noise_k(params)
     idx, d2, cnt = rows(q, noise_width(params))
     values = noise_values(spts, q, idx, d2, cnt, k, params.k_min)
     scatter = scatter_mask(spts, q, idx, d2, cnt, params)

@@ -18,7 +18,7 @@ from fastfeat.estimates import reads_noise_sample, sample_estimates
 from fastfeat.filtering import filter_stage
 from fastfeat.kernels.grow import grow
 from fastfeat.knn import CHUNK, fits_row_cache, sorted_search, table_rows, unpermute
-from fastfeat.noise import NOISE_K, noise_left_fraction, noise_left_values
+from fastfeat.noise import noise_k, noise_left_fraction, noise_left_values
 from fastfeat.params import Parameters
 from fastfeat.plane_estimate import left_tolerances, plane_distances
 from fastfeat.result import DistanceField, FeatureResult
@@ -146,7 +146,7 @@ def grow_all(spts, rows, params, timer, progress=None, plane=None, reach=False, 
     # row's); off (0), the flags stay False
     scatter_k = scatter_width(params)
     skip_scatter = spacing_skips_scatter(params)
-    area_k = min(NOISE_K, params.k_max)  # the plane's fit area and the seed's sparseness are read there
+    area_k = noise_k(params)  # the plane's fit area and the seed's sparseness are read there
     for start in range(0, n, CHUNK):
         q = np.arange(start, min(n, start + CHUNK))
         with timer.stage("neighbors"):

@@ -246,7 +246,7 @@ def left_tolerances(plane, sigma, k, values):
     return plane._replace(tau=max(plane.tau, PLANE_Z * left * lift), tau_per_sigma=plane.tau_per_sigma * lift)
 
 
-def plane_tolerance(spacing, density, left, small, k, area_r2, threshold, local, support_seed=0.0, first_fire=0.0):
+def plane_tolerance(spacing, density, sigma, small, k, area_r2, threshold, local, support_seed=0.0, first_fire=0.0):
     """The :class:`PlaneTolerance` of a cloud.
 
     Parameters
@@ -256,8 +256,9 @@ def plane_tolerance(spacing, density, left, small, k, area_r2, threshold, local,
     density : float
         The spacing an even sample of the cloud's density would have (input units;
         :data:`fastfeat.thresholds.DENSITY_SPACING`).
-    left : float
-        The noise sigma the denoising left (the noise itself where there is none; input units).
+    sigma : float
+        The cloud's noise sigma (input units); the tolerances take what the denoising with ``k``
+        neighbours leaves of it, sigma / sqrt(k + 1).
     small : float
         The noise read at NOISE_K_SMALL neighbours, in mean spacings.
     k : int
@@ -267,13 +268,14 @@ def plane_tolerance(spacing, density, left, small, k, area_r2, threshold, local,
     threshold : float
         Default threshold in mean spacings (:func:`fastfeat.thresholds.plane_threshold`).
     local : bool
-        Whether the tolerances follow each point's surrounding noise (the shrink of the denoising
-        applied to it, as to ``left``).
+        Whether the tolerances follow each point's surrounding noise (less what the denoising
+        removed, as for ``sigma``).
     support_seed, first_fire : float, optional
         The zero-set seed and the first-k rule's reach (input units;
         :func:`fastfeat.support.support_lengths`; default 0: off).
     """
     shrink = 1.0 / math.sqrt(k + 1) if k else 1.0
+    left = sigma * shrink
     plane = PlaneTolerance(max(PLANE_TOL * spacing, PLANE_Z * left),
                            PLANE_FAR_RADIUS * max(spacing, density),
                            max(PLANE_FAR_RMS * spacing, PLANE_FAR_Z * left), threshold,

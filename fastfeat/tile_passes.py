@@ -13,8 +13,8 @@ from fastfeat.eigenfeatures import classify, scatter_mask
 from fastfeat.filtering import filter_hops, filter_stage
 from fastfeat.io.base import atomic_output
 from fastfeat.knn import sorted_search
-from fastfeat.noise import NOISE_K, noise_left_fraction, noise_left_values, noise_sample, noise_values, noise_width, \
-    sample_distances
+from fastfeat.noise import (noise_k, noise_left_fraction, noise_left_values, noise_sample, noise_values, noise_width,
+                            sample_distances)
 from fastfeat.pipeline import StageTimer, grow_all, grow_width
 from fastfeat.plane_estimate import PlaneTolerance
 from fastfeat.rowstore import CompactRows
@@ -49,7 +49,7 @@ def noise_pass(tile, points, params, g: Globals, threads=None):
         picked = np.zeros(spts.shape[0], bool)
         picked[noise_sample(spts, g.total)] = True
         q = np.flatnonzero(picked & core).astype(np.int64)
-        k = min(NOISE_K, params.k_max)
+        k = noise_k(params)
         w = noise_width(params)
         idx, d2, cnt = search.rows(q, w)
         ext = exterior(spts, s_gi, tile)[q]
@@ -73,7 +73,7 @@ def noise_left_pass(tile, points, params, g: Globals, threads=None):
         core = in_box(spts, tile.box, 0.0)
         q = np.flatnonzero(coordinate_sample(spts, noise_left_fraction(g.total)) & core).astype(np.int64)
         idx, d2, cnt = search.rows(q, grow_width(params))
-        used = min(NOISE_K, params.k_max) - 1  # the quadric's neighbours
+        used = noise_k(params) - 1  # the quadric's neighbours
         # only the samples' quadrics' points are denoised (the same displacements as the whole tile's)
         read = np.concatenate([q, row_members(idx[:, :used], cnt)])
         disp, _, k_reach2 = denoise_points(spts, search.rows, g.denoise_k, g.denoise_sigma, reach=True,

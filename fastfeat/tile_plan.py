@@ -8,10 +8,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fastfeat.eigenfeatures import scatter_width
 from fastfeat.filtering import filter_hops
 from fastfeat.knn import neighbors
 from fastfeat.params import Parameters
+from fastfeat.pipeline import grow_width
 from fastfeat.spatial import coordinate_sample
 from fastfeat.support import support_hops
 
@@ -219,7 +219,7 @@ def estimate_halo(sc: Scan, params: Parameters, denoise_k: int = 0, local: bool 
     if smp.shape[0] < 8:
         return 0.0
     f = smp.shape[0] / sc.finite
-    width = max(params.k_max, params.filter_neighbors, scatter_width(params))
+    width = grow_width(params)
     iters = filter_hops(params) + support_hops(params)
 
     def radius(k):

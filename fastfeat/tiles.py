@@ -35,7 +35,7 @@ from fastfeat.estimates import reads_noise_sample, sample_globals
 from fastfeat.io import InputError, PointFile, check_output, check_storable, same_format
 from fastfeat.noise import NoiseReading, noise_statistic
 from fastfeat.params import Parameters
-from fastfeat.pipeline import StageTimer
+from fastfeat.pipeline import NONFINITE, StageTimer
 from fastfeat.plane_estimate import left_tolerances
 from fastfeat.result import FeatureResult
 from fastfeat.sources import open_source
@@ -298,8 +298,8 @@ def detect_tiled(source, *, output=None, memory_limit=None, tile_points: int | N
     TiledRun
     """
     params = Parameters.from_kwargs(params, **kwargs)
-    if nonfinite not in ("raise", "drop"):
-        raise ValueError(f"nonfinite must be one of ('raise', 'drop'), got {nonfinite!r}")
+    if nonfinite not in NONFINITE:
+        raise ValueError(f"nonfinite must be one of {NONFINITE}, got {nonfinite!r}")
     src = open_source(source)
     if output is not None:
         check_output(output, src.path, overwrite)
