@@ -9,8 +9,10 @@ Samples the mesh (uniformly by default, i.i.d.: fast to make at a million points
 poisson`` for the quality benchmarks' Poisson-disk samples, e.g. the issue's fandisk at 100,000
 points) with Gaussian noise along the normal (``--noise-model``: or isotropic, or along a scanner's
 rays, which reads differently face to face), in mean spacings, warms both methods' kernels up on a small cut, then times
-``detect()`` with each method alternately, ``--repeat`` times, and prints the medians, their
-ratio and robust's stages (median seconds). One process, one cloud per noise level: the ratio
+``detect()`` with each method alternately, ``--repeat`` times (more where the paper's run is
+short: until the paper's runs add up to ``--min-seconds``, so a cloud of a few milliseconds gets
+enough runs for a stable median), and prints the medians, their ratio and robust's stages
+(median seconds). One process, one cloud per noise level: the ratio
 within a row is what to compare on a shared machine.
 
 ``--scans`` times the real scans of ../shared/data/scans instead (every LAS/LAZ file of at least
@@ -20,6 +22,7 @@ format samples): small clouds, where fixed costs such as the noise sample weigh 
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import statistics
 import time
@@ -49,21 +52,35 @@ def time_methods(points, repeat, threads):
     return out
 
 
-def _report(label, points, repeat, threads):
+MAX_RUNS = 400
+
+
+def runs_for(seconds, repeat, min_seconds):
+    """Runs per method: ``repeat``, or enough that runs of ``seconds`` add up to ``min_seconds``
+    (at most MAX_RUNS)."""
+    return max(repeat, min(MAX_RUNS, math.ceil(min_seconds / max(seconds, 1e-6))))
+
+
+def _report(label, points, repeat, threads, min_seconds):
     """Warm both methods up on a cut of ``points``, time them and print one table row."""
     for m in METHODS:  # compile (or load) every kernel either method runs on this cloud
         fastfeat.detect(points[:20_000], method=m, threads=threads)
+    t = time.perf_counter()
+    fastfeat.detect(points, method="paper", threads=threads)
+    repeat = runs_for(time.perf_counter() - t, repeat, min_seconds)
     res = time_methods(points, repeat, threads)
     paper, robust = (statistics.median(res[m][0]) for m in METHODS)
     stages = ", ".join(f"{k} {statistics.median(v):.3f}" for k, v in res["robust"][1].items())
-    print(f"| {label} | {paper:.2f} | {robust:.2f} | {robust / paper:.2f} | {stages} |", flush=True)
+    print(f"| {label} | {repeat} | {paper:.3f} | {robust:.3f} | {robust / paper:.2f} | {stages} |", flush=True)
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--points", type=int, default=1_000_000)
     ap.add_argument("--noise", default="0,0.2,0.4,0.6", help="comma-separated, in mean spacings")
-    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--repeat", type=int, default=3, help="least runs of each method")
+    ap.add_argument("--min-seconds", type=float, default=1.0,
+                    help="run each method until the paper's runs add up to this (default 1 s), at most 400 times")
     ap.add_argument("--mesh", default=MESH)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--sampling", choices=("uniform", "poisson"), default="uniform")
@@ -71,14 +88,14 @@ def main():
     ap.add_argument("--scans", action="store_true", help="time the real scans of ../shared/data/scans instead")
     args = ap.parse_args()
     if args.scans:
-        print(f"real scans, {args.threads} threads, median of {args.repeat}")
-        print("| scan (points) | paper s | robust s | robust / paper | robust's stages (s) |")
-        print("|---|---:|---:|---:|---|")
+        print(f"real scans, {args.threads} threads, medians of at least {args.repeat} runs")
+        print("| scan (points) | runs | paper s | robust s | robust / paper | robust's stages (s) |")
+        print("|---|---:|---:|---:|---:|---|")
         found = False
         for path, cloud in scans(MIN_SCAN_POINTS):
             found = True
             xyz = cloud.xyz[np.isfinite(cloud.xyz).all(axis=1)]
-            _report(f"{os.path.basename(path)} ({len(xyz):,})", xyz, args.repeat, args.threads)
+            _report(f"{os.path.basename(path)} ({len(xyz):,})", xyz, args.repeat, args.threads, args.min_seconds)
         if not found:
             print(f"skipped: no scans of {MIN_SCAN_POINTS:,} points or more in {SCANS}")
         return
@@ -87,13 +104,13 @@ def main():
     v, f = datasets.load_mesh(args.mesh)
     kind = "i.i.d." if args.sampling == "uniform" else "Poisson-disk"
     print(f"{os.path.basename(args.mesh)}, {args.points:,} {kind} points, {args.noise_model} noise, "
-          f"{args.threads} threads, median of {args.repeat}")
-    print("| noise | paper s | robust s | robust / paper | robust's stages (s) |")
-    print("|---:|---:|---:|---:|---|")
+          f"{args.threads} threads, medians of at least {args.repeat} runs")
+    print("| noise | runs | paper s | robust s | robust / paper | robust's stages (s) |")
+    print("|---:|---:|---:|---:|---:|---|")
     for noise in (float(x) for x in args.noise.split(",") if x):
         s = datasets.sample_mesh(v, f, args.points, seed=1, noise=noise, sampling=args.sampling,
                                  noise_model=args.noise_model)
-        _report(f"{noise:g}", s.points, args.repeat, args.threads)
+        _report(f"{noise:g}", s.points, args.repeat, args.threads, args.min_seconds)
 
 
 if __name__ == "__main__":
