@@ -1,6 +1,7 @@
 """k-nearest-neighbour rows: pykdtree candidates made exact and order-independent."""
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 
 import numpy as np
@@ -10,9 +11,13 @@ from fastfeat.kernels.knn_grid import grid_rows
 from fastfeat.kernels.order import gather_points, scatter_back
 from fastfeat.kernels.rows import prepare_rows
 from fastfeat.spatial import MortonOrder, finest_level, morton_sort
-from fastfeat.threads import using_threads
+from fastfeat.threads import openmp_limit, using_threads
 from fastfeat.validate import as_points
 
+# kd-tree queries of fewer rows (the grid's few unproven rows: strays, sparse edges) run on one
+# OpenMP thread: libgomp's threads spin for ~10 ms after a parallel query, on the cores the Numba
+# kernels after it need (epsg_4326, 33 such rows: the paper's method 12.3 -> 8.4 ms, robust 22.4 -> 12.8)
+SERIAL_TREE_ROWS = 4096
 CHUNK = 32768  # query points per neighbour chunk: ~20 MB of rows at k_max = 64
 
 # extra candidates asked of the tree so that distance ties at the last kept
@@ -169,7 +174,8 @@ class NeighborSearch:
         kq = min(self.n, width + 1 + _TIE_MARGIN)
         while todo.size:
             qpts = self.points[query[todo]]
-            _, cand = self.tree.query(qpts, k=kq, sqr_dists=True)
+            with openmp_limit(1) if todo.size < SERIAL_TREE_ROWS else contextlib.nullcontext():
+                _, cand = self.tree.query(qpts, k=kq, sqr_dists=True)
             cand = cand.reshape(todo.size, kq)
             o_idx = np.empty((todo.size, width), dtype=np.int32)
             o_d2 = np.empty((todo.size, width), dtype=np.float64)

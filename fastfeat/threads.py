@@ -47,18 +47,27 @@ def using_threads(threads):
         old = numba.get_num_threads()
         numba.set_num_threads(n)
         try:
-            with _openmp_limit(n):
+            with openmp_limit(n):
                 yield n
         finally:
             numba.set_num_threads(old)
 
 
+_OPENMP = []  # the ThreadpoolController of the OpenMP runtimes loaded (pykdtree's), made once
+
+
+def _openmp_controller():
+    if not _OPENMP:
+        import pykdtree.kdtree  # noqa: F401  (its OpenMP runtime must be loaded to be found)
+        from threadpoolctl import ThreadpoolController
+
+        # scanning the loaded libraries takes ~1 ms: once, not per call
+        _OPENMP.append(ThreadpoolController().select(user_api="openmp"))
+    return _OPENMP[0]
+
+
 @contextlib.contextmanager
-def _openmp_limit(n):
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:  # pragma: no cover - threadpoolctl is a core dependency
-        yield
-        return
-    with threadpool_limits(limits=n, user_api="openmp"):
+def openmp_limit(n):
+    """Run the body with at most ``n`` OpenMP threads (pykdtree's queries)."""
+    with _openmp_controller().limit(limits=n):
         yield
