@@ -26,8 +26,12 @@ NOISE_SAMPLES = 8192  # expected number of points sampled for it (32768 before: 
 NOISE_SAMPLE_SHARE = 0.125
 # 2,048 until session 30: on a 3,000-point scan that was 68% of it and the noise stage a fifth of
 # robust's time (warsaw_small.las, robust / paper 1.85-2.10); the nine models at 3,000 and 6,000
-# points, seeds 1-2, noise 0 / 0.2 / 0.4, read the same mean F1 to 0.001 with 1,024
-NOISE_SAMPLES_MIN = 1024
+# points, seeds 1-2, noise 0 / 0.2 / 0.4, read the same mean F1 to 0.001 with 1,024. 512 since
+# session 35 (once the paper's method lost a fixed ~1-4 ms, warsaw_small read 1.83-2.01): the same
+# 108 samples' mean F1 0.7025 -> 0.7026 (no sample by more than 0.017; 18 noise decisions moved,
+# 15 of them K by 1-2), warsaw_small 19.1 -> 18.0 ms (ratio 1.83 -> 1.73 in the same run),
+# epsg_4326 20.3 -> 19.2; their flagged fractions 21.3% -> 21.5%, 0.11% -> 0.11%
+NOISE_SAMPLES_MIN = 512
 
 
 # whether there is noise at all is judged at 12 neighbours, where curvature adds little (clean

@@ -26,11 +26,16 @@ def _same(a, b, scale=1.0):
 @pytest.fixture(scope="module")
 def small(cloud):
     # every point of a cloud this small is in the noise sample (fastfeat.noise.NOISE_SAMPLES_MIN); above,
-    # the sample is picked by a hash of the coordinates' bits, which scaling and offsets change
+    # the sample is picked by a hash of the coordinates' bits, which scaling and offsets change. The
+    # points nearest a corner: a dense patch with three edges, which reads no noise (a sparse subset of
+    # the whole cube would be denoised, and float32 displacements scale only to ~1e-7)
     from fastfeat.noise import NOISE_SAMPLES_MIN
 
-    pts = cloud[:NOISE_SAMPLES_MIN]
-    return pts, fastfeat.detect(pts, threads=2)
+    near = np.argsort(np.linalg.norm(cloud - cloud.min(axis=0), axis=1), kind="stable")[:NOISE_SAMPLES_MIN]
+    pts = cloud[near]
+    res = fastfeat.detect(pts, threads=2)
+    assert res.denoise_neighbors == 0 and res.n_features > 0
+    return pts, res
 
 
 def test_scale_invariant(small):
