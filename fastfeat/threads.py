@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import contextlib
+import importlib
 import numbers
 import threading
 
@@ -58,8 +59,9 @@ _OPENMP = []  # the ThreadpoolController of the OpenMP runtimes loaded (pykdtree
 
 def _openmp_controller():
     if not _OPENMP:
-        import pykdtree.kdtree  # noqa: F401  (its OpenMP runtime must be loaded to be found)
         from threadpoolctl import ThreadpoolController
+
+        importlib.import_module("pykdtree.kdtree")  # its OpenMP runtime must be loaded to be found
 
         # scanning the loaded libraries takes ~1 ms: once, not per call
         _OPENMP.append(ThreadpoolController().select(user_api="openmp"))
