@@ -132,3 +132,23 @@ def test_neighbors_validation():
         fastfeat.neighbors(PTS, len(PTS))
     with pytest.raises(TypeError, match="k must be"):
         fastfeat.neighbors(PTS, 2.0)
+
+
+def test_threads_limit_pykdtree_openmp_and_restore_it():
+    from threadpoolctl import threadpool_info
+
+    from fastfeat.threads import _openmp_controller, openmp_limit, using_threads
+
+    ours = {lib["filepath"] for lib in _openmp_controller().info()}  # pykdtree's runtime
+
+    def openmp_threads():
+        return {lib["filepath"]: lib["num_threads"] for lib in threadpool_info() if lib["filepath"] in ours}
+
+    before = openmp_threads()
+    assert before, "pykdtree's OpenMP runtime should be loaded"
+    with using_threads(1):
+        assert set(openmp_threads().values()) == {1}
+        with openmp_limit(2):
+            assert set(openmp_threads().values()) == {2}
+        assert set(openmp_threads().values()) == {1}
+    assert openmp_threads() == before
