@@ -233,7 +233,14 @@ def noise_statistic(values, scatter=None):
     medians of the quadric's readings, and whether the samples read alike: of the plane's reading
     at NOISE_K_SMALL, the 10th percentile at least 0.78 of the 25th, the 25th at least 0.70 of the
     median (the bounds were read off the plane's; the quadric's fewer degrees of freedom spread
-    its readings more, QUADRIC_NOISE).
+    its readings more, QUADRIC_NOISE), over the samples whose k_min neighbours do not lie along a
+    line (all of them where every one does). Along a line the plane is undetermined and its a/k
+    reads the lesser of two noise-sized spreads, low: on scan lines 3 spacings apart (a fifth of
+    the samples along a line) Gaussian noise read unalike, and the cloud's tolerances followed each
+    point's local noise, which a crease inflates (nine models at R = 3, 0.1 / 0.2 spacings: median
+    F1 0.600 / 0.561 -> 0.631 / 0.580; 8 of 108 scan-line sets changed their decision, all at R = 3,
+    each up by 0.002-0.058; no Poisson-disk, i.i.d., isotropic, range, outlier, wavy, density or
+    10k-point set and no real scan changed).
 
     Samples flagged as volumetric scatter (``scatter``) are left out, unless
     every sample is: vegetation would otherwise pass for surface noise.
@@ -243,8 +250,9 @@ def noise_statistic(values, scatter=None):
     if not values.shape[0]:
         return NoiseReading()
     med = np.median(values[:, :2], axis=0)
-    # quantiles of the variances: squared ratios of those of the noise
-    q10, q25, q50 = np.quantile(values[:, 2], [0.1, 0.25, 0.5])
+    # quantiles of the variances: squared ratios of those of the noise (line samples left out: above)
+    planar = values[:, 2] if values[:, 3].all() else values[values[:, 3] == 0, 2]
+    q10, q25, q50 = np.quantile(planar, [0.1, 0.25, 0.5])
     homogeneous = bool(q50 > 0.0 and q10 >= HOMOGENEOUS_Q10 ** 2 * q25 and q25 >= HOMOGENEOUS_Q25 ** 2 * q50)
     return NoiseReading(float(med[0]), float(med[1]), homogeneous, float(values[:, 3].mean()))
 

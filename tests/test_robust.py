@@ -613,3 +613,25 @@ def test_feature_band_matches_the_default_threshold_to_the_truth_convention(fand
     assert f1 >= best - 0.03
     assert f1 > f1_score(default.is_feature, truth) + 0.02
     assert f1 >= f1_score(fastfeat.detect(s.points, feature_threshold=band).is_feature, truth) - 0.01
+
+
+def test_samples_along_a_line_are_left_out_of_the_alike_test():
+    from fastfeat.noise import noise_statistic
+
+    rng = np.random.default_rng(0)
+    n = 4000
+    plane = rng.chisquare(10, n) / 10  # a/k of Gaussian noise: alike
+    values = np.column_stack([plane, plane, plane, np.zeros(n)])
+    assert noise_statistic(values).homogeneous
+    line = rng.random(n) < 0.25  # a quarter along a line, their plane reading low
+    values[line, 2] *= 0.3
+    values[line, 3] = 1.0
+    assert noise_statistic(values).homogeneous and noise_statistic(values).line_share > 0.2
+    values[:, 3] = 1.0  # every sample along a line: all of them are read
+    assert not noise_statistic(values).homogeneous
+    # a cube scanned in lines 3 spacings apart, Gaussian noise: one tolerance for the whole cloud (with
+    # the line samples in, it read unalike and followed each point's noise)
+    v, f = datasets.cube_mesh()
+    s = datasets.sample_mesh(v, f, 20000, seed=1, noise=0.2, sampling="scanlines", line_ratio=3)
+    r = fastfeat.detect(s.points)
+    assert r.denoise_neighbors >= 8 and not r.local_noise
