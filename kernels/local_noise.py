@@ -33,6 +33,17 @@ def pooled_quantile(var, q, nbr, r, n, frac, scratch):
     return scratch[0]  # not reached on finite values
 
 
+@njit(cache=True)
+def pooled_at_most(var, q, nbr, r, n, frac, limit):
+    """Whether :func:`pooled_quantile` (same arguments) is at most ``limit``: at least rank + 1 of
+    the pool's values are, counted in one pass (the quantile itself takes a pass per candidate)."""
+    need = int(frac * (n - 1)) + 1
+    at_most = np.int64(var[q] <= limit)
+    for j in range(n - 1):
+        at_most += var[nbr[r, j]] <= limit
+    return at_most >= need
+
+
 @njit(parallel=True, cache=True)
 def pooled_quantiles(var, query, nbr, count, n, frac, out):
     """:func:`pooled_quantile` of every query row (the point and at most ``n - 1`` of its

@@ -6,7 +6,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .local_noise import pooled_quantile
+from .local_noise import pooled_at_most, pooled_quantile
 from .rows import row_blocks
 from .moments import add_offset, moved_offset, point, query_disp
 from .planefit import plane_of_sums, tangent_axes
@@ -201,6 +201,9 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, 
         query: a stray off the surface (an outlier) has all its neighbours to one side too.
     """
     m = query.shape[0]
+    # a pooled variance at most this raises neither tolerance (a hair under the bound, so that the
+    # test below never skips a median that would have raised one)
+    keeps = min(_variance_bound(tau, tau_per_sigma), _variance_bound(far_rms, rms_per_sigma)) * (1.0 - 1e-9)
     # rows in blocks, each with scratch for its rows' moved offsets (no allocation per row)
     nblocks, per = row_blocks(m)
     for b in prange(0, nblocks):
@@ -209,14 +212,24 @@ def plane_distance(pts, query, nbr, d2, count, k_plane, k_max, tau, far_radius, 
         reach = np.empty(EDGE_DIRECTIONS, np.float64)
         for r in range(b * per, min(m, (b + 1) * per)):
             t, rms = tau, far_rms
-            if local_var is not None:  # the tolerances follow the noise around the query
-                s = np.sqrt(pooled_quantile(local_var, query[r], nbr, r, min(local_n, count[r] + 1), 0.5, pool))
+            n_pool = min(local_n, count[r] + 1)
+            # the tolerances follow the noise around the query, where its median raises them (most
+            # rows of a smooth face: no median needed, ahn3_cropped_2 72% of them)
+            if local_var is not None and not pooled_at_most(local_var, query[r], nbr, r, n_pool, 0.5, keeps):
+                s = np.sqrt(pooled_quantile(local_var, query[r], nbr, r, n_pool, 0.5, pool))
                 t = max(t, tau_per_sigma * s)
                 rms = max(rms, rms_per_sigma * s)
             out[r] = _row_distance(pts, query, nbr, d2, count, r, k_plane, k_max, t, far_radius, rms,
                                    sin_min, min_spread, disp, company, area_r2, k_ref, dense, angle_gain, gap,
                                    gap_dense, rise, off, two_faces, two_faces_floor, trim, t > tau, boundary,
                                    reach)
+
+
+@njit(cache=True)
+def _variance_bound(tol, per_sigma):
+    """The largest variance whose sigma times ``per_sigma`` stays within ``tol`` (inf where
+    ``per_sigma`` is 0: none raises it)."""
+    return (tol / per_sigma) ** 2 if per_sigma > 0.0 else np.inf
 
 
 @njit(cache=True)

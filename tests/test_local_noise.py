@@ -2,7 +2,7 @@
 import numpy as np
 from hypothesis import given, settings, strategies as st
 
-from fastfeat.kernels.local_noise import pooled_quantile, pooled_quantiles
+from fastfeat.kernels.local_noise import pooled_at_most, pooled_quantile, pooled_quantiles
 
 
 @settings(max_examples=200, deadline=None)
@@ -17,6 +17,9 @@ def test_pooled_quantile_is_the_sorted_pools_value_of_that_rank(n, seed, ties, f
     assert got == pool[int(frac * (n - 1))]
     if frac == 0.5:
         assert got == np.sort(pool)[(n - 1) // 2]  # the lower median
+    # the one-pass test agrees with the quantile at limits around and at each of the pool's values
+    for limit in np.concatenate([pool, np.nextafter(pool, -np.inf), [-1.0, np.inf]]):
+        assert pooled_at_most(var, q, row, 0, n, frac, limit) == (got <= limit)
 
 
 def test_pooled_quantiles_take_short_rows_as_they_are():
