@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import contextlib
+import functools
 import importlib
 import numbers
 import threading
@@ -54,18 +55,14 @@ def using_threads(threads):
             numba.set_num_threads(old)
 
 
-_OPENMP = []  # the ThreadpoolController of the OpenMP runtimes loaded (pykdtree's), made once
-
-
+@functools.cache
 def _openmp_controller():
-    if not _OPENMP:
-        from threadpoolctl import ThreadpoolController
+    """The ThreadpoolController of the OpenMP runtimes loaded (pykdtree's), made once: scanning the
+    loaded libraries takes ~1 ms."""
+    from threadpoolctl import ThreadpoolController
 
-        importlib.import_module("pykdtree.kdtree")  # its OpenMP runtime must be loaded to be found
-
-        # scanning the loaded libraries takes ~1 ms: once, not per call
-        _OPENMP.append(ThreadpoolController().select(user_api="openmp"))
-    return _OPENMP[0]
+    importlib.import_module("pykdtree.kdtree")  # its OpenMP runtime must be loaded to be found
+    return ThreadpoolController().select(user_api="openmp")
 
 
 @contextlib.contextmanager
